@@ -188,7 +188,7 @@ BatchedEnvFactory = Callable[[int, int], BatchedEnv]
 
 
 class WorkerError(RuntimeError):
-    """An exception raised inside a `SubprocessBatchedEnv` worker; the message holds its traceback."""
+    """An exception raised in a `SubprocessBatchedEnv` worker; the message holds its traceback."""
 
 
 def _worker_main(
@@ -340,7 +340,7 @@ class SubprocessBatchedEnv:
         if actions.shape != expected_shape:
             raise ValueError(f"actions have shape {actions.shape}; expected {expected_shape}")
         start = 0
-        for connection, count in zip(self._connections, self._envs_per_worker):
+        for connection, count in zip(self._connections, self._envs_per_worker, strict=True):
             self._send(connection, ("step", actions[start : start + count]))
             start += count
         return StepBatch.concatenate(self._receive_all())
@@ -394,7 +394,7 @@ class SubprocessBatchedEnv:
         results = []
         errors = []
         for worker_index, (connection, process) in enumerate(
-            zip(self._connections, self._processes)
+            zip(self._connections, self._processes, strict=True)
         ):
             try:
                 status, payload = connection.recv()

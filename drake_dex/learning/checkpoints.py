@@ -183,7 +183,9 @@ def load_checkpoint(
     """
     content = torch.load(path, weights_only=True)
     if content.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"{path} has format {content.get('format')!r}; expected {CHECKPOINT_FORMAT}")
+        raise ValueError(
+            f"{path} has format {content.get('format')!r}; expected {CHECKPOINT_FORMAT}"
+        )
     _check_spec(path, "actor", content["actor_spec"], actor.spec)
     _check_spec(path, "critic", content["critic_spec"], critic.spec)
     actor.load_state_dict(content["actor"])

@@ -74,7 +74,9 @@ class RunningObsNormalizer(nn.Module):
         total = self.count + batch_count
         delta = batch_mean - self.mean
         combined_m2 = (
-            self.var * self.count + batch_var * batch_count + delta**2 * self.count * batch_count / total
+            self.var * self.count
+            + batch_var * batch_count
+            + delta**2 * self.count * batch_count / total
         )
         self.mean += delta * batch_count / total
         self.var.copy_(combined_m2 / total)
@@ -147,7 +149,7 @@ class D2RLMLP(nn.Module):
         in_sizes = [input_dim] + [width + input_dim for width in hidden_sizes[:-1]]
         self.hidden = nn.ModuleList(
             _init_linear(nn.Linear(in_size, width), math.sqrt(2), generator)
-            for in_size, width in zip(in_sizes, hidden_sizes)
+            for in_size, width in zip(in_sizes, hidden_sizes, strict=True)
         )
         self.output = _init_linear(nn.Linear(hidden_sizes[-1], output_dim), output_gain, generator)
 

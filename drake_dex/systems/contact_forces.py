@@ -8,8 +8,6 @@ save them.
 """
 
 import csv
-import os
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -21,6 +19,8 @@ import numpy as np  # noqa: E402
 from pydrake.multibody.plant import ContactResults, MultibodyPlant  # noqa: E402
 from pydrake.multibody.tree import BodyIndex  # noqa: E402
 from pydrake.systems.framework import Context, EventStatus, LeafSystem  # noqa: E402
+
+from drake_dex.io import atomic_write  # noqa: E402
 
 
 @dataclass
@@ -72,7 +72,7 @@ def analyze_contacts(
         else:
             continue
         # nhat_BA_W points out of B into A; the force on the object pushes out of the hand.
-        n_W = np.asarray(info.nhat_BA_W())
+        n_W = np.asarray(info.point_pair().nhat_BA_W)
         n_into_object = -n_W if b == object_body_index else n_W
         f_n = float(f_O_W @ n_into_object)
         f_t = float(np.linalg.norm(f_O_W - f_n * n_into_object))
@@ -143,25 +143,14 @@ class ContactForceLogger(LeafSystem):
         )
         self.records.extend(records)
         body = self._plant.get_body(self._object)
-        p_WOcm = body.CalcCenterOfMassInWorld(self._plant_context)
+        X_WO = self._plant.EvalBodyPoseInWorld(self._plant_context, body)
+        p_WOcm = X_WO @ body.CalcCenterOfMassInBodyFrame(self._plant_context)
         self.net_wrenches.append((context.get_time(), net_object_wrench(records, p_WOcm)))
         return EventStatus.Succeeded()
 
     def clear(self) -> None:
         self.records.clear()
         self.net_wrenches.clear()
-
-
-def _atomic_write(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as f:
-            write(f)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 def write_csv(records: list[LinkContact], path: Path) -> None:
@@ -175,7 +164,7 @@ def write_csv(records: list[LinkContact], path: Path) -> None:
             w.writerow({k: (" ".join(f"{x:.6g}" for x in v) if isinstance(v, tuple) else v)
                         for k, v in asdict(r).items()})
 
-    _atomic_write(Path(path), write)
+    atomic_write(path, write)
 
 
 def plot_contact_forces(
@@ -205,8 +194,5 @@ def plot_contact_forces(
     axes[2].set_xlabel("time [s]")
     axes[2].legend(fontsize=8)
     fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(path).with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=110)
+    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110), binary=True)
     plt.close(fig)
-    os.replace(tmp, path)

@@ -74,7 +74,7 @@ class ObjectConfig:
     name: str = "cuboid"  # a registered object (see drake_dex.objects.OBJECTS)
     mass: float | None = None  # [kg] overrides the density-derived mass when given
     friction: float = 0.9  # Coulomb coefficient of the object surface
-    X_HO: list[float] = field(default_factory=lambda: [0.0, -0.01, 0.2, 0.0, 0.0, 0.0])
+    X_HO: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.215, 0.0, 0.0, 0.0])
     """Initial pose in the hand frame, xyz [m] then rpy [rad]."""
 
     def spec(self) -> ObjectSpec:
@@ -104,6 +104,8 @@ class HandStationConfig:
     """Arm base pose (base = arm)."""
     arm_q0: list[float] = field(default_factory=lambda: [0.0, 0.6, 0.0, -1.4, 0.0, -0.4, 0.0])
     hand_friction: float = 0.9  # Coulomb coefficient of the hand links
+    sap_near_rigid_threshold: float = 0.01  # SAP near-rigid threshold; the default 1.0 softens contacts of the 25 g distal links to ~400 N/m
+    point_contact_stiffness: float = 1e5  # [N/m] of hand and object geometries (combined in series)
     table: bool = False  # add the table, top surface at z = 0
     gravity: bool = True
     objects: list[ObjectConfig] = field(default_factory=lambda: [ObjectConfig()])
@@ -122,6 +124,8 @@ class HandStationConfig:
             )
         if self.base not in ("welded", "floating", "arm"):
             raise ValueError(f"base {self.base!r} unknown; use welded, floating or arm")
+        if not (np.isfinite(self.point_contact_stiffness) and self.point_contact_stiffness > 0):
+            raise ValueError(f"point_contact_stiffness={self.point_contact_stiffness} must be positive")
         if len(self.arm_q0) != 7:
             raise ValueError(f"arm_q0 has {len(self.arm_q0)} values; the arm has 7 joints")
         for obj in self.objects:
@@ -181,18 +185,21 @@ def _contact_approximation(name: str) -> str:
     return known[name]
 
 
-def _set_friction(plant: MultibodyPlant, scene_graph: SceneGraph, instance, mu: float) -> None:
-    """Sets the Coulomb friction of every collision geometry of `instance`."""
+def _set_contact_properties(
+    plant: MultibodyPlant, scene_graph: SceneGraph, instance, mu: float, stiffness: float
+) -> None:
+    """Sets Coulomb friction and point-contact stiffness of every geometry of `instance`."""
     inspector = scene_graph.model_inspector()
 
     for body_index in plant.GetBodyIndices(instance):
         for geometry_id in plant.GetCollisionGeometriesForBody(plant.get_body(body_index)):
             props = ProximityProperties(inspector.GetProximityProperties(geometry_id))
             friction = CoulombFriction(mu, mu)
-            if props.HasProperty("material", "coulomb_friction"):
-                props.UpdateProperty("material", "coulomb_friction", friction)
-            else:
-                props.AddProperty("material", "coulomb_friction", friction)
+            for name, value in (("coulomb_friction", friction), ("point_contact_stiffness", stiffness)):
+                if props.HasProperty("material", name):
+                    props.UpdateProperty("material", name, value)
+                else:
+                    props.AddProperty("material", name, value)
             scene_graph.AssignRole(plant.get_source_id(), geometry_id, props, RoleAssign.kReplace)
 
 
@@ -206,6 +213,7 @@ def add_hand_station_to_builder(
             time_step=config.time_step,
             contact_model=config.contact_model,
             discrete_contact_approximation=_contact_approximation(config.discrete_contact_approximation),
+            sap_near_rigid_threshold=config.sap_near_rigid_threshold,
         ),
         builder,
     )
@@ -225,7 +233,10 @@ def add_hand_station_to_builder(
                                config.arm_impedance.torque_limit)
     elif config.base == "welded":
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("hand_base", hand), X_WH)
-    configure_pd_actuators(plant, hand, config.impedance.kp, config.impedance.kd, config.impedance.torque_limit)
+    configure_pd_actuators(
+        plant, hand, config.impedance.kp, config.impedance.kd, config.impedance.torque_limit,
+        config.impedance.reflected_inertia,
+    )
     if config.table:
         (table,) = parser.AddModels(url=TABLE_URL)
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table_top", table))
@@ -236,10 +247,11 @@ def add_hand_station_to_builder(
         objects.append(instance)
         object_bodies.append(plant.GetBodyByName("object", instance).index())
         specs.append(spec)
-    plant.Finalize()
-    _set_friction(plant, scene_graph, hand, config.hand_friction)
+    # Contact properties are read by the plant at Finalize: assign them before.
+    _set_contact_properties(plant, scene_graph, hand, config.hand_friction, config.point_contact_stiffness)
     for obj, instance in zip(config.objects, objects):
-        _set_friction(plant, scene_graph, instance, obj.friction)
+        _set_contact_properties(plant, scene_graph, instance, obj.friction, config.point_contact_stiffness)
+    plant.Finalize()
 
     joint_names = actuator_joint_names(plant, hand)
     if joint_names != actuated_joint_names():

@@ -5,7 +5,9 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JointActuatorIndex, ModelInstanceIndex, PdControllerGains
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.controllers import InverseDynamics
+from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource, MatrixGain, Multiplexer
 
 
 @dataclass
@@ -16,6 +18,7 @@ class ImpedanceConfig:
     kd: float = 0.36  # [Nms/rad] damping
     torque_limit: float = 1.0  # [Nm] per joint
     gravity_compensation: bool = True  # feed forward the links' gravity torques
+    reflected_inertia: float = 0.0  # [kg m^2] motor and gear inertia seen at each joint
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd", "torque_limit"):
@@ -25,9 +28,15 @@ class ImpedanceConfig:
 
 
 def configure_pd_actuators(
-    plant: MultibodyPlant, instance: ModelInstanceIndex, kp: float, kd: float, torque_limit: float
+    plant: MultibodyPlant,
+    instance: ModelInstanceIndex,
+    kp: float,
+    kd: float,
+    torque_limit: float,
+    reflected_inertia: float = 0.0,
 ) -> None:
-    """Gives every actuator of `instance` PD gains and an effort limit (before Finalize)."""
+    """Gives every actuator of `instance` PD gains, an effort limit and a reflected rotor
+    inertia [kg m^2] (before Finalize)."""
     # GetJointActuatorIndices(instance) is only populated at Finalize, so scan all.
     for i in range(plant.num_actuators()):
         actuator = plant.get_mutable_joint_actuator(JointActuatorIndex(i))
@@ -35,9 +44,36 @@ def configure_pd_actuators(
             continue
         actuator.set_controller_gains(PdControllerGains(p=kp, d=kd))
         actuator.set_effort_limit(torque_limit)
+        actuator.set_default_rotor_inertia(reflected_inertia)
+        actuator.set_default_gear_ratio(1.0)
 
 
-class ImpedanceController(LeafSystem):
+class JointTargetLimiter(LeafSystem):
+    """Clips joint targets to the joint limits and rejects non-finite targets.
+
+    Its output depends only on its input, so Drake's cache recomputes it only when the
+    targets change (at the policy rate), not at every plant step.
+    """
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray):
+        super().__init__()
+        self._lower, self._upper = np.asarray(lower, float), np.asarray(upper, float)
+        self.q_desired_input = self.DeclareVectorInputPort("q_desired", len(lower))
+        self.DeclareVectorOutputPort(
+            "q_desired_clipped",
+            len(lower),
+            self._calc,
+            prerequisites_of_calc={self.input_port_ticket(self.q_desired_input.get_index())},
+        )
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        q_d = self.q_desired_input.Eval(context)
+        if not np.all(np.isfinite(q_d)):
+            raise ValueError(f"q_desired must be finite; got {np.array2string(q_d, precision=4)}")
+        output.SetFromVector(np.clip(q_d, self._lower, self._upper))
+
+
+class ImpedanceController(Diagram):
     """Turns joint targets into the inputs of Drake's implicit PD actuators.
 
     The stiffness and damping act inside the SAP solver (the plant's desired-state port),
@@ -45,9 +81,10 @@ class ImpedanceController(LeafSystem):
     Kd = 0.36 Nms/rad on their inertia is unstable at any step above a few microseconds,
     whereas the implicit PD is stable at the 10 ms step. Drake clamps the total actuation,
     PD plus feed-forward, at each actuator's effort limit, so torques saturate as on the
-    real hand. This system clips the targets to the joint limits and, when enabled,
-    computes the gravity feed-forward; the passive coupled distal joint's gravity torque is
-    added to the middle joint that drives it.
+    real hand. This diagram clips the targets to the joint limits and, when enabled,
+    computes the gravity feed-forward (Drake's InverseDynamics in gravity-compensation
+    mode); the passive coupled distal joint's gravity torque is added to the middle joint
+    that drives it. It is built from Drake's C++ primitives only: no Python runs per step.
 
     Input ports:
         q_desired: targets of the instance's actuated joints (actuator order).
@@ -66,55 +103,54 @@ class ImpedanceController(LeafSystem):
         coupled_joints: dict[str, str] | None = None,
     ):
         super().__init__()
-        self._plant = plant
-        self._plant_context = plant.CreateDefaultContext()  # scratch for gravity terms
-        self._gravity_compensation = gravity_compensation
         actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices(instance)]
-        self._num_actuated = len(actuators)
+        n = len(actuators)
+        self._num_actuated = n
         joints = [a.joint() for a in actuators]
-        self._lower = np.array([j.position_lower_limits()[0] for j in joints])
-        self._upper = np.array([j.position_upper_limits()[0] for j in joints])
-        # Generalized-velocity indices whose gravity torque each actuator must carry.
-        self._carried_dofs: list[list[int]] = []
+        lower = np.array([j.position_lower_limits()[0] for j in joints])
+        upper = np.array([j.position_upper_limits()[0] for j in joints])
+        builder = DiagramBuilder()
+        clip = builder.AddNamedSystem("joint_target_limiter", JointTargetLimiter(lower, upper))
+        mux = builder.AddNamedSystem("desired_state_mux", Multiplexer([n, n]))
+        zero_velocity = builder.AddNamedSystem("zero_velocity", ConstantVectorSource(np.zeros(n)))
+        builder.Connect(clip.get_output_port(), mux.get_input_port(0))
+        builder.Connect(zero_velocity.get_output_port(), mux.get_input_port(1))
+        builder.ExportInput(clip.get_input_port(), "q_desired")
+        builder.ExportOutput(mux.get_output_port(), "desired_state")
+        # Maps generalized forces to the actuators: each actuator carries its own joint
+        # and the passive joints coupled to it.
+        B = np.zeros((n, plant.num_velocities()))
         coupled_joints = coupled_joints or {}
-        for joint in joints:
-            dofs = [joint.velocity_start()]
+        for k, joint in enumerate(joints):
+            B[k, joint.velocity_start()] = 1.0
             for follower, leader in coupled_joints.items():
                 if leader == joint.name():
-                    dofs.append(plant.GetJointByName(follower, instance).velocity_start())
-            self._carried_dofs.append(dofs)
-        self.q_desired_input = self.DeclareVectorInputPort("q_desired", self._num_actuated)
-        self.plant_state_input = self.DeclareVectorInputPort(
-            "plant_state", plant.num_multibody_states()
-        )
-        self.desired_state_output = self.DeclareVectorOutputPort(
-            "desired_state", 2 * self._num_actuated, self._calc_desired_state
-        )
-        self.feedforward_torque_output = self.DeclareVectorOutputPort(
-            "feedforward_torque", self._num_actuated, self._calc_feedforward
-        )
+                    B[k, plant.GetJointByName(follower, instance).velocity_start()] = 1.0
+        if gravity_compensation:
+            gravity = builder.AddNamedSystem(
+                "gravity_compensation",
+                InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation),
+            )
+            to_actuators = builder.AddNamedSystem("to_actuators", MatrixGain(B))
+            builder.Connect(gravity.get_output_port(), to_actuators.get_input_port())
+            builder.ExportInput(gravity.get_input_port_estimated_state(), "plant_state")
+            builder.ExportOutput(to_actuators.get_output_port(), "feedforward_torque")
+        else:
+            # Keeps the same ports; the state input is then unused.
+            ignore_state = builder.AddNamedSystem(
+                "no_feedforward", MatrixGain(np.zeros((n, plant.num_multibody_states())))
+            )
+            builder.ExportInput(ignore_state.get_input_port(), "plant_state")
+            builder.ExportOutput(ignore_state.get_output_port(), "feedforward_torque")
+        builder.BuildInto(self)
+        self.q_desired_input = self.GetInputPort("q_desired")
+        self.plant_state_input = self.GetInputPort("plant_state")
+        self.desired_state_output = self.GetOutputPort("desired_state")
+        self.feedforward_torque_output = self.GetOutputPort("feedforward_torque")
 
     @property
     def num_actuated(self) -> int:
         return self._num_actuated
-
-    def _calc_desired_state(self, context: Context, output: BasicVector) -> None:
-        q_d = self.q_desired_input.Eval(context)
-        if not np.all(np.isfinite(q_d)):
-            raise ValueError(f"q_desired contains non-finite values: {q_d}")
-        q_d = np.clip(q_d, self._lower, self._upper)
-        output.SetFromVector(np.concatenate([q_d, np.zeros(self._num_actuated)]))
-
-    def _calc_feedforward(self, context: Context, output: BasicVector) -> None:
-        if not self._gravity_compensation:
-            output.SetFromVector(np.zeros(self._num_actuated))
-            return
-        self._plant.SetPositionsAndVelocities(
-            self._plant_context, self.plant_state_input.Eval(context)
-        )
-        # tau_g is the generalized gravity force; compensation applies its negative.
-        tau_g = self._plant.CalcGravityGeneralizedForces(self._plant_context)
-        output.SetFromVector(np.array([-tau_g[dofs].sum() for dofs in self._carried_dofs]))
 
 
 def actuator_joint_names(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list[str]:

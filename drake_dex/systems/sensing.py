@@ -93,10 +93,13 @@ class JointSensor(LeafSystem):
     def _sample(self, context: Context, state: DiscreteValues) -> None:
         c, n = self._config, self._n
         index = int(round(context.get_time() / self._period))
-        rng = np.random.default_rng([c.seed, index])
-        q = self.q_input.Eval(context) + c.q_noise_std * rng.standard_normal(n)
+        q = self.q_input.Eval(context)
         q_d = self.q_desired_input.Eval(context)
-        tau = self.tau_input.Eval(context) + c.tau_noise_std * rng.standard_normal(n)
+        tau = self.tau_input.Eval(context)
+        if c.q_noise_std > 0 or c.tau_noise_std > 0:
+            rng = np.random.default_rng([c.seed, index])
+            q = q + c.q_noise_std * rng.standard_normal(n)
+            tau = tau + c.tau_noise_std * rng.standard_normal(n)
         history = np.roll(self._history(context), -1, axis=0)
         history[-1] = np.concatenate([q, q_d])
         state.set_value(self._state, np.concatenate([history.ravel(), tau]))

@@ -1,0 +1,85 @@
+"""drake-dex: dextrous grasping and purely tactile in-hand manipulation with Drake.
+
+Commands:
+  demo                 the palm-down hand grasps and holds the cuboid; writes a Meshcat
+                       HTML replay, a contact-force plot and CSV, and a summary
+  bench sim            real-time factor of the palm-down hold (--json PATH)
+  models generate      rewrite the generated model files under models/
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from drake_dex.io import write_json
+
+
+def _emit(result: dict, json_path: str | None) -> None:
+    print(json.dumps(result, indent=2))
+    if json_path:
+        write_json(json_path, result)
+
+
+def _demo(args: argparse.Namespace) -> None:
+    from drake_dex.demo import run_demo
+    from drake_dex.hold import load_hold_scenario
+
+    scenario = load_hold_scenario(Path(args.scenario) if args.scenario else None, args.overrides)
+    summary = run_demo(Path(args.out), scenario)
+    _emit(summary, args.json)
+    print(f"wrote {args.out}/replay.html, contact_forces.png, contact_forces.csv, summary.json")
+
+
+def _bench(args: argparse.Namespace) -> None:
+    from drake_dex import bench
+
+    if args.what == "sim":
+        _emit(bench.bench_sim(duration=args.duration), args.json)
+
+
+def _models(args: argparse.Namespace) -> None:
+    from drake_dex.assets import models_dir
+    from drake_dex.modelgen.write_all import write_all
+
+    for path in write_all(models_dir()):
+        print(path)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="drake-dex", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    demo = sub.add_parser("demo", help="grasp and hold the cuboid palm-down")
+    demo.add_argument("--scenario", default="sims/hold_cuboid.yaml" if Path("sims/hold_cuboid.yaml").is_file() else None,
+                      help="HoldScenario YAML (default: sims/hold_cuboid.yaml when present)")
+    demo.add_argument("--overrides", default=None, help="YAML text applied after the file")
+    demo.add_argument("--out", default="out/demo", help="output folder")
+    demo.add_argument("--json", default=None, help="also write the summary here")
+    demo.set_defaults(func=_demo)
+
+    bench = sub.add_parser("bench", help="benchmarks")
+    bench.add_argument("what", choices=["sim"])
+    bench.add_argument("--duration", type=float, default=10.0, help="simulated seconds (sim)")
+    bench.add_argument("--json", default=None, help="write the figures here")
+    bench.set_defaults(func=_bench)
+
+    models = sub.add_parser("models", help="model files")
+    models.add_argument("action", choices=["generate"])
+    models.set_defaults(func=_models)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        args.func(args)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"drake-dex: error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

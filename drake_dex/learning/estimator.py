@@ -1,0 +1,449 @@
+"""The ECRL recurrent tactile pose estimator, its supervised training, and the coupling schedule.
+
+The estimator (Röstel et al. 2023, "ECRL"; architecture of Pitz et al. 2024, REFERENCE
+section 4) updates the estimated object pose in the hand frame H once per policy step:
+
+    e       = encoder(z)                                        z: stacked joint data (144)
+    out     = transition([e, h, S, pose])                       S: shape encoding (192)
+    h'      = tanh(out[:latent])                                recurrent latent
+    p'      = p + out[latent : latent + 3]                      position increment, in H
+    R'      = Exp(out[latent + 3 : latent + 6]) R               rotation increment: axis-angle
+                                                                (rad) in H, applied on the left
+    sigma   = exp(sigma_net(h'))                                (position [m], rotation [rad])
+
+A pose is 9 numbers: position (3) then the first two columns of R (6-D rotation, Zhou et al.
+2019), i.e. `[p, R[:, 0], R[:, 1]]`; input rotations are re-orthonormalised by Gram-Schmidt.
+The latent passes through tanh so that a long recurrence cannot blow up.
+
+Training (`fit_sequences`) is truncated back-propagation through time on sequences of
+(z, S, true pose). The shape encoding is the one the environment computed from its estimate
+at each step and is taken as given. Losses, per predicted step:
+    position_loss = |p' - p_true|^2 / position_scale^2
+    rotation_loss = angle(R', R_true)^2                         geodesic angle [rad]
+    sigma_nll     = Gaussian NLL of the (detached) error magnitudes under sigma,
+                    e^2 / (2 sigma^2) + log sigma for each of position and rotation,
+so the pose is fitted directly and sigma learns the RMS error it should expect (detaching keeps
+a large predicted sigma from down-weighting the pose loss).
+
+ECRL coupling (`coupling_rho`): rho is the probability that an environment's policy observes the
+TRUE object pose (and the shape encoding computed from it) instead of the estimator's. We read
+it as drawn once per environment at every episode start, so an episode is either fully coupled
+to the estimator or not. rho starts at rho_0 = 1 and falls by delta_rho = 5e-4 per PPO
+iteration to 0, after which the policy only ever sees estimates, as at deployment.
+"""
+
+
+import math
+from collections import defaultdict
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from torch import nn
+
+from drake_dex.learning.networks import MLP
+
+__all__ = [
+    "POSE_DIM",
+    "EstimatorConfig",
+    "PoseEstimator",
+    "PoseSequences",
+    "coupling_rho",
+    "fit_sequences",
+    "make_optimizer",
+    "pose_errors",
+    "unroll",
+]
+
+POSE_DIM = 9
+"""Position (3) + first two columns of the rotation matrix (6)."""
+
+
+@dataclass
+class EstimatorConfig:
+    """Sizes and training hyper-parameters of the pose estimator.
+
+    Training values follow REFERENCE section 4; layer widths are shrunk for CPU (the reference
+    uses 4 x 512 for encoder and transition and 4 x 256 for sigma).
+    """
+
+    joint_data_dim: int = 144
+    """z(t): 6 samples x (12 joint angles + 12 control errors)."""
+    shape_dim: int = 192
+    """Shape encoding: vector BPS, 64 points x 3."""
+    encoding_dim: int = 32
+    """Output of the encoder MLP."""
+    latent_dim: int = 32
+    """Recurrent latent carried between steps."""
+    encoder_hidden_sizes: list[int] = field(default_factory=lambda: [256, 256])
+    """Encoder MLP hidden widths."""
+    transition_hidden_sizes: list[int] = field(default_factory=lambda: [256, 256])
+    """Transition MLP hidden widths."""
+    sigma_hidden_sizes: list[int] = field(default_factory=lambda: [256, 256])
+    """Sigma MLP hidden widths."""
+    learning_rate: float = 5e-4
+    """Adam learning rate."""
+    adam_beta1: float = 0.9
+    """Adam beta 1."""
+    adam_beta2: float = 0.99
+    """Adam beta 2."""
+    weight_decay: float = 1e-5
+    """Adam (L2) weight decay."""
+    max_grad_norm: float = 1.0
+    """Gradient-norm clip."""
+    minibatch_size: int = 1024
+    """Sequences per gradient step."""
+    num_epochs: int = 1
+    """Passes over the sequences per `fit_sequences` call."""
+    bptt_length: int = 32
+    """Steps per truncated-BPTT chunk; the recurrent state is detached between chunks."""
+    position_scale: float = 0.01
+    """Position error [m] that weighs as much as 1 rad of rotation error in the pose loss."""
+    rho_0: float = 1.0
+    """ECRL: initial probability that the policy sees the true pose."""
+    delta_rho: float = 5e-4
+    """ECRL: decrease of rho per PPO iteration."""
+
+    def validate(self) -> None:
+        """Raises ValueError naming the first field with an invalid value."""
+        checks = [
+            ("joint_data_dim", self.joint_data_dim >= 1, "at least 1"),
+            ("shape_dim", self.shape_dim >= 0, "non-negative"),
+            ("encoding_dim", self.encoding_dim >= 1, "at least 1"),
+            ("latent_dim", self.latent_dim >= 1, "at least 1"),
+            ("learning_rate", self.learning_rate > 0, "positive"),
+            ("adam_beta1", 0 <= self.adam_beta1 < 1, "in [0, 1)"),
+            ("adam_beta2", 0 <= self.adam_beta2 < 1, "in [0, 1)"),
+            ("weight_decay", self.weight_decay >= 0, "non-negative"),
+            ("max_grad_norm", self.max_grad_norm > 0, "positive"),
+            ("minibatch_size", self.minibatch_size >= 1, "at least 1"),
+            ("num_epochs", self.num_epochs >= 1, "at least 1"),
+            ("bptt_length", self.bptt_length >= 1, "at least 1"),
+            ("position_scale", self.position_scale > 0, "positive"),
+            ("rho_0", 0 <= self.rho_0 <= 1, "in [0, 1]"),
+            ("delta_rho", self.delta_rho >= 0, "non-negative"),
+        ]
+        for name, valid, requirement in checks:
+            if not valid:
+                raise ValueError(
+                    f"EstimatorConfig.{name} must be {requirement}; got {getattr(self, name)!r}"
+                )
+
+
+def coupling_rho(iteration: int, rho_0: float = 1.0, delta_rho: float = 5e-4) -> float:
+    """ECRL coupling: probability that an env's policy sees the true pose at this iteration.
+
+    Args:
+        iteration: 0-based PPO iteration.
+        rho_0: Value at iteration 0.
+        delta_rho: Decrease per iteration.
+
+    Returns:
+        max(0, rho_0 - delta_rho x iteration).
+    """
+    return max(0.0, rho_0 - delta_rho * iteration)
+
+
+def _rotation_from_6d(rotation_6d: torch.Tensor) -> torch.Tensor:
+    """(..., 6) first two columns -> (..., 3, 3) rotation, by Gram-Schmidt."""
+    first = nn.functional.normalize(rotation_6d[..., 0:3], dim=-1)
+    second = rotation_6d[..., 3:6]
+    second = nn.functional.normalize(
+        second - (first * second).sum(dim=-1, keepdim=True) * first, dim=-1
+    )
+    third = torch.linalg.cross(first, second, dim=-1)
+    return torch.stack([first, second, third], dim=-1)
+
+
+def _rotation_from_axis_angle(axis_angle: torch.Tensor) -> torch.Tensor:
+    """(..., 3) rotation vector -> (..., 3, 3), Rodrigues' formula with a small-angle series."""
+    angle_squared = (axis_angle**2).sum(dim=-1, keepdim=True).unsqueeze(-1)
+    small = angle_squared < 1e-8
+    angle = torch.sqrt(torch.where(small, torch.ones_like(angle_squared), angle_squared))
+    sin_term = torch.where(small, 1.0 - angle_squared / 6.0, torch.sin(angle) / angle)
+    cos_term = torch.where(small, 0.5 - angle_squared / 24.0, (1.0 - torch.cos(angle)) / angle**2)
+    x, y, z = axis_angle.unbind(dim=-1)
+    zero = torch.zeros_like(x)
+    skew = torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], dim=-1)
+    skew = skew.reshape(*axis_angle.shape[:-1], 3, 3)
+    identity = torch.eye(3, dtype=axis_angle.dtype).expand_as(skew)
+    return identity + sin_term * skew + cos_term * (skew @ skew)
+
+
+def pose_errors(
+    estimated_pose: torch.Tensor, true_pose: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Position error [m] and geodesic rotation error [rad] between (..., 9) poses.
+
+    Args:
+        estimated_pose: Estimated poses.
+        true_pose: Reference poses.
+
+    Returns:
+        (position_error, rotation_error), each of shape (...).
+    """
+    position_error = torch.linalg.vector_norm(estimated_pose[..., :3] - true_pose[..., :3], dim=-1)
+    rotation_difference = _rotation_from_6d(estimated_pose[..., 3:]) - _rotation_from_6d(
+        true_pose[..., 3:]
+    )
+    # |R1 - R2|_F = 2 sqrt(2) sin(angle / 2); the epsilon keeps the gradient finite at zero.
+    chord = torch.sqrt((rotation_difference**2).sum(dim=(-2, -1)) + 1e-12)
+    rotation_error = 2.0 * torch.asin((chord / (2.0 * math.sqrt(2.0))).clamp(max=1.0 - 1e-7))
+    return position_error, rotation_error
+
+
+class PoseEstimator(nn.Module):
+    """The recurrent estimator: `step(state, z, shape, pose) -> (state, pose, sigma)`."""
+
+    def __init__(self, config: EstimatorConfig, generator: torch.Generator | None = None) -> None:
+        """Builds encoder, transition and sigma MLPs (ELU).
+
+        Args:
+            config: Sizes (validated here).
+            generator: Source of the initial weights.
+        """
+        super().__init__()
+        config.validate()
+        self.config = config
+        self.encoder = MLP(
+            config.joint_data_dim,
+            config.encoding_dim,
+            config.encoder_hidden_sizes,
+            generator=generator,
+        )
+        transition_input = config.encoding_dim + config.latent_dim + config.shape_dim + POSE_DIM
+        # A small output gain starts the estimator near "the object does not move".
+        self.transition = MLP(
+            transition_input,
+            config.latent_dim + 6,
+            config.transition_hidden_sizes,
+            output_gain=0.01,
+            generator=generator,
+        )
+        self.sigma_net = MLP(
+            config.latent_dim, 2, config.sigma_hidden_sizes, output_gain=0.01, generator=generator
+        )
+
+    def initial_state(self, batch_size: int) -> torch.Tensor:
+        """The latent at an episode start: zeros (B, latent_dim)."""
+        return torch.zeros(batch_size, self.config.latent_dim)
+
+    def step(
+        self, state: torch.Tensor, z: torch.Tensor, shape: torch.Tensor, pose: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """One recurrent update for a batch.
+
+        Args:
+            state: (B, latent_dim) latent.
+            z: (B, joint_data_dim) stacked joint data of this step.
+            shape: (B, shape_dim) shape encoding at the current estimate.
+            pose: (B, 9) current pose estimate.
+
+        Returns:
+            (new_state (B, latent_dim), new_pose (B, 9), sigma (B, 2) = position [m], rotation
+            [rad] uncertainty).
+        """
+        latent_dim = self.config.latent_dim
+        out = self.transition(torch.cat([self.encoder(z), state, shape, pose], dim=-1))
+        new_state = torch.tanh(out[:, :latent_dim])
+        position = pose[:, :3] + out[:, latent_dim : latent_dim + 3]
+        rotation = _rotation_from_axis_angle(out[:, latent_dim + 3 :]) @ _rotation_from_6d(
+            pose[:, 3:]
+        )
+        new_pose = torch.cat([position, rotation[..., 0], rotation[..., 1]], dim=-1)
+        # The clamp bounds sigma to [6e-6, 55] and keeps the NLL finite.
+        sigma = self.sigma_net(new_state).clamp(-12.0, 4.0).exp()
+        return new_state, new_pose, sigma
+
+    @torch.no_grad()
+    def step_numpy(
+        self, state: np.ndarray, z: np.ndarray, shape: np.ndarray, pose: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`step` for numpy arrays (float32 out), without gradients: for use inside an env."""
+        outputs = self.step(
+            *(torch.as_tensor(np.asarray(x, dtype=np.float32)) for x in (state, z, shape, pose))
+        )
+        return tuple(output.numpy() for output in outputs)
+
+
+@dataclass
+class PoseSequences:
+    """B training sequences of T steps (numpy arrays).
+
+    Step t: the estimator, in its state after step t - 1, observes `z[:, t]` and `shape[:, t]`
+    and predicts `true_pose[:, t]`. Before step 0 it is in (`initial_state`, `initial_pose`):
+    for sequences cut from a rollout, the env's latent and estimate at that point; for a
+    sequence starting an episode, zeros and the known initial pose.
+    """
+
+    z: np.ndarray
+    """(B, T, joint_data_dim)."""
+    shape: np.ndarray
+    """(B, T, shape_dim)."""
+    true_pose: np.ndarray
+    """(B, T, 9)."""
+    initial_pose: np.ndarray
+    """(B, 9)."""
+    initial_state: np.ndarray | None = None
+    """(B, latent_dim); None means zeros."""
+    episode_start: np.ndarray | None = None
+    """(B, T) bool: step t starts a new episode. There the estimator does not predict; it is
+    re-initialised to (zero latent, true_pose[:, t]) (the known initial pose) and the step
+    carries no loss."""
+
+    def check(self, config: EstimatorConfig) -> None:
+        """Raises ValueError naming the first array with a wrong shape."""
+        num_sequences, num_steps = self.true_pose.shape[:2]
+        expected = {
+            "z": (num_sequences, num_steps, config.joint_data_dim),
+            "shape": (num_sequences, num_steps, config.shape_dim),
+            "true_pose": (num_sequences, num_steps, POSE_DIM),
+            "initial_pose": (num_sequences, POSE_DIM),
+            "initial_state": (num_sequences, config.latent_dim),
+            "episode_start": (num_sequences, num_steps),
+        }
+        for name, shape in expected.items():
+            value = getattr(self, name)
+            if value is not None and np.shape(value) != shape:
+                raise ValueError(f"PoseSequences.{name} has shape {np.shape(value)}; expected {shape}")
+
+
+def unroll(
+    estimator: PoseEstimator,
+    state: torch.Tensor,
+    pose: torch.Tensor,
+    z: torch.Tensor,
+    shape: torch.Tensor,
+    true_pose: torch.Tensor,
+    episode_start: torch.Tensor | None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Runs the estimator over a chunk of steps (see `PoseSequences` for the step convention).
+
+    Args:
+        estimator: The estimator.
+        state: (B, latent_dim) state before the first step.
+        pose: (B, 9) estimate before the first step.
+        z: (B, K, joint_data_dim).
+        shape: (B, K, shape_dim).
+        true_pose: (B, K, 9), used only where `episode_start`.
+        episode_start: (B, K) bool, or None for no episode starts.
+
+    Returns:
+        (poses (B, K, 9), sigmas (B, K, 2), final state, final pose).
+    """
+    poses, sigmas = [], []
+    for t in range(z.shape[1]):
+        state, pose, sigma = estimator.step(state, z[:, t], shape[:, t], pose)
+        if episode_start is not None:
+            start = episode_start[:, t : t + 1]
+            state = torch.where(start, torch.zeros_like(state), state)
+            pose = torch.where(start, true_pose[:, t], pose)
+        poses.append(pose)
+        sigmas.append(sigma)
+    return torch.stack(poses, dim=1), torch.stack(sigmas, dim=1), state, pose
+
+
+def make_optimizer(estimator: PoseEstimator) -> torch.optim.Adam:
+    """Adam with the config's learning rate, betas and weight decay."""
+    config = estimator.config
+    return torch.optim.Adam(
+        estimator.parameters(),
+        lr=config.learning_rate,
+        betas=(config.adam_beta1, config.adam_beta2),
+        weight_decay=config.weight_decay,
+    )
+
+
+def fit_sequences(
+    estimator: PoseEstimator,
+    optimizer: torch.optim.Optimizer,
+    sequences: PoseSequences,
+    rng: np.random.Generator,
+) -> dict[str, float]:
+    """Supervised truncated-BPTT training on sequences, `config.num_epochs` passes.
+
+    Each minibatch of sequences is unrolled in chunks of `bptt_length` steps, with one gradient
+    step per chunk and the recurrent state detached between chunks.
+
+    Args:
+        estimator: Trained in place.
+        optimizer: From `make_optimizer` (kept across calls so Adam's moments persist).
+        sequences: The training data.
+        rng: Shuffles the sequences.
+
+    Returns:
+        Means over all chunks, named for logging: "estimator/loss", "estimator/position_loss",
+        "estimator/rotation_loss", "estimator/sigma_nll", "estimator/position_error" [m],
+        "estimator/rotation_error" [rad], "estimator/sigma_position" [m],
+        "estimator/sigma_rotation" [rad].
+    """
+    config = estimator.config
+    sequences.check(config)
+    num_sequences, num_steps = sequences.true_pose.shape[:2]
+
+    def tensor(array: np.ndarray | None, dtype: torch.dtype = torch.float32) -> torch.Tensor | None:
+        return None if array is None else torch.as_tensor(np.asarray(array), dtype=dtype)
+
+    z, shape, true_pose = tensor(sequences.z), tensor(sequences.shape), tensor(sequences.true_pose)
+    initial_pose = tensor(sequences.initial_pose)
+    initial_state = tensor(sequences.initial_state)
+    if initial_state is None:
+        initial_state = estimator.initial_state(num_sequences)
+    episode_start = tensor(sequences.episode_start, torch.bool)
+    if episode_start is None:
+        episode_start = torch.zeros(num_sequences, num_steps, dtype=torch.bool)
+
+    stats: dict[str, list[float]] = defaultdict(list)
+    for _ in range(config.num_epochs):
+        order = torch.as_tensor(rng.permutation(num_sequences))
+        for start in range(0, num_sequences, config.minibatch_size):
+            index = order[start : start + config.minibatch_size]
+            state, pose = initial_state[index], initial_pose[index]
+            for chunk_start in range(0, num_steps, config.bptt_length):
+                steps = slice(chunk_start, chunk_start + config.bptt_length)
+                chunk_starts = episode_start[index, steps]
+                poses, sigmas, state, pose = unroll(
+                    estimator,
+                    state,
+                    pose,
+                    z[index, steps],
+                    shape[index, steps],
+                    true_pose[index, steps],
+                    chunk_starts,
+                )
+                predicted = ~chunk_starts
+                if not predicted.any():
+                    state, pose = state.detach(), pose.detach()
+                    continue
+                position_error, rotation_error = pose_errors(
+                    poses[predicted], true_pose[index, steps][predicted]
+                )
+                sigma_position, sigma_rotation = sigmas[predicted].unbind(dim=-1)
+                position_loss = (position_error**2).mean() / config.position_scale**2
+                rotation_loss = (rotation_error**2).mean()
+                sigma_nll = (
+                    position_error.detach() ** 2 / (2 * sigma_position**2)
+                    + sigma_position.log()
+                    + rotation_error.detach() ** 2 / (2 * sigma_rotation**2)
+                    + sigma_rotation.log()
+                ).mean()
+                loss = position_loss + rotation_loss + sigma_nll
+                optimizer.zero_grad()
+                loss.backward()
+                nn.utils.clip_grad_norm_(estimator.parameters(), config.max_grad_norm)
+                optimizer.step()
+                state, pose = state.detach(), pose.detach()
+
+                chunk_stats = {
+                    "estimator/loss": loss,
+                    "estimator/position_loss": position_loss,
+                    "estimator/rotation_loss": rotation_loss,
+                    "estimator/sigma_nll": sigma_nll,
+                    "estimator/position_error": position_error.mean(),
+                    "estimator/rotation_error": rotation_error.mean(),
+                    "estimator/sigma_position": sigma_position.mean(),
+                    "estimator/sigma_rotation": sigma_rotation.mean(),
+                }
+                for name, value in chunk_stats.items():
+                    stats[name].append(value.item())
+    return {name: float(np.mean(values)) for name, values in stats.items()}

@@ -1,0 +1,1168 @@
+"""Grasp quality metrics: Ferrari-Canny epsilon variants and the paper's torque-budget metric.
+
+All metrics work in the object frame O on contacts the caller supplies (no hand model here).
+A contact force f (applied by the finger to the object) maps to the wrench
+``[f; (p_O - center_O) x f / L]``; dividing the torque by a characteristic length L (for
+example the object's largest radius about its center) gives forces and torques one unit, so
+every quality below is a force in newtons (per unit normal force for the classic metrics).
+Friction cones are linearised with ``num_edges`` edges of unit normal component.
+
+* :func:`ferrari_canny_l1`: radius of the largest origin-centred ball inside the convex hull
+  of all cone-edge wrenches (total normal force at most 1), computed exactly with Qhull.
+* :func:`ferrari_canny_linf`: the same radius for the Minkowski sum over contacts of
+  ``conv{0, edge wrenches}`` (each contact up to unit normal force independently).
+* :func:`torque_budget_quality`: the paper's metric. Each finger pushes independently with
+  any force in its friction cone(s) whose joint torques ``J^T f`` stay within ``tau_max``;
+  the quality is the smallest external wrench that breaks the grasp, i.e. the radius of the
+  largest origin-centred ball inside ``W = sum_i G_i F_i``.
+
+The last two are the minimum over unit wrench directions d of a support function
+``h_W(d) = max_{w in W} d.w``. They are searched over a fixed, seeded set of directions on
+S^5 followed by a deterministic local refinement (:class:`DirectionSearch`). Every evaluated
+direction gives ``h_W(d) >= epsilon``, so the result is an upper bound on the exact value; the
+refinement fits the facet through the support points it finds and so usually lands on the
+exact value (``ferrari_canny_linf_exact`` checks that on small cases). Without refinement,
+2000 random directions on S^5 are about 0.4 rad apart, which leaves errors of tens of percent
+and reports many grasps that are not force closure as positive. A metric returns exactly 0.0
+when the cone-edge wrenches span fewer than six dimensions or the search finds a direction
+with ``h_W(d) <= 0`` (the origin is not strictly inside W).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import itertools
+import math
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.solvers import MathematicalProgram, SolutionResult, Solve
+from scipy.spatial import ConvexHull, QhullError
+
+# Relative tolerances for rounding in polytope membership and rank decisions (numerical
+# constants, not tunables).
+_FEASIBILITY_TOL = 1e-9
+_SINGULAR_TOL = 1e-10
+_UNIT_NORMAL_TOL = 1e-6
+
+
+@dataclasses.dataclass(frozen=True)
+class GraspContacts:
+    """Contacts of a grasp, expressed in the object frame O.
+
+    Arrays are copied, converted to float (int for ``finger_index``) and made read-only.
+
+    Attributes:
+        p_O: (n, 3) contact points in O [m].
+        n_O: (n, 3) unit inward surface normals in O: the direction a finger pushes.
+        finger_index: (n,) which finger each contact belongs to, in ``range(len(tau_max))``.
+        J: per contact, the (3, m_i) translational Jacobian of the contact point on the finger
+            with respect to that finger's m_i actuated joints, expressed in O, so the finger's
+            joint torques are ``sum_c J[c]^T f_c`` over its contacts.
+        tau_max: per finger, the (m_i,) joint torque limits [Nm], all positive.
+        t_O: optional (n, 3) tangent reference per contact; the first friction cone edge
+            leans towards it. None picks one from each normal (see ``friction_cone_edges``).
+            Give it (and transform it with the contacts) when exact frame invariance matters.
+    """
+
+    p_O: np.ndarray
+    n_O: np.ndarray
+    finger_index: np.ndarray
+    J: tuple[np.ndarray, ...]
+    tau_max: tuple[np.ndarray, ...]
+    t_O: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        p_O = _as_points("p_O", self.p_O)
+        n = p_O.shape[0]
+        n_O = _as_unit_rows("n_O", self.n_O, n)
+        finger_index = np.array(self.finger_index)
+        if finger_index.shape != (n,) or not np.issubdtype(finger_index.dtype, np.integer):
+            raise ValueError(
+                f"finger_index must be an integer array of shape ({n},); got dtype "
+                f"{finger_index.dtype} and shape {finger_index.shape}"
+            )
+        tau_max = tuple(np.array(t, dtype=float) for t in self.tau_max)
+        for i, tau in enumerate(tau_max):
+            if tau.ndim != 1 or tau.size == 0:
+                raise ValueError(f"tau_max[{i}] must be a non-empty 1-D array; got {tau.shape}")
+            bad = np.flatnonzero(~(np.isfinite(tau) & (tau > 0)))
+            if bad.size:
+                j = bad[0]
+                raise ValueError(
+                    f"tau_max[{i}][{j}] = {tau[j]}; joint torque limits must be positive and "
+                    "finite"
+                )
+        for c, i in enumerate(finger_index):
+            if not 0 <= i < len(tau_max):
+                raise ValueError(
+                    f"finger_index[{c}] = {i} is out of range; tau_max lists {len(tau_max)} "
+                    f"fingers (0..{len(tau_max) - 1})"
+                )
+        if len(self.J) != n:
+            raise ValueError(f"J must hold one Jacobian per contact ({n}); got {len(self.J)}")
+        J = tuple(np.array(Jc, dtype=float) for Jc in self.J)
+        for c, Jc in enumerate(J):
+            m = tau_max[finger_index[c]].size
+            if Jc.shape != (3, m):
+                raise ValueError(
+                    f"J[{c}] has shape {Jc.shape}; contact {c} is on finger {finger_index[c]}, "
+                    f"which has {m} joints (len(tau_max[{finger_index[c]}])), so (3, {m})"
+                )
+            if not np.all(np.isfinite(Jc)):
+                raise ValueError(f"J[{c}] has non-finite entries: {Jc.tolist()}")
+        t_O = None if self.t_O is None else _as_points("t_O", self.t_O, n)
+        for name, value in [("p_O", p_O), ("n_O", n_O), ("finger_index", finger_index)]:
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        for value in (*J, *tau_max, *([] if t_O is None else [t_O])):
+            value.setflags(write=False)
+        object.__setattr__(self, "J", J)
+        object.__setattr__(self, "tau_max", tau_max)
+        object.__setattr__(self, "t_O", t_O)
+
+    @property
+    def num_contacts(self) -> int:
+        """Number of contacts n."""
+        return self.p_O.shape[0]
+
+    @property
+    def num_fingers(self) -> int:
+        """Number of fingers (entries of ``tau_max``), with or without contacts."""
+        return len(self.tau_max)
+
+
+@dataclasses.dataclass(frozen=True)
+class DirectionSearch:
+    """How the minimum of a support function over unit wrench directions is searched."""
+
+    num_directions: int = 2000
+    """Seeded Gaussian directions on S^5 (the 12 +-axis directions are always added)."""
+    num_refine_rounds: int = 12
+    """Rounds of local pattern search with facet fitting; 0 keeps the coarse minimum."""
+    num_starts: int = 2
+    """Best coarse directions each refined independently (guards against local minima)."""
+    num_probes: int = 16
+    """Tangent probes per start and round."""
+    seed: int = 0
+    """Seed of the coarse directions and the probe patterns."""
+
+    def __post_init__(self) -> None:
+        for name in ("num_directions", "num_starts", "num_probes"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} = {getattr(self, name)}; it must be >= 1")
+        if self.num_refine_rounds < 0:
+            raise ValueError(f"num_refine_rounds = {self.num_refine_rounds}; it must be >= 0")
+        if self.num_starts > self.num_directions + 12:
+            raise ValueError(
+                f"num_starts = {self.num_starts} exceeds the {self.num_directions + 12} "
+                "coarse directions"
+            )
+
+    def directions(self) -> np.ndarray:
+        """The coarse set of unit directions, (num_directions + 12, 6)."""
+        return default_wrench_directions(self.num_directions, self.seed)
+
+
+@functools.lru_cache(maxsize=8)
+def default_wrench_directions(num_directions: int = 2000, seed: int = 0) -> np.ndarray:
+    """Deterministic, well-spread unit directions on S^5 for support-function searches.
+
+    Args:
+        num_directions: Number of seeded Gaussian directions (normalised).
+        seed: Seed of the numpy Generator that draws them.
+
+    Returns:
+        (num_directions + 12, 6) read-only array: the Gaussian directions followed by the
+        +-axis directions (pure forces and pure torques along each axis of O).
+    """
+    gaussian = np.random.default_rng(seed).standard_normal((num_directions, 6))
+    gaussian /= np.linalg.norm(gaussian, axis=1, keepdims=True)
+    directions = np.concatenate([gaussian, np.eye(6), -np.eye(6)])
+    directions.setflags(write=False)
+    return directions
+
+
+def friction_cone_edges(
+    n: np.ndarray, mu: float, num_edges: int = 8, t: np.ndarray | None = None
+) -> np.ndarray:
+    """Edges of linearised Coulomb friction cones, each with unit normal component.
+
+    Edge k of contact c is ``n_c + mu (cos(theta_k) t1_c + sin(theta_k) t2_c)`` with
+    ``theta_k = 2 pi k / num_edges``, ``t1_c`` the part of ``t_c`` orthogonal to ``n_c``
+    (normalised) and ``t2_c = n_c x t1_c``. The polygon is inscribed in the true cone.
+
+    Args:
+        n: (n, 3) unit inward normals.
+        mu: Coulomb friction coefficient, >= 0.
+        num_edges: Number of cone edges k, >= 3.
+        t: Optional (n, 3) tangent references. None uses ``a x n`` with a the coordinate axis
+            least aligned with n (deterministic, but it switches where two components of n
+            tie, so the polygon's orientation about n is not frame invariant).
+
+    Returns:
+        (n, k, 3) cone edges.
+    """
+    n = _as_unit_rows("n", n)
+    _check_mu(mu)
+    _check_num_edges(num_edges)
+    t1, t2 = _tangent_basis(n, t)
+    theta = 2.0 * np.pi * np.arange(num_edges) / num_edges
+    tangent = np.cos(theta)[None, :, None] * t1[:, None] + np.sin(theta)[None, :, None] * t2[:, None]
+    return n[:, None, :] + mu * tangent
+
+
+def grasp_matrix_rows(
+    p_O: np.ndarray, center_O: np.ndarray, characteristic_length: float
+) -> np.ndarray:
+    """Per-contact maps from a contact force to the scaled object wrench.
+
+    Args:
+        p_O: (n, 3) contact points in O [m].
+        center_O: (3,) point about which torques are taken (e.g. the object's center) [m].
+        characteristic_length: L [m] dividing the torque rows, > 0.
+
+    Returns:
+        (n, 6, 3) matrices ``G_c = [I; skew(p_c - center) / L]`` so ``w = G_c f``.
+    """
+    p_O = _as_points("p_O", p_O)
+    r = (p_O - _as_center(center_O)) / _check_length(characteristic_length)
+    G = np.zeros((p_O.shape[0], 6, 3))
+    G[:, :3, :] = np.eye(3)
+    G[:, 3, 1], G[:, 3, 2] = -r[:, 2], r[:, 1]
+    G[:, 4, 0], G[:, 4, 2] = r[:, 2], -r[:, 0]
+    G[:, 5, 0], G[:, 5, 1] = -r[:, 1], r[:, 0]
+    return G
+
+
+def ferrari_canny_l1(
+    p_O: np.ndarray,
+    n_O: np.ndarray,
+    mu: float,
+    characteristic_length: float,
+    center_O: np.ndarray,
+    num_edges: int = 8,
+    t_O: np.ndarray | None = None,
+) -> float:
+    """Classic Ferrari-Canny epsilon: inradius about the origin of conv(all edge wrenches).
+
+    This is the smallest wrench that breaks the grasp when the contacts' normal forces sum to
+    at most 1. Exact (Qhull facets of the 6-D hull).
+
+    Args:
+        p_O: (n, 3) contact points in O [m].
+        n_O: (n, 3) unit inward normals in O.
+        mu: Friction coefficient, >= 0.
+        characteristic_length: Torque scaling length L [m].
+        center_O: (3,) torque reference point in O [m].
+        num_edges: Friction cone edges per contact.
+        t_O: Optional (n, 3) tangent references (see ``friction_cone_edges``).
+
+    Returns:
+        Epsilon (per unit total normal force), or exactly 0.0 when the origin is not strictly
+        inside the hull (not force closure) or the hull is flat (rank-deficient wrenches).
+    """
+    W = _edge_wrenches(p_O, n_O, mu, characteristic_length, center_O, num_edges, t_O)
+    points = np.unique(W.reshape(-1, 6), axis=0)
+    if points.shape[0] < 7 or np.linalg.matrix_rank(points - points.mean(axis=0)) < 6:
+        return 0.0
+    try:
+        hull = ConvexHull(points)
+    except QhullError:  # Qhull's own verdict that the points are (nearly) flat.
+        return 0.0
+    # equations rows are [unit outward normal, offset] with normal.x + offset <= 0 inside.
+    distance = -hull.equations[:, -1].max()
+    scale = np.abs(points).max()
+    return float(distance) if distance > _FEASIBILITY_TOL * scale else 0.0
+
+
+def ferrari_canny_linf(
+    p_O: np.ndarray,
+    n_O: np.ndarray,
+    mu: float,
+    characteristic_length: float,
+    center_O: np.ndarray,
+    num_edges: int = 8,
+    t_O: np.ndarray | None = None,
+    search: DirectionSearch | None = None,
+) -> float:
+    """L-infinity Ferrari-Canny epsilon: every contact applies up to unit normal force.
+
+    The wrench set is the Minkowski sum over contacts of ``conv{0, edge wrenches}``, with
+    support function ``h(d) = sum_c max(0, max_k d.w_ck)``; the result is its minimum over the
+    unit directions visited by ``search`` (an upper bound on the exact epsilon, see the module
+    docstring and ``ferrari_canny_linf_exact``).
+
+    Args:
+        p_O: (n, 3) contact points in O [m].
+        n_O: (n, 3) unit inward normals in O.
+        mu: Friction coefficient, >= 0.
+        characteristic_length: Torque scaling length L [m].
+        center_O: (3,) torque reference point in O [m].
+        num_edges: Friction cone edges per contact.
+        t_O: Optional (n, 3) tangent references (see ``friction_cone_edges``).
+        search: Direction search settings; None uses ``DirectionSearch()``.
+
+    Returns:
+        Epsilon per unit normal force, or exactly 0.0 when not force closure.
+    """
+    W = _edge_wrenches(p_O, n_O, mu, characteristic_length, center_O, num_edges, t_O)
+    vertices = np.concatenate([np.zeros((W.shape[0], 1, 6)), W], axis=1)[None]
+    return float(_quality_from_vertices(vertices, None, W[None], search or DirectionSearch())[0])
+
+
+def ferrari_canny_linf_exact(
+    p_O: np.ndarray,
+    n_O: np.ndarray,
+    mu: float,
+    characteristic_length: float,
+    center_O: np.ndarray,
+    num_edges: int = 8,
+    t_O: np.ndarray | None = None,
+    max_candidates: int = 2_000_000,
+) -> float:
+    """Exact L-infinity epsilon by enumerating candidate facet normals (small cases only).
+
+    Every facet of a Minkowski sum in R^6 is orthogonal to five independent edges of the
+    summands, here ``conv{0, w_c1..w_ck}`` with edges ``w_ck`` and ``w_ck - w_c(k+1)``. The
+    minimum of ``h`` over the unit normals of all 5-subsets of edge directions is therefore
+    the exact epsilon; non-facet subsets only add values ``>= epsilon``. Cost grows as
+    C(2 n k, 5).
+
+    Args:
+        p_O: (n, 3) contact points in O [m].
+        n_O: (n, 3) unit inward normals in O.
+        mu: Friction coefficient, >= 0.
+        characteristic_length: Torque scaling length L [m].
+        center_O: (3,) torque reference point in O [m].
+        num_edges: Friction cone edges per contact.
+        t_O: Optional (n, 3) tangent references (see ``friction_cone_edges``).
+        max_candidates: Largest number of 5-subsets to enumerate.
+
+    Returns:
+        Exact epsilon per unit normal force, or exactly 0.0 when not force closure.
+
+    Raises:
+        ValueError: If the enumeration would exceed ``max_candidates``.
+    """
+    W = _edge_wrenches(p_O, n_O, mu, characteristic_length, center_O, num_edges, t_O)
+    if np.linalg.matrix_rank(W.reshape(-1, 6)) < 6:
+        return 0.0
+    edges = np.concatenate([W, W - np.roll(W, -1, axis=1)], axis=1).reshape(-1, 6)
+    edges = _unique_directions(edges)
+    num_candidates = math.comb(edges.shape[0], 5)
+    if num_candidates > max_candidates:
+        raise ValueError(
+            f"{edges.shape[0]} distinct edge directions give {num_candidates} candidate "
+            f"facets, more than max_candidates = {max_candidates}; use ferrari_canny_linf"
+        )
+    subsets = np.array(list(itertools.combinations(range(edges.shape[0]), 5)))
+    best = np.inf
+    for chunk in np.array_split(subsets, max(1, subsets.shape[0] // 20000)):
+        normals = _hyperplane_normals(edges[chunk])
+        normals = normals[np.linalg.norm(normals, axis=1) > 0.5]
+        d = np.concatenate([normals, -normals])
+        h = np.maximum(np.einsum("mx,ckx->mck", d, W).max(axis=2), 0.0).sum(axis=1)
+        best = min(best, h.min(initial=np.inf))
+    return float(best) if best > _FEASIBILITY_TOL * np.abs(W).max() else 0.0
+
+
+def torque_budget_support(
+    contacts: GraspContacts,
+    mu: float,
+    characteristic_length: float,
+    center_O: np.ndarray,
+    directions: np.ndarray,
+    num_edges: int = 8,
+) -> np.ndarray:
+    """Support function h_W(d) of the torque-budget wrench set, from polytope vertices.
+
+    Args:
+        contacts: The grasp.
+        mu: Friction coefficient, >= 0.
+        characteristic_length: Torque scaling length L [m].
+        center_O: (3,) torque reference point in O [m].
+        directions: (M, 6) wrench directions (need not be unit).
+        num_edges: Friction cone edges per contact.
+
+    Returns:
+        (M,) values ``sum_i max_{f in F_i} d.G_i f``; +inf where a finger's admissible force
+        set is unbounded along d (a force in its cone(s) that needs no joint torque).
+    """
+    vertices, rays, _ = _torque_budget_polytopes([contacts], mu, characteristic_length,
+                                                 center_O, num_edges)
+    return _support(vertices, rays, _as_directions(directions))[0]
+
+
+def torque_budget_support_lp(
+    contacts: GraspContacts,
+    mu: float,
+    characteristic_length: float,
+    center_O: np.ndarray,
+    directions: np.ndarray,
+    num_edges: int = 8,
+) -> np.ndarray:
+    """Reference support function h_W(d): one linear program per direction.
+
+    Forces are parameterised by non-negative cone-edge weights (a V-representation, unlike the
+    half-spaces of ``torque_budget_support``), the finger torque limits are linear
+    constraints, and Drake's ``Solve`` picks the LP solver.
+
+    Args:
+        contacts: The grasp.
+        mu: Friction coefficient, >= 0.
+        characteristic_length: Torque scaling length L [m].
+        center_O: (3,) torque reference point in O [m].
+        directions: (M, 6) wrench directions.
+        num_edges: Friction cone edges per contact.
+
+    Returns:
+        (M,) support values; +inf where the LP is unbounded.
+
+    Raises:
+        RuntimeError: If a solve fails for a reason other than unboundedness.
+    """
+    lp = _TorqueBudgetLp(contacts, mu, characteristic_length, center_O, num_edges)
+    return np.array([lp.support(d)[0] for d in _as_directions(directions)])
+
+
+def torque_budget_quality(
+    contacts: GraspContacts,
+    mu: float,
+    characteristic_length: float,
+    center_O: np.ndarray,
+    num_edges: int = 8,
+    search: DirectionSearch | None = None,
+) -> float:
+    """The paper's quality: smallest external wrench that breaks the grasp on a torque budget.
+
+    Each finger i pushes independently with contact forces in its friction cones whose joint
+    torques satisfy ``|sum_c J_c^T f_c| <= tau_max_i``; this gives a force polytope F_i whose
+    vertices are enumerated in closed form. The quality is the radius of the largest
+    origin-centred ball inside ``W = sum_i G_i F_i``, searched as the minimum of h_W over
+    unit directions (see the module docstring). It scales linearly with ``tau_max``.
+
+    Args:
+        contacts: The grasp.
+        mu: Friction coefficient, >= 0.
+        characteristic_length: Torque scaling length L [m].
+        center_O: (3,) torque reference point in O [m].
+        num_edges: Friction cone edges per contact.
+        search: Direction search settings; None uses ``DirectionSearch()``.
+
+    Returns:
+        Quality [N] (torques divided by L), or exactly 0.0 when not force closure.
+    """
+    return float(torque_budget_quality_batch([contacts], mu, characteristic_length, center_O,
+                                             num_edges, search)[0])
+
+
+def torque_budget_quality_batch(
+    contacts: Sequence[GraspContacts],
+    mu: float,
+    characteristic_length: float,
+    center_O: np.ndarray,
+    num_edges: int = 8,
+    search: DirectionSearch | None = None,
+) -> np.ndarray:
+    """``torque_budget_quality`` for B grasps sharing one contact structure, vectorised.
+
+    Args:
+        contacts: B grasps with equal ``finger_index`` and Jacobian shapes.
+        mu: Friction coefficient, >= 0.
+        characteristic_length: Torque scaling length L [m].
+        center_O: (3,) or (B, 3) torque reference point(s) in O [m].
+        num_edges: Friction cone edges per contact.
+        search: Direction search settings; None uses ``DirectionSearch()``.
+
+    Returns:
+        (B,) qualities [N].
+    """
+    vertices, rays, edge_wrenches = _torque_budget_polytopes(
+        contacts, mu, characteristic_length, center_O, num_edges
+    )
+    return _quality_from_vertices(vertices, rays, edge_wrenches, search or DirectionSearch())
+
+
+def torque_budget_quality_lp(
+    contacts: GraspContacts,
+    mu: float,
+    characteristic_length: float,
+    center_O: np.ndarray,
+    num_edges: int = 8,
+    search: DirectionSearch | None = None,
+) -> float:
+    """Reference ``torque_budget_quality``: same direction search, support values from LPs.
+
+    Slow (a few thousand LPs); meant for tests and spot checks.
+
+    Args:
+        contacts: The grasp.
+        mu: Friction coefficient, >= 0.
+        characteristic_length: Torque scaling length L [m].
+        center_O: (3,) torque reference point in O [m].
+        num_edges: Friction cone edges per contact.
+        search: Direction search settings; None uses ``DirectionSearch()``.
+
+    Returns:
+        Quality [N], or exactly 0.0 when not force closure.
+    """
+    lp = _TorqueBudgetLp(contacts, mu, characteristic_length, center_O, num_edges)
+
+    def support(directions: np.ndarray, points: bool) -> tuple[np.ndarray, np.ndarray]:
+        # Shared (M, 6) directions are those of the single grasp.
+        values = [lp.support(d) for d in directions.reshape(-1, 6)]
+        h = np.array([v[0] for v in values])[None]
+        return (h, np.array([v[1] for v in values])[None]) if points else h
+
+    return float(_search_quality(support, lp.edge_wrenches[None], search or DirectionSearch())[0])
+
+
+def perturb_contacts_rigidly(contacts: GraspContacts, X_perturb: RigidTransform) -> GraspContacts:
+    """Default perturbation for ``robust_quality``: move the contacts rigidly within O.
+
+    Points, normals, tangents and Jacobians are mapped by ``X_perturb`` (expressed in O), as
+    if the hand sat displaced by it relative to the object. The points then leave the object
+    surface; a planner that can recompute contacts should pass its own function instead.
+
+    Args:
+        contacts: Nominal contacts.
+        X_perturb: Rigid displacement of the hand relative to the object, in O.
+
+    Returns:
+        The displaced contacts.
+    """
+    R = X_perturb.rotation().matrix()
+    return GraspContacts(
+        p_O=contacts.p_O @ R.T + X_perturb.translation(),
+        n_O=contacts.n_O @ R.T,
+        finger_index=contacts.finger_index,
+        J=tuple(R @ Jc for Jc in contacts.J),
+        tau_max=contacts.tau_max,
+        t_O=None if contacts.t_O is None else contacts.t_O @ R.T,
+    )
+
+
+def robust_quality(
+    contacts: GraspContacts | Callable[[RigidTransform], GraspContacts],
+    mu: float,
+    characteristic_length: float,
+    center_O: np.ndarray,
+    *,
+    sigma_position: float,
+    sigma_rotation: float,
+    num_samples: int = 32,
+    quantile: float = 0.1,
+    rng: np.random.Generator,
+    num_edges: int = 8,
+    search: DirectionSearch | None = None,
+) -> float:
+    """Torque-budget quality under sampled hand-object pose errors, as a low quantile.
+
+    Perturbations ``X_perturb`` have a translation drawn from N(0, sigma_position^2 I) and a
+    rotation vector drawn from N(0, sigma_rotation^2 I), both in O. The default quantile 0.1
+    is the quality that 90 % of the perturbed grasps reach: a robust score that, unlike the
+    minimum, does not hinge on one unlucky sample.
+
+    Args:
+        contacts: Nominal contacts, displaced by ``perturb_contacts_rigidly``; or a function
+            mapping ``X_perturb`` to the contacts the perturbed grasp would have (e.g. the
+            planner recomputing contacts with the object surface).
+        mu: Friction coefficient, >= 0.
+        characteristic_length: Torque scaling length L [m].
+        center_O: (3,) torque reference point in O [m].
+        sigma_position: Standard deviation of the translation per axis [m], >= 0.
+        sigma_rotation: Standard deviation of the rotation vector per axis [rad], >= 0.
+        num_samples: Number of sampled perturbations N, >= 1.
+        quantile: Reported quantile of the N qualities, in [0, 1] (linear interpolation).
+        rng: Source of the perturbations.
+        num_edges: Friction cone edges per contact.
+        search: Direction search settings; None uses ``DirectionSearch()``.
+
+    Returns:
+        The ``quantile`` of the perturbed qualities [N].
+    """
+    for name, value in [("sigma_position", sigma_position), ("sigma_rotation", sigma_rotation)]:
+        if not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} = {value}; it must be finite and >= 0")
+    if num_samples < 1:
+        raise ValueError(f"num_samples = {num_samples}; it must be >= 1")
+    if not 0.0 <= quantile <= 1.0:
+        raise ValueError(f"quantile = {quantile}; it must lie in [0, 1]")
+    if isinstance(contacts, GraspContacts):
+        nominal = contacts
+
+        def contacts_fn(X_perturb: RigidTransform) -> GraspContacts:
+            return perturb_contacts_rigidly(nominal, X_perturb)
+    else:
+        contacts_fn = contacts
+    samples = []
+    for _ in range(num_samples):
+        rotation_vector = sigma_rotation * rng.standard_normal(3)
+        angle = np.linalg.norm(rotation_vector)
+        axis = rotation_vector / angle if angle > 0 else np.array([0.0, 0.0, 1.0])
+        R = RotationMatrix(AngleAxis(angle, axis))
+        samples.append(contacts_fn(RigidTransform(R, sigma_position * rng.standard_normal(3))))
+    args = (mu, characteristic_length, center_O, num_edges, search)
+    if all(_same_structure(samples[0], s) for s in samples):
+        qualities = torque_budget_quality_batch(samples, *args)
+    else:
+        qualities = np.array([torque_budget_quality(s, *args) for s in samples])
+    return float(np.quantile(qualities, quantile))
+
+
+def measure_quality_throughput(num_grasps: int = 2000, seed: int = 0) -> float:
+    """Times ``torque_budget_quality_batch`` on random four-finger fingertip grasps.
+
+    The grasps put one contact per finger on a sphere of radius 4 cm with normals tilted up to
+    about 20 degrees from the radial direction, Jacobians with 3 joints and entries of a few
+    centimetres, 1 Nm torque limits and mu = 0.5; about half are force closure.
+
+    Args:
+        num_grasps: Number of grasps B evaluated in one batch.
+        seed: Seed of the random grasps.
+
+    Returns:
+        Quality evaluations per second (wall clock, contact construction excluded).
+    """
+    rng = np.random.default_rng(seed)
+    radius = 0.04
+    grasps = []
+    for _ in range(num_grasps):
+        u = rng.standard_normal((4, 3))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        n = -u + 0.35 * rng.standard_normal((4, 3))
+        grasps.append(
+            GraspContacts(
+                p_O=radius * u,
+                n_O=n / np.linalg.norm(n, axis=1, keepdims=True),
+                finger_index=np.arange(4),
+                J=tuple(0.05 * rng.standard_normal((4, 3, 3))),
+                tau_max=tuple(np.ones((4, 3))),
+            )
+        )
+    start = time.perf_counter()
+    torque_budget_quality_batch(grasps, 0.5, radius, np.zeros(3))
+    return num_grasps / (time.perf_counter() - start)
+
+
+# ----------------------------------------------------------------------------------------------
+# Validation helpers.
+
+
+def _as_points(name: str, value: np.ndarray, num_rows: int | None = None) -> np.ndarray:
+    array = np.array(value, dtype=float)
+    if array.ndim != 2 or array.shape[1] != 3 or (num_rows is not None
+                                                   and array.shape[0] != num_rows):
+        expected = f"({'n' if num_rows is None else num_rows}, 3)"
+        raise ValueError(f"{name} must have shape {expected}; got {array.shape}")
+    bad = np.flatnonzero(~np.all(np.isfinite(array), axis=1))
+    if bad.size:
+        raise ValueError(f"{name} row {bad[0]} is not finite: {array[bad[0]].tolist()}")
+    return array
+
+
+def _as_unit_rows(name: str, value: np.ndarray, num_rows: int | None = None) -> np.ndarray:
+    array = _as_points(name, value, num_rows)
+    norms = np.linalg.norm(array, axis=1)
+    bad = np.flatnonzero(np.abs(norms - 1.0) > _UNIT_NORMAL_TOL)
+    if bad.size:
+        raise ValueError(
+            f"{name} row {bad[0]} has norm {norms[bad[0]]}; normals must be unit (within "
+            f"{_UNIT_NORMAL_TOL})"
+        )
+    return array / norms[:, None]
+
+
+def _as_center(center_O: np.ndarray) -> np.ndarray:
+    center = np.array(center_O, dtype=float)
+    if center.shape != (3,) or not np.all(np.isfinite(center)):
+        raise ValueError(f"center_O must be a finite (3,) point; got {center.tolist()}")
+    return center
+
+
+def _as_directions(directions: np.ndarray) -> np.ndarray:
+    array = np.array(directions, dtype=float)
+    if array.ndim != 2 or array.shape[1] != 6 or not np.all(np.isfinite(array)):
+        raise ValueError(f"directions must be a finite (M, 6) array; got shape {array.shape}")
+    return array
+
+
+def _check_mu(mu: float) -> float:
+    if not (np.isfinite(mu) and mu >= 0):
+        raise ValueError(f"mu = {mu}; the friction coefficient must be finite and >= 0")
+    return float(mu)
+
+
+def _check_num_edges(num_edges: int) -> int:
+    if int(num_edges) != num_edges or num_edges < 3:
+        raise ValueError(f"num_edges = {num_edges}; the linearised cone needs >= 3 edges")
+    return int(num_edges)
+
+
+def _check_length(characteristic_length: float) -> float:
+    if not (np.isfinite(characteristic_length) and characteristic_length > 0):
+        raise ValueError(
+            f"characteristic_length = {characteristic_length}; it must be finite and > 0"
+        )
+    return float(characteristic_length)
+
+
+def _same_structure(a: GraspContacts, b: GraspContacts) -> bool:
+    return (
+        a.num_contacts == b.num_contacts
+        and np.array_equal(a.finger_index, b.finger_index)
+        and [t.size for t in a.tau_max] == [t.size for t in b.tau_max]
+        and (a.t_O is None) == (b.t_O is None)
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# Geometry.
+
+
+def _tangent_basis(n: np.ndarray, t: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormal tangents (t1, t2) with t2 = n x t1, from references t or from n alone."""
+    if t is None:
+        axis = np.eye(3)[np.argmin(np.abs(n), axis=1)]
+        t1 = np.cross(axis, n)
+    else:
+        t = _as_points("t_O", t, n.shape[0])
+        t1 = t - np.sum(t * n, axis=1, keepdims=True) * n
+        norms = np.linalg.norm(t1, axis=1)
+        bad = np.flatnonzero(norms < _UNIT_NORMAL_TOL * np.linalg.norm(t, axis=1) + 1e-300)
+        if bad.size:
+            raise ValueError(f"t_O row {bad[0]} = {t[bad[0]].tolist()} is parallel to its normal")
+    t1 = t1 / np.linalg.norm(t1, axis=1, keepdims=True)
+    return t1, np.cross(n, t1)
+
+
+def _cone_halfspaces(n: np.ndarray, mu: float, num_edges: int, t: np.ndarray | None) -> np.ndarray:
+    """(n, k + 1, 3) rows a with a.f <= 0 exactly for f in the linearised cone.
+
+    Facet k joins edges k and k + 1: its outward tangent normal m_k at angle
+    theta_k + pi / k satisfies m_k.f <= mu cos(pi / k) n.f. The last row, -n, keeps the cone
+    on the pushing side also when mu = 0 (where the facets only force f onto n).
+    """
+    t1, t2 = _tangent_basis(n, t)
+    theta = 2.0 * np.pi * (np.arange(num_edges) + 0.5) / num_edges
+    m = np.cos(theta)[None, :, None] * t1[:, None] + np.sin(theta)[None, :, None] * t2[:, None]
+    facets = m - mu * np.cos(np.pi / num_edges) * n[:, None, :]
+    return np.concatenate([facets, -n[:, None, :]], axis=1)
+
+
+def _edge_wrenches(
+    p_O: np.ndarray,
+    n_O: np.ndarray,
+    mu: float,
+    characteristic_length: float,
+    center_O: np.ndarray,
+    num_edges: int,
+    t_O: np.ndarray | None,
+) -> np.ndarray:
+    """(n, k, 6) wrenches of the unit-normal-force cone edges."""
+    p_O = _as_points("p_O", p_O)
+    edges = friction_cone_edges(_as_unit_rows("n_O", n_O, p_O.shape[0]), mu, num_edges, t_O)
+    G = grasp_matrix_rows(p_O, center_O, characteristic_length)
+    return np.einsum("cwx,ckx->ckw", G, edges)
+
+
+def _unique_directions(vectors: np.ndarray) -> np.ndarray:
+    """Drops zero vectors and duplicates up to sign, returning unit directions."""
+    norms = np.linalg.norm(vectors, axis=1)
+    units = vectors[norms > _FEASIBILITY_TOL * norms.max()]
+    units = units / np.linalg.norm(units, axis=1, keepdims=True)
+    # Orient each direction so its first clearly non-zero component is positive.
+    first = np.argmax(np.abs(units) > 1e-9, axis=1)
+    units *= np.sign(units[np.arange(units.shape[0]), first])[:, None]
+    _, keep = np.unique(np.round(units, 9), axis=0, return_index=True)
+    return units[np.sort(keep)]
+
+
+def _hyperplane_normals(edges: np.ndarray) -> np.ndarray:
+    """(C, 6) unit normals of the hyperplanes spanned by (C, 5, 6) edge sets (0 if not 5-D)."""
+    # Generalised cross product: component j is the signed minor without column j.
+    minors = np.stack(
+        [(-1) ** j * np.linalg.det(np.delete(edges, j, axis=2)) for j in range(6)], axis=1
+    )
+    norms = np.linalg.norm(minors, axis=1, keepdims=True)
+    scale = np.prod(np.linalg.norm(edges, axis=2), axis=1, keepdims=True)
+    return np.where(norms > _SINGULAR_TOL * scale, minors / np.maximum(norms, 1e-300), 0.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# Torque-budget force polytopes.
+
+
+@functools.lru_cache(maxsize=32)
+def _finger_face_tables(num_contacts: int, num_edges: int, num_joints: int) -> dict:
+    """Index tables enumerating candidate vertices and rays of one finger's force polytope.
+
+    A finger's forces live in R^{3c}; generator column ``c (k + 3) + j`` is cone edge j of
+    contact c for j < k and the object axis j - k otherwise. Each contact sits on a face of its
+    cone (apex, edge ray, facet between adjacent edges, interior), spanned by 0..3 generators.
+    A vertex makes as many torque rows tight as the chosen faces have dimensions D (<= m);
+    a ray needs a face combination whose torque map has a one-dimensional null space (D <=
+    m + 1).
+
+    Returns:
+        dict with, per D, "cols" (N_D, D) generator columns, "rows" (R_D, D) joint rows and
+        "signs" (2^D, D), plus "contact_of_col" mapping columns to contacts.
+    """
+    k = num_edges
+    per_contact = [()] + [(j,) for j in range(k)] + [(j, (j + 1) % k) for j in range(k)]
+    per_contact.append((k, k + 1, k + 2))
+    combos: dict[int, list[list[int]]] = {}
+    for faces in itertools.product(per_contact, repeat=num_contacts):
+        cols = [c * (k + 3) + j for c, face in enumerate(faces) for j in face]
+        if 1 <= len(cols) <= num_joints + 1:
+            combos.setdefault(len(cols), []).append(cols)
+    tables = {"contact_of_col": np.repeat(np.arange(num_contacts), k + 3)}
+    for D, cols in combos.items():
+        tables[D] = {"cols": np.array(cols)}
+        if D <= num_joints:
+            tables[D]["rows"] = np.array(list(itertools.combinations(range(num_joints), D)))
+            tables[D]["signs"] = np.array(list(itertools.product((-1.0, 1.0), repeat=D)))
+    return tables
+
+
+def _torque_budget_polytopes(
+    contacts: Sequence[GraspContacts],
+    mu: float,
+    characteristic_length: float,
+    center_O: np.ndarray,
+    num_edges: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vertices and rays of every finger's wrench polytope G_i F_i for a batch of grasps.
+
+    Returns:
+        vertices (B, F, K, 6) (zero-padded; the origin is always included), rays (B, R, 6)
+        unit recession directions (zero-padded, R may be 0) and edge wrenches (B, n, k, 6).
+    """
+    if len(contacts) == 0:
+        raise ValueError("contacts is empty; give at least one grasp")
+    first = contacts[0]
+    for b, grasp in enumerate(contacts):
+        if not _same_structure(first, grasp):
+            raise ValueError(
+                f"contacts[{b}] has finger_index {grasp.finger_index.tolist()} and joint counts "
+                f"{[t.size for t in grasp.tau_max]}, but contacts[0] has "
+                f"{first.finger_index.tolist()} and {[t.size for t in first.tau_max]}; a batch "
+                "must share its contact structure"
+            )
+    mu = _check_mu(mu)
+    k = _check_num_edges(num_edges)
+    L = _check_length(characteristic_length)
+    B, n = len(contacts), first.num_contacts
+    centers = np.broadcast_to(np.array(center_O, dtype=float), (B, 3))
+    p = np.stack([g.p_O for g in contacts])
+    normals = np.stack([g.n_O for g in contacts]).reshape(B * n, 3)
+    t = None if first.t_O is None else np.stack([g.t_O for g in contacts]).reshape(B * n, 3)
+    edges = friction_cone_edges(normals, mu, k, t).reshape(B, n, k, 3)
+    halfspaces = _cone_halfspaces(normals, mu, k, t).reshape(B, n, k + 1, 3)
+    G = np.stack([grasp_matrix_rows(p[b], centers[b], L) for b in range(B)])  # (B, n, 6, 3)
+    edge_wrenches = np.einsum("bcwx,bckx->bckw", G, edges)
+    # Generators per contact: k cone edges, then the object axes (basis of the cone interior).
+    generators = np.concatenate([edges, np.broadcast_to(np.eye(3), (B, n, 3, 3))], axis=2)
+
+    vertices, rays = [], []
+    for finger in range(first.num_fingers):
+        idx = np.flatnonzero(first.finger_index == finger)
+        if idx.size == 0:
+            continue
+        J = np.stack([[g.J[c] for c in idx] for g in contacts])  # (B, c, 3, m)
+        tau = np.stack([g.tau_max[finger] for g in contacts])  # (B, m)
+        finger_vertices, finger_rays = _finger_polytope(
+            generators[:, idx], halfspaces[:, idx], J, tau, G[:, idx], k
+        )
+        vertices.append(finger_vertices)
+        rays.append(finger_rays)
+    K = max(v.shape[1] for v in vertices)
+    vertices = np.stack([np.pad(v, ((0, 0), (0, K - v.shape[1]), (0, 0))) for v in vertices], 1)
+    return vertices, np.concatenate(rays, axis=1), edge_wrenches
+
+
+def _finger_polytope(
+    generators: np.ndarray,
+    halfspaces: np.ndarray,
+    J: np.ndarray,
+    tau: np.ndarray,
+    G: np.ndarray,
+    num_edges: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Wrench-space vertices (B, K, 6) and unit rays (B, R, 6) of one finger's G F.
+
+    Args:
+        generators: (B, c, k + 3, 3) cone edges and object axes per contact.
+        halfspaces: (B, c, k + 1, 3) cone half-spaces a.f <= 0 per contact.
+        J: (B, c, 3, m) contact Jacobians.
+        tau: (B, m) torque limits.
+        G: (B, c, 6, 3) grasp-matrix rows.
+        num_edges: k.
+    """
+    B, c, _, m = J.shape
+    tables = _finger_face_tables(c, num_edges, m)
+    contact_of_col = tables["contact_of_col"]
+    gen = generators.reshape(B, -1, 3)  # (B, C, 3)
+    # Torque of unit weight on each generator: A[b, j, col] = (J_c^T g_col)_j.
+    A = np.einsum("bcxj,bcgx->bjcg", J, generators).reshape(B, m, -1)
+    torque_scale = np.linalg.norm(A, axis=(1, 2)) + 1e-300
+
+    def forces_from_weights(beta: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """(..., c, 3) contact forces for generator weights beta (B, ..., N, D) on cols."""
+        owner = contact_of_col[cols][..., None] == np.arange(c)  # (N, D, c)
+        sel = gen[:, cols]  # (B, N, D, 3)
+        return np.einsum("b...nd,bndx,ndq->b...nqx", beta, sel, owner.astype(float))
+
+    def feasible(f: np.ndarray) -> np.ndarray:
+        """Cone membership of (B, ..., c, 3) forces."""
+        size = np.linalg.norm(f, axis=-1)
+        slack = np.einsum("bcax,b...cx->b...ca", halfspaces, f)
+        return np.all(slack <= _FEASIBILITY_TOL * size[..., None], axis=(-1, -2))
+
+    def wrench(f: np.ndarray) -> np.ndarray:
+        return np.einsum("bcwx,b...cx->b...w", G, f)
+
+    vertex_list, ray_list = [], []
+    for D in range(1, m + 2):
+        if D not in tables:
+            continue
+        cols = tables[D]["cols"]
+        if D <= m:
+            rows, signs = tables[D]["rows"], tables[D]["signs"]
+            M = A[:, rows[:, None, :, None], cols[None, :, None, :]]  # (B, R, N, D, D)
+            hadamard = np.prod(np.linalg.norm(M, axis=-1), axis=-1)
+            singular = np.abs(np.linalg.det(M)) <= _SINGULAR_TOL * hadamard
+            M_inv = np.linalg.inv(np.where(singular[..., None, None], np.eye(D), M))
+            rhs = signs[None, None] * tau[:, rows][:, :, None, :]  # (B, R, S, D)
+            beta = np.einsum("brnij,brsj->brsni", M_inv, rhs)  # (B, R, S, N, D)
+            f = forces_from_weights(beta, cols)  # (B, R, S, N, c, 3)
+            torque = np.einsum("bcxj,brsncx->brsnj", J, f)
+            ok = (
+                ~singular[:, :, None, :]
+                & feasible(f)
+                & np.all(np.abs(torque) <= tau[:, None, None, None] * (1 + _FEASIBILITY_TOL),
+                         axis=-1)
+            )
+            vertex_list.append((wrench(f).reshape(B, -1, 6), ok.reshape(B, -1)))
+        # Rays: weights in the one-dimensional null space of the face's torque map.
+        Mr = np.moveaxis(A[:, :, cols], 1, 2)  # (B, N, m, D)
+        _, sigma, Vt = np.linalg.svd(Mr, full_matrices=True)
+        rank = np.sum(sigma > _SINGULAR_TOL * torque_scale[:, None, None], axis=-1)
+        r = forces_from_weights(Vt[:, :, -1, :], cols)  # (B, N, c, 3)
+        forward, backward = feasible(r), feasible(-r)
+        r = np.where(backward[..., None, None] & ~forward[..., None, None], -r, r)
+        rw = wrench(r)
+        rw_norm = np.linalg.norm(rw, axis=-1)
+        ok = (D - rank == 1) & (forward | backward) & (rw_norm > _SINGULAR_TOL)
+        ray_list.append((rw / np.maximum(rw_norm, 1e-300)[..., None], ok))
+    vertices = _compact(
+        [(np.zeros((B, 1, 6)), np.ones((B, 1), dtype=bool))] + vertex_list, minimum=1
+    )
+    return vertices, _compact(ray_list, minimum=0)
+
+
+def _compact(pieces: list[tuple[np.ndarray, np.ndarray]], minimum: int) -> np.ndarray:
+    """Concatenates (B, N_p, 6) candidates and keeps the valid ones, zero-padded per row."""
+    values = np.concatenate([v for v, _ in pieces], axis=1)
+    valid = np.concatenate([ok for _, ok in pieces], axis=1)
+    count = max(minimum, int(valid.sum(axis=1).max(initial=0)))
+    order = np.argsort(~valid, axis=1, kind="stable")[:, :count]
+    kept = np.take_along_axis(values, order[..., None], axis=1)
+    return np.where(np.take_along_axis(valid, order, axis=1)[..., None], kept, 0.0)
+
+
+class _TorqueBudgetLp:
+    """One MathematicalProgram per grasp whose cost is re-aimed for every direction."""
+
+    def __init__(
+        self,
+        contacts: GraspContacts,
+        mu: float,
+        characteristic_length: float,
+        center_O: np.ndarray,
+        num_edges: int,
+    ) -> None:
+        edges = friction_cone_edges(contacts.n_O, mu, num_edges, contacts.t_O)
+        G = grasp_matrix_rows(contacts.p_O, center_O, characteristic_length)
+        self.edge_wrenches = np.einsum("cwx,ckx->ckw", G, edges)
+        self._prog = MathematicalProgram()
+        alpha = self._prog.NewContinuousVariables(contacts.num_contacts, num_edges, "alpha")
+        self._alpha = alpha.reshape(-1)
+        self._prog.AddBoundingBoxConstraint(0.0, np.inf, self._alpha)
+        for finger, tau in enumerate(contacts.tau_max):
+            idx = np.flatnonzero(contacts.finger_index == finger)
+            if idx.size == 0:
+                continue
+            A = np.hstack([contacts.J[c].T @ edges[c].T for c in idx])  # (m, |idx| k)
+            self._prog.AddLinearConstraint(A, -tau, tau, alpha[idx].reshape(-1))
+        # Wrench of the edge weights: w = E alpha with E (6, n k).
+        self._E = self.edge_wrenches.reshape(-1, 6).T
+        self._cost = self._prog.AddLinearCost(np.zeros(self._alpha.size), 0.0, self._alpha)
+
+    def support(self, d: np.ndarray) -> tuple[float, np.ndarray]:
+        """Maximum of d.w over the wrench set, and the maximising wrench (nan if unbounded)."""
+        self._cost.evaluator().UpdateCoefficients(-(self._E.T @ d), 0.0)
+        result = Solve(self._prog)
+        if result.is_success():
+            return -result.get_optimal_cost(), self._E @ result.GetSolution(self._alpha)
+        if result.get_solution_result() in (
+            SolutionResult.kUnbounded,
+            SolutionResult.kInfeasibleOrUnbounded,
+            SolutionResult.kDualInfeasible,
+        ):
+            return np.inf, np.full(6, np.nan)
+        raise RuntimeError(
+            f"{result.get_solver_id().name()} failed on the support LP for direction "
+            f"{d.tolist()}: {result.get_solution_result()}"
+        )
+
+
+# ----------------------------------------------------------------------------------------------
+# Support functions and their minimum over unit directions.
+
+
+def _support(
+    vertices: np.ndarray, rays: np.ndarray | None, directions: np.ndarray, points: bool = False
+) -> tuple[np.ndarray, np.ndarray] | np.ndarray:
+    """Support function of a Minkowski sum of polytopes (plus recession rays).
+
+    Args:
+        vertices: (B, F, K, 6) vertices of each summand (the origin among them).
+        rays: (B, R, 6) unit rays of the sum, or None.
+        directions: (M, 6) shared or (B, M, 6) per-grasp directions.
+        points: Also return the maximising points.
+
+    Returns:
+        h (B, M), +inf along directions with a positive ray component; with ``points``, also
+        the support points (B, M, 6) (nan where h is infinite).
+    """
+    if directions.ndim == 2:
+        products = np.matmul(directions, np.swapaxes(vertices, -1, -2))  # (B, F, M, K)
+    else:
+        products = np.matmul(directions[:, None], np.swapaxes(vertices, -1, -2))
+    if points:
+        best = products.argmax(axis=-1)  # (B, F, M)
+        h = np.take_along_axis(products, best[..., None], axis=-1)[..., 0].sum(axis=1)
+    else:
+        h = products.max(axis=-1).sum(axis=1)
+    if rays is not None and rays.shape[1] > 0:
+        if directions.ndim == 2:
+            ray_products = rays @ directions.T
+        else:
+            ray_products = np.einsum("brx,bmx->brm", rays, directions)
+        unbounded = np.any(ray_products > _FEASIBILITY_TOL, axis=1)
+        h = np.where(unbounded, np.inf, h)
+    else:
+        unbounded = np.zeros(h.shape, dtype=bool)
+    if not points:
+        return h
+    support = np.take_along_axis(vertices, best[..., None], axis=2).sum(axis=1)  # (B, M, 6)
+    return h, np.where(unbounded[..., None], np.nan, support)
+
+
+def _quality_from_vertices(
+    vertices: np.ndarray,
+    rays: np.ndarray | None,
+    edge_wrenches: np.ndarray,
+    search: DirectionSearch,
+) -> np.ndarray:
+    """Quality of B grasps from their summand vertices, in memory-bounded chunks."""
+    B, F, K, _ = vertices.shape
+    chunk = max(1, int(4e6 // (F * K * (search.num_directions + 12))))
+    out = []
+    for start in range(0, B, chunk):
+        part = slice(start, start + chunk)
+        v, r = vertices[part], None if rays is None else rays[part]
+
+        def support(d: np.ndarray, points: bool, v=v, r=r) -> tuple[np.ndarray, np.ndarray]:
+            return _support(v, r, d, points)
+
+        out.append(_search_quality(support, edge_wrenches[part], search))
+    return np.concatenate(out)
+
+
+def _search_quality(
+    support: Callable[[np.ndarray, bool], np.ndarray | tuple[np.ndarray, np.ndarray]],
+    edge_wrenches: np.ndarray,
+    search: DirectionSearch,
+) -> np.ndarray:
+    """Minimum of a support function over unit directions, 0 where not force closure.
+
+    Coarse: the fixed directions. Refinement, per start and round: probe ``num_probes``
+    directions at angle ``radius`` around the current best (fixed seeded pattern), and fit the
+    hyperplane through the probes' support points: when they are vertices of one facet of W,
+    the part of the current direction orthogonal to their span is that facet's normal, whose
+    support value is the exact epsilon. The radius halves after a round without progress.
+
+    Args:
+        support: Maps (B, M, 6) or shared (M, 6) unit directions and a flag to h (B, M), and
+            with the flag also to the support points (B, M, 6).
+        edge_wrenches: (B, n, k, 6) cone-edge wrenches, for the rank test.
+        search: Search settings.
+
+    Returns:
+        (B,) qualities.
+    """
+    coarse = search.directions()
+    h = support(coarse, False)
+    B = h.shape[0]
+    starts = np.argsort(h, axis=1)[:, : search.num_starts]  # (B, S)
+    d = coarse[starts]  # (B, S, 6)
+    best = np.take_along_axis(h, starts, axis=1)
+    # Spacing of M random points on S^5 (area pi^3): about (pi^3 / M)^(1/5) rad.
+    radius = np.full(best.shape, (np.pi**3 / coarse.shape[0]) ** 0.2)
+    # A stream of its own: probes equal to coarse directions would have no tangent part.
+    patterns = np.random.default_rng([search.seed, 1]).standard_normal(
+        (search.num_refine_rounds, search.num_probes, 6)
+    )
+    S, P = search.num_starts, search.num_probes
+    for pattern in patterns:
+        tangent = pattern[None, None] - np.einsum("bsx,px->bsp", d, pattern)[..., None] * d[
+            :, :, None
+        ]
+        tangent /= np.linalg.norm(tangent, axis=-1, keepdims=True)
+        probes = d[:, :, None] + radius[..., None, None] * tangent
+        probes /= np.linalg.norm(probes, axis=-1, keepdims=True)  # (B, S, P, 6)
+        h_probe, s_probe = support(probes.reshape(B, S * P, 6), True)
+        fitted = _facet_normal(d, s_probe.reshape(B, S, P, 6))
+        h_fit = support(fitted, False)
+        candidates = np.concatenate([probes, fitted[:, :, None]], axis=2)
+        h_all = np.concatenate([h_probe.reshape(B, S, P), h_fit[..., None]], axis=2)
+        pick = h_all.argmin(axis=2)
+        h_pick = np.take_along_axis(h_all, pick[..., None], axis=2)[..., 0]
+        improved = h_pick < best
+        d = np.where(improved[..., None],
+                     np.take_along_axis(candidates, pick[..., None, None], axis=2)[:, :, 0], d)
+        best = np.minimum(best, h_pick)
+        radius = np.where(improved, radius, 0.5 * radius)
+    epsilon = best.min(axis=1)
+    flat = edge_wrenches.reshape(B, -1, 6)
+    full_rank = np.linalg.matrix_rank(flat) == 6
+    scale = np.abs(flat).max(axis=(1, 2))
+    return np.where(full_rank & (epsilon > _FEASIBILITY_TOL * scale), epsilon, 0.0)
+
+
+def _facet_normal(d: np.ndarray, support_points: np.ndarray) -> np.ndarray:
+    """Unit directions (B, S, 6) orthogonal to the affine span of support points near d.
+
+    Projects d onto the orthogonal complement of the span of the (finite) support points; if
+    they span all of R^6, takes the direction of least spread, oriented along d.
+    """
+    finite = np.all(np.isfinite(support_points), axis=-1)  # (B, S, P)
+    weights = finite.astype(float)[..., None]
+    points = np.where(finite[..., None], support_points, 0.0)
+    mean = (weights * points).sum(axis=2) / np.maximum(weights.sum(axis=2), 1.0)
+    X = weights * (points - mean[:, :, None])
+    eigenvalues, eigenvectors = np.linalg.eigh(np.einsum("bspx,bspy->bsxy", X, X))
+    flat = eigenvalues <= _SINGULAR_TOL * np.maximum(eigenvalues[..., -1:], 1e-300)
+    null = eigenvectors * flat[..., None, :]
+    projected = np.einsum("bsxe,bsye,bsy->bsx", null, null, d)
+    norm = np.linalg.norm(projected, axis=-1, keepdims=True)
+    least = eigenvectors[..., 0]
+    least = least * np.where(np.sum(least * d, axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    return np.where(norm > 1e-6, projected / np.maximum(norm, 1e-300), least)

@@ -1,0 +1,26 @@
+"""Every command gets a tiny smoke run."""
+
+import json
+
+from drake_dex.cli import main
+
+
+def test_demo_writes_replay_plot_csv_and_summary(tmp_path):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--overrides", "duration: 0.3", "--json", str(tmp_path / "s.json")]) == 0
+    for name in ("replay.html", "contact_forces.png", "contact_forces.csv", "summary.json"):
+        assert (out / name).stat().st_size > 0, name
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["fingers_in_contact"] == 4
+
+
+def test_bench_sim_writes_figures(tmp_path):
+    path = tmp_path / "bench.json"
+    assert main(["bench", "sim", "--duration", "0.2", "--json", str(path)]) == 0
+    figures = json.loads(path.read_text())
+    assert figures["realtime_factor"] > 0 and figures["time_step"] == 0.01
+
+
+def test_bad_scenario_is_reported_not_crashed(tmp_path, capsys):
+    assert main(["demo", "--scenario", str(tmp_path / "nope.yaml"), "--out", str(tmp_path)]) == 2
+    assert "nope.yaml" in capsys.readouterr().err
