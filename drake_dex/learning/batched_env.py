@@ -406,7 +406,8 @@ class SubprocessBatchedEnv:
                 continue
             if status == "error":
                 errors.append(f"worker {worker_index} raised:\n{payload}")
-            results.append(payload)
+            else:
+                results.append(payload)
         if errors:
             raise WorkerError("\n".join(errors))
         return results

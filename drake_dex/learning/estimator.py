@@ -9,7 +9,7 @@ section 4) updates the estimated object pose in the hand frame H once per policy
     p'      = p + out[latent : latent + 3]                      position increment, in H
     R'      = Exp(out[latent + 3 : latent + 6]) R               rotation increment: axis-angle
                                                                 (rad) in H, applied on the left
-    sigma   = exp(sigma_net(h'))                                (position [m], rotation [rad])
+    sigma   = (position_scale, 1) * exp(sigma_net(h'))          (position [m], rotation [rad])
 
 A pose is 9 numbers: position (3) then the first two columns of R (6-D rotation, Zhou et al.
 2019), i.e. `[p, R[:, 0], R[:, 1]]`; input rotations are re-orthonormalised by Gram-Schmidt.
@@ -20,10 +20,11 @@ Training (`fit_sequences`) is truncated back-propagation through time on sequenc
 at each step and is taken as given. Losses, per predicted step:
     position_loss = |p' - p_true|^2 / position_scale^2
     rotation_loss = angle(R', R_true)^2                         geodesic angle [rad]
-    sigma_nll     = Gaussian NLL of the (detached) error magnitudes under sigma,
+    sigma_nll     = Gaussian NLL of the error magnitudes e under sigma,
                     e^2 / (2 sigma^2) + log sigma for each of position and rotation,
-so the pose is fitted directly and sigma learns the RMS error it should expect (detaching keeps
-a large predicted sigma from down-weighting the pose loss).
+so the pose is fitted directly and sigma learns the RMS error it should expect. The NLL sees
+the errors and the latent detached: a large predicted sigma cannot down-weight the pose loss,
+and the uncertainty head cannot pull the latent away from what the pose needs.
 
 ECRL coupling (`coupling_rho`): rho is the probability that an environment's policy observes the
 TRUE object pose (and the shape encoding computed from it) instead of the estimator's. We read
@@ -31,7 +32,6 @@ it as drawn once per environment at every episode start, so an episode is either
 to the estimator or not. rho starts at rho_0 = 1 and falls by delta_rho = 5e-4 per PPO
 iteration to 0, after which the policy only ever sees estimates, as at deployment.
 """
-
 
 import math
 from collections import defaultdict
@@ -97,8 +97,11 @@ class EstimatorConfig:
     """Passes over the sequences per `fit_sequences` call."""
     bptt_length: int = 32
     """Steps per truncated-BPTT chunk; the recurrent state is detached between chunks."""
-    position_scale: float = 0.01
-    """Position error [m] that weighs as much as 1 rad of rotation error in the pose loss."""
+    position_scale: float = 0.05
+    """Length [m] that makes position and rotation errors comparable: a rotation error of
+    theta moves the surface of an object of about this radius by position_scale x theta, so the
+    pose loss weighs |position error| / position_scale like theta. Also the initial sigma of
+    the position (the rotation's starts at 1 rad)."""
     rho_0: float = 1.0
     """ECRL: initial probability that the policy sees the true pose."""
     delta_rho: float = 5e-4
@@ -223,6 +226,7 @@ class PoseEstimator(nn.Module):
         self.sigma_net = MLP(
             config.latent_dim, 2, config.sigma_hidden_sizes, output_gain=0.01, generator=generator
         )
+        self.register_buffer("sigma_scale", torch.tensor([config.position_scale, 1.0]))
 
     def initial_state(self, batch_size: int) -> torch.Tensor:
         """The latent at an episode start: zeros (B, latent_dim)."""
@@ -251,8 +255,10 @@ class PoseEstimator(nn.Module):
             pose[:, 3:]
         )
         new_pose = torch.cat([position, rotation[..., 0], rotation[..., 1]], dim=-1)
-        # The clamp bounds sigma to [6e-6, 55] and keeps the NLL finite.
-        sigma = self.sigma_net(new_state).clamp(-12.0, 4.0).exp()
+        # Detached: the uncertainty reads the latent but never reshapes it (nor the pose).
+        # The clamp keeps the NLL finite; the scales start sigma at (position_scale, 1 rad).
+        log_sigma = self.sigma_net(new_state.detach()).clamp(-12.0, 4.0)
+        sigma = log_sigma.exp() * self.sigma_scale
         return new_state, new_pose, sigma
 
     @torch.no_grad()
@@ -305,7 +311,9 @@ class PoseSequences:
         for name, shape in expected.items():
             value = getattr(self, name)
             if value is not None and np.shape(value) != shape:
-                raise ValueError(f"PoseSequences.{name} has shape {np.shape(value)}; expected {shape}")
+                raise ValueError(
+                    f"PoseSequences.{name} has shape {np.shape(value)}; expected {shape}"
+                )
 
 
 def unroll(
@@ -381,17 +389,18 @@ def fit_sequences(
     sequences.check(config)
     num_sequences, num_steps = sequences.true_pose.shape[:2]
 
-    def tensor(array: np.ndarray | None, dtype: torch.dtype = torch.float32) -> torch.Tensor | None:
-        return None if array is None else torch.as_tensor(np.asarray(array), dtype=dtype)
-
-    z, shape, true_pose = tensor(sequences.z), tensor(sequences.shape), tensor(sequences.true_pose)
-    initial_pose = tensor(sequences.initial_pose)
-    initial_state = tensor(sequences.initial_state)
-    if initial_state is None:
+    z = torch.as_tensor(sequences.z, dtype=torch.float32)
+    shape = torch.as_tensor(sequences.shape, dtype=torch.float32)
+    true_pose = torch.as_tensor(sequences.true_pose, dtype=torch.float32)
+    initial_pose = torch.as_tensor(sequences.initial_pose, dtype=torch.float32)
+    if sequences.initial_state is None:
         initial_state = estimator.initial_state(num_sequences)
-    episode_start = tensor(sequences.episode_start, torch.bool)
-    if episode_start is None:
+    else:
+        initial_state = torch.as_tensor(sequences.initial_state, dtype=torch.float32)
+    if sequences.episode_start is None:
         episode_start = torch.zeros(num_sequences, num_steps, dtype=torch.bool)
+    else:
+        episode_start = torch.as_tensor(sequences.episode_start, dtype=torch.bool)
 
     stats: dict[str, list[float]] = defaultdict(list)
     for _ in range(config.num_epochs):

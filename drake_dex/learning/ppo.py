@@ -7,8 +7,29 @@ lambda; the policy advantage is the normalised `adv_dense + sparse_weight * adv_
 entropy bonus and a bounds loss on the action means, with Adam and a learning rate adapted to
 the measured KL (rl_games' "adaptive" schedule, checked after every epoch).
 
-Observation normalisers are updated from each rollout after that iteration's update, so a
-rollout and the update that consumes it see the same normalisation (the PPO ratio starts at 1).
+Actions are sampled from the Gaussian policy with the trainer's own torch generator and
+clipped to +-action_bound before the env sees them; the stored log-probability is that of the
+unclipped sample (as with gymnasium's ClipAction wrapper in CleanRL). Observation normalisers
+are updated from each rollout after that iteration's update, so a rollout and the update that
+consumes it see the same normalisation (the PPO ratio starts at 1).
+
+Columns of `progress.csv` (NaN where an iteration has nothing to average):
+    iteration                       0-based index of the iteration
+    charts/env_steps                transitions collected so far
+    charts/learning_rate            the KL-adapted rate after this iteration's update
+    charts/steps_per_s              transitions per second of wall time (rollout + update)
+    charts/success_rate             sum of info["success"] / number of judged attempts, over the
+                                    steps where info["success_evaluated"] (default: episode ends)
+    charts/episode_return           mean dense + sparse return of the episodes that ended
+    charts/episode_length           their mean length in steps
+    charts/episodes                 how many ended
+    charts/reward_dense, _sparse    mean reward per step
+    charts/action_std               mean policy standard deviation
+    losses/pg_loss, v_dense_loss, v_sparse_loss, entropy, bounds_loss, approx_kl, clipfrac,
+    grad_norm                       means over all minibatch updates of the iteration
+    losses/explained_variance_dense, _sparse   of each value head on its GAE returns
+    reward/<term>, info/<key>       means over the rollout of the env's (N,) info arrays
+    <callback scalars>              as returned by `TrainCallback.on_rollout_end`
 
 Outputs in `run_dir`: `progress.csv` (one row per iteration), `config.yaml`, `checkpoint.pt`
 (see `drake_dex.learning.checkpoints`) and TensorBoard events when tensorboard is installed.
@@ -21,7 +42,6 @@ so a run killed at any point and resumed from its last periodic checkpoint repea
 the uninterrupted run did. (Episodes running at such a reset are cut short: their last rollout
 step is bootstrapped as usual and they are not counted in the episode statistics.)
 """
-
 
 import csv
 import io
@@ -319,6 +339,10 @@ def _explained_variance(predicted: np.ndarray, target: np.ndarray) -> float:
     return float(1.0 - np.var(target - predicted) / target_variance)
 
 
+def _mean_or_nan(values: Sequence[float]) -> float:
+    return float(np.mean(values)) if len(values) > 0 else math.nan
+
+
 def _env_reset_seed(seed: int, iteration: int) -> int:
     return int(np.random.SeedSequence([seed, iteration]).generate_state(1)[0])
 
@@ -520,6 +544,11 @@ def train(
             batch.check(num_envs, policy_obs_dim, critic_obs_dim)
             reward_dense[step], reward_sparse[step] = batch.reward_dense, batch.reward_sparse
             terminated[step], truncated[step] = batch.terminated, batch.truncated
+            if step_infos and set(batch.info) != set(step_infos[0]):
+                raise ValueError(
+                    f"env.step returned info keys {sorted(batch.info)} at rollout step {step}; "
+                    f"step 0 returned {sorted(step_infos[0])}"
+                )
             step_infos.append(batch.info)
             done = terminated[step] | truncated[step]
             if "final_critic_obs" in batch.info and truncated[step].any():
@@ -580,10 +609,8 @@ def train(
         b_actions = torch.from_numpy(sampled_actions.reshape(batch_size, action_dim))
         b_log_probs = torch.from_numpy(log_probs.reshape(-1))
         b_advantages = torch.from_numpy(policy_advantages.reshape(-1))
-        b_v_dense, b_v_sparse = (
-            torch.from_numpy(v_dense.reshape(-1)),
-            torch.from_numpy(v_sparse.reshape(-1)),
-        )
+        b_v_dense = torch.from_numpy(v_dense.reshape(-1))
+        b_v_sparse = torch.from_numpy(v_sparse.reshape(-1))
         b_returns_dense = torch.from_numpy(returns_dense.reshape(-1))
         b_returns_sparse = torch.from_numpy(returns_sparse.reshape(-1))
         stats: dict[str, list[float]] = defaultdict(list)
@@ -621,6 +648,12 @@ def train(
                     + config.value_coef * (v_dense_loss + v_sparse_loss)
                     + config.bounds_loss_coef * bounds_loss
                 )
+                if not torch.isfinite(loss):
+                    raise FloatingPointError(
+                        f"iteration {iteration}: non-finite loss {loss.item()} (pg_loss "
+                        f"{pg_loss.item()}, v_dense_loss {v_dense_loss.item()}, v_sparse_loss "
+                        f"{v_sparse_loss.item()}, entropy {entropy.item()})"
+                    )
                 optimizer.zero_grad()
                 loss.backward()
                 grad_norm = torch.nn.utils.clip_grad_norm_(parameters, config.max_grad_norm)
@@ -657,12 +690,8 @@ def train(
             "charts/learning_rate": learning_rate,
             "charts/steps_per_s": steps_per_s,
             "charts/success_rate": success_rate,
-            "charts/episode_return": float(np.mean(finished_returns))
-            if finished_returns
-            else math.nan,
-            "charts/episode_length": float(np.mean(finished_lengths))
-            if finished_lengths
-            else math.nan,
+            "charts/episode_return": _mean_or_nan(finished_returns),
+            "charts/episode_length": _mean_or_nan(finished_lengths),
             "charts/episodes": len(finished_returns),
             "charts/reward_dense": float(reward_dense.mean()),
             "charts/reward_sparse": float(reward_sparse.mean()),
@@ -700,9 +729,4 @@ def train(
         bar.set_postfix(steps_per_s=f"{steps_per_s:.0f}", success=f"{success_rate:.2f}")
     bar.close()
     log.close()
-    return TrainResult(
-        actor=actor,
-        critic=critic,
-        iteration=completed,
-        env_steps=env_steps,
-    )
+    return TrainResult(actor=actor, critic=critic, iteration=completed, env_steps=env_steps)

@@ -17,7 +17,7 @@ from pydrake.systems.framework import Context
 from drake_dex.modelgen.hand import FINGER_NAMES
 
 # Hand open: fingers straight, slightly flexed, no abduction. Closed: fully curled.
-Q_OPEN = np.tile([0.0, -0.2, 0.0], 4)
+Q_OPEN = np.tile([0.0, -0.34, -0.1], 4)
 Q_CLOSED = np.tile([0.0, 1.4, 1.2], 4)
 
 

@@ -140,23 +140,23 @@ class GraspContacts:
 class DirectionSearch:
     """How the minimum of a support function over unit wrench directions is searched."""
 
-    num_directions: int = 2000
-    """Seeded Gaussian directions on S^5 (the 12 +-axis directions are always added)."""
-    num_refine_rounds: int = 12
-    """Rounds of local pattern search with facet fitting; 0 keeps the coarse minimum."""
-    num_starts: int = 2
-    """Best coarse directions each refined independently (guards against local minima)."""
-    num_probes: int = 16
-    """Tangent probes per start and round."""
+    num_directions: int = 250
+    """Seeded Gaussian directions on S^5 (the 12 +-axis directions are always added); they
+    only pick the starts, so few suffice."""
+    num_starts: int = 3
+    """Coarse minima, at least 60 degrees apart where possible, refined independently."""
+    num_shots: int = 2
+    """Ray-shooting rounds per start; 0 keeps the coarse minimum (fast but crude: see the
+    module docstring)."""
     seed: int = 0
-    """Seed of the coarse directions and the probe patterns."""
+    """Seed of the coarse directions."""
 
     def __post_init__(self) -> None:
-        for name in ("num_directions", "num_starts", "num_probes"):
+        for name in ("num_directions", "num_starts"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} = {getattr(self, name)}; it must be >= 1")
-        if self.num_refine_rounds < 0:
-            raise ValueError(f"num_refine_rounds = {self.num_refine_rounds}; it must be >= 0")
+        if self.num_shots < 0:
+            raise ValueError(f"num_shots = {self.num_shots}; it must be >= 0")
         if self.num_starts > self.num_directions + 12:
             raise ValueError(
                 f"num_starts = {self.num_starts} exceeds the {self.num_directions + 12} "
@@ -230,13 +230,7 @@ def grasp_matrix_rows(
         (n, 6, 3) matrices ``G_c = [I; skew(p_c - center) / L]`` so ``w = G_c f``.
     """
     p_O = _as_points("p_O", p_O)
-    r = (p_O - _as_center(center_O)) / _check_length(characteristic_length)
-    G = np.zeros((p_O.shape[0], 6, 3))
-    G[:, :3, :] = np.eye(3)
-    G[:, 3, 1], G[:, 3, 2] = -r[:, 2], r[:, 1]
-    G[:, 4, 0], G[:, 4, 2] = r[:, 2], -r[:, 0]
-    G[:, 5, 0], G[:, 5, 1] = -r[:, 1], r[:, 0]
-    return G
+    return _grasp_matrices(p_O, _as_center(center_O), _check_length(characteristic_length))
 
 
 def ferrari_canny_l1(
@@ -496,9 +490,11 @@ def torque_budget_quality_lp(
     num_edges: int = 8,
     search: DirectionSearch | None = None,
 ) -> float:
-    """Reference ``torque_budget_quality``: same direction search, support values from LPs.
+    """Reference ``torque_budget_quality`` from linear programs (Drake's ``Solve``).
 
-    Slow (a few thousand LPs); meant for tests and spot checks.
+    Same coarse directions and starts; each ray shot is an exact LP whose multipliers give the
+    facet normal, and every support value is an LP. Slow (about a thousand LPs per grasp);
+    meant for tests and spot checks.
 
     Args:
         contacts: The grasp.
@@ -512,14 +508,18 @@ def torque_budget_quality_lp(
         Quality [N], or exactly 0.0 when not force closure.
     """
     lp = _TorqueBudgetLp(contacts, mu, characteristic_length, center_O, num_edges)
-
-    def support(directions: np.ndarray, points: bool) -> tuple[np.ndarray, np.ndarray]:
-        # Shared (M, 6) directions are those of the single grasp.
-        values = [lp.support(d) for d in directions.reshape(-1, 6)]
-        h = np.array([v[0] for v in values])[None]
-        return (h, np.array([v[1] for v in values])[None]) if points else h
-
-    return float(_search_quality(support, lp.edge_wrenches[None], search or DirectionSearch())[0])
+    search = search or DirectionSearch()
+    coarse = search.directions()
+    h = np.array([lp.support(d)[0] for d in coarse])[None]
+    starts = _distinct_starts(h, coarse, search.num_starts)
+    u, best = coarse[starts[0]], h[0, starts[0]]
+    for shot_index in range(search.num_shots):
+        for i, ray in enumerate(_tilted(u, search, shot_index)):
+            normal = lp.ray_shot_normal(ray)
+            h_normal = np.inf if normal is None else lp.support(normal)[0]
+            if h_normal < best[i]:
+                u[i], best[i] = normal, h_normal
+    return float(_epsilon_or_zero(best[None].min(axis=1), lp.edge_wrenches[None])[0])
 
 
 def perturb_contacts_rigidly(contacts: GraspContacts, X_perturb: RigidTransform) -> GraspContacts:
@@ -771,6 +771,17 @@ def _edge_wrenches(
     return np.einsum("cwx,ckx->ckw", G, edges)
 
 
+def _grasp_matrices(p: np.ndarray, center: np.ndarray, L: float) -> np.ndarray:
+    """(..., 6, 3) rows [I; skew(p - center) / L] for points p (..., 3)."""
+    r = (p - center) / L
+    G = np.zeros(p.shape[:-1] + (6, 3))
+    G[..., [0, 1, 2], [0, 1, 2]] = 1.0
+    G[..., 3, 1], G[..., 3, 2] = -r[..., 2], r[..., 1]
+    G[..., 4, 0], G[..., 4, 2] = r[..., 2], -r[..., 0]
+    G[..., 5, 0], G[..., 5, 1] = -r[..., 1], r[..., 0]
+    return G
+
+
 def _unique_directions(vectors: np.ndarray) -> np.ndarray:
     """Drops zero vectors and duplicates up to sign, returning unit directions."""
     norms = np.linalg.norm(vectors, axis=1)
@@ -803,15 +814,16 @@ def _finger_face_tables(num_contacts: int, num_edges: int, num_joints: int) -> d
     """Index tables enumerating candidate vertices and rays of one finger's force polytope.
 
     A finger's forces live in R^{3c}; generator column ``c (k + 3) + j`` is cone edge j of
-    contact c for j < k and the object axis j - k otherwise. Each contact sits on a face of its
-    cone (apex, edge ray, facet between adjacent edges, interior), spanned by 0..3 generators.
-    A vertex makes as many torque rows tight as the chosen faces have dimensions D (<= m);
-    a ray needs a face combination whose torque map has a one-dimensional null space (D <=
-    m + 1).
+    contact c for j < k and object axis j - k otherwise. Each contact sits on a face of its
+    cone (apex, edge ray, facet between adjacent edges, interior), spanned by 0..3
+    generators. A vertex makes as many torque rows tight as its faces have dimensions D
+    (D <= m); a ray needs a face combination whose torque map has a one-dimensional null
+    space (D <= m + 1).
 
     Returns:
-        dict with, per D, "cols" (N_D, D) generator columns, "rows" (R_D, D) joint rows and
-        "signs" (2^D, D), plus "contact_of_col" mapping columns to contacts.
+        {"by_dimension": {D: table}} where each table has "cols" (N, D) generator columns,
+        "owner" (N, D, c) one-hot contacts of those columns and, for D <= m, "rows" (R, D)
+        tight joint rows and "signs" (2^D, D) their torque signs.
     """
     k = num_edges
     per_contact = [()] + [(j,) for j in range(k)] + [(j, (j + 1) % k) for j in range(k)]
@@ -821,13 +833,15 @@ def _finger_face_tables(num_contacts: int, num_edges: int, num_joints: int) -> d
         cols = [c * (k + 3) + j for c, face in enumerate(faces) for j in face]
         if 1 <= len(cols) <= num_joints + 1:
             combos.setdefault(len(cols), []).append(cols)
-    tables = {"contact_of_col": np.repeat(np.arange(num_contacts), k + 3)}
-    for D, cols in combos.items():
-        tables[D] = {"cols": np.array(cols)}
+    by_dimension = {}
+    for D, cols in sorted(combos.items()):
+        cols = np.array(cols)
+        table = {"cols": cols, "owner": (cols // (k + 3))[..., None] == np.arange(num_contacts)}
         if D <= num_joints:
-            tables[D]["rows"] = np.array(list(itertools.combinations(range(num_joints), D)))
-            tables[D]["signs"] = np.array(list(itertools.product((-1.0, 1.0), repeat=D)))
-    return tables
+            table["rows"] = np.array(list(itertools.combinations(range(num_joints), D)))
+            table["signs"] = np.array(list(itertools.product((-1.0, 1.0), repeat=D)))
+        by_dimension[D] = table
+    return {"by_dimension": by_dimension}
 
 
 def _torque_budget_polytopes(
@@ -864,7 +878,7 @@ def _torque_budget_polytopes(
     t = None if first.t_O is None else np.stack([g.t_O for g in contacts]).reshape(B * n, 3)
     edges = friction_cone_edges(normals, mu, k, t).reshape(B, n, k, 3)
     halfspaces = _cone_halfspaces(normals, mu, k, t).reshape(B, n, k + 1, 3)
-    G = np.stack([grasp_matrix_rows(p[b], centers[b], L) for b in range(B)])  # (B, n, 6, 3)
+    G = _grasp_matrices(p, centers[:, None, :], L)  # (B, n, 6, 3)
     edge_wrenches = np.einsum("bcwx,bckx->bckw", G, edges)
     # Generators per contact: k cone edges, then the object axes (basis of the cone interior).
     generators = np.concatenate([edges, np.broadcast_to(np.eye(3), (B, n, 3, 3))], axis=2)
@@ -906,78 +920,94 @@ def _finger_polytope(
     """
     B, c, _, m = J.shape
     tables = _finger_face_tables(c, num_edges, m)
-    contact_of_col = tables["contact_of_col"]
     gen = generators.reshape(B, -1, 3)  # (B, C, 3)
-    # Torque of unit weight on each generator: A[b, j, col] = (J_c^T g_col)_j.
-    A = np.einsum("bcxj,bcgx->bjcg", J, generators).reshape(B, m, -1)
-    torque_scale = np.linalg.norm(A, axis=(1, 2)) + 1e-300
+    # Joint torques of unit weight on each generator: A[b, j, col] = (J_c^T g_col)_j.
+    A = np.swapaxes(np.matmul(generators, J), 1, 3).reshape(B, m, -1)
+    # Rays need a force in the cones with zero joint torque: with one contact only where J is
+    # rank deficient, with several contacts always possible (internal forces).
+    if c == 1:
+        sigma = np.linalg.svd(J[:, 0], compute_uv=False)
+        may_have_rays = sigma[:, -1] <= _SINGULAR_TOL * sigma[:, 0] if m >= 3 else np.ones(B, bool)
+    else:
+        may_have_rays = np.ones(B, dtype=bool)
 
-    def forces_from_weights(beta: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        """(..., c, 3) contact forces for generator weights beta (B, ..., N, D) on cols."""
-        owner = contact_of_col[cols][..., None] == np.arange(c)  # (N, D, c)
+    forces, valid = [np.zeros((B, 1, c, 3))], [np.ones((B, 1), dtype=bool)]
+    ray_forces, ray_valid = [np.zeros((B, 0, c, 3))], [np.zeros((B, 0), dtype=bool)]
+    for D, table in tables["by_dimension"].items():
+        cols, owner = table["cols"], table["owner"]  # (N, D), (N, D, c)
         sel = gen[:, cols]  # (B, N, D, 3)
-        return np.einsum("b...nd,bndx,ndq->b...nqx", beta, sel, owner.astype(float))
-
-    def feasible(f: np.ndarray) -> np.ndarray:
-        """Cone membership of (B, ..., c, 3) forces."""
-        size = np.linalg.norm(f, axis=-1)
-        slack = np.einsum("bcax,b...cx->b...ca", halfspaces, f)
-        return np.all(slack <= _FEASIBILITY_TOL * size[..., None], axis=(-1, -2))
-
-    def wrench(f: np.ndarray) -> np.ndarray:
-        return np.einsum("bcwx,b...cx->b...w", G, f)
-
-    vertex_list, ray_list = [], []
-    for D in range(1, m + 2):
-        if D not in tables:
-            continue
-        cols = tables[D]["cols"]
         if D <= m:
-            rows, signs = tables[D]["rows"], tables[D]["signs"]
+            rows, signs = table["rows"], table["signs"]
             M = A[:, rows[:, None, :, None], cols[None, :, None, :]]  # (B, R, N, D, D)
             hadamard = np.prod(np.linalg.norm(M, axis=-1), axis=-1)
             singular = np.abs(np.linalg.det(M)) <= _SINGULAR_TOL * hadamard
             M_inv = np.linalg.inv(np.where(singular[..., None, None], np.eye(D), M))
             rhs = signs[None, None] * tau[:, rows][:, :, None, :]  # (B, R, S, D)
-            beta = np.einsum("brnij,brsj->brsni", M_inv, rhs)  # (B, R, S, N, D)
-            f = forces_from_weights(beta, cols)  # (B, R, S, N, c, 3)
-            torque = np.einsum("bcxj,brsncx->brsnj", J, f)
+            beta = (M_inv[:, :, None] * rhs[:, :, :, None, None, :]).sum(axis=-1)
+            f = _weights_to_forces(beta, sel, owner)  # (B, R, S, N, c, 3)
+            torque = (beta[..., None, :] * np.swapaxes(A[:, :, cols], 1, 2)[:, None, None]).sum(-1)
             ok = (
                 ~singular[:, :, None, :]
-                & feasible(f)
-                & np.all(np.abs(torque) <= tau[:, None, None, None] * (1 + _FEASIBILITY_TOL),
-                         axis=-1)
+                & _in_cones(f, halfspaces)
+                & np.all(np.abs(torque) <= tau[:, None, None, None] * (1 + _FEASIBILITY_TOL), -1)
             )
-            vertex_list.append((wrench(f).reshape(B, -1, 6), ok.reshape(B, -1)))
-        # Rays: weights in the one-dimensional null space of the face's torque map.
-        Mr = np.moveaxis(A[:, :, cols], 1, 2)  # (B, N, m, D)
-        _, sigma, Vt = np.linalg.svd(Mr, full_matrices=True)
-        rank = np.sum(sigma > _SINGULAR_TOL * torque_scale[:, None, None], axis=-1)
-        r = forces_from_weights(Vt[:, :, -1, :], cols)  # (B, N, c, 3)
-        forward, backward = feasible(r), feasible(-r)
-        r = np.where(backward[..., None, None] & ~forward[..., None, None], -r, r)
-        rw = wrench(r)
-        rw_norm = np.linalg.norm(rw, axis=-1)
-        ok = (D - rank == 1) & (forward | backward) & (rw_norm > _SINGULAR_TOL)
-        ray_list.append((rw / np.maximum(rw_norm, 1e-300)[..., None], ok))
-    vertices = _compact(
-        [(np.zeros((B, 1, 6)), np.ones((B, 1), dtype=bool))] + vertex_list, minimum=1
-    )
-    return vertices, _compact(ray_list, minimum=0)
+            forces.append(f.reshape(B, -1, c, 3))
+            valid.append(ok.reshape(B, -1))
+        if D <= m + 1 and np.any(may_have_rays):
+            # Rays: weights in the one-dimensional null space of the face's torque map.
+            Mr = np.swapaxes(A[:, :, cols], 1, 2)  # (B, N, m, D)
+            _, sigma, Vt = np.linalg.svd(Mr, full_matrices=True)
+            scale = np.linalg.norm(A, axis=(1, 2))[:, None, None]
+            rank = np.sum(sigma > _SINGULAR_TOL * scale, axis=-1)
+            r = _weights_to_forces(Vt[:, :, -1, :], sel, owner)  # (B, N, c, 3)
+            forward, backward = _in_cones(r, halfspaces), _in_cones(-r, halfspaces)
+            ray_forces.append(np.where((backward & ~forward)[..., None, None], -r, r))
+            ray_valid.append(may_have_rays[:, None] & (D - rank == 1) & (forward | backward))
+    vertices = np.einsum("bcwx,bkcx->bkw", G, _compact(forces, valid, minimum=1))
+    rays = np.einsum("bcwx,bkcx->bkw", G, _compact(ray_forces, ray_valid, minimum=0))
+    norms = np.linalg.norm(rays, axis=-1, keepdims=True)
+    return vertices, np.where(norms > _SINGULAR_TOL, rays / np.maximum(norms, 1e-300), 0.0)
 
 
-def _compact(pieces: list[tuple[np.ndarray, np.ndarray]], minimum: int) -> np.ndarray:
-    """Concatenates (B, N_p, 6) candidates and keeps the valid ones, zero-padded per row."""
-    values = np.concatenate([v for v, _ in pieces], axis=1)
-    valid = np.concatenate([ok for _, ok in pieces], axis=1)
+def _weights_to_forces(beta: np.ndarray, sel: np.ndarray, owner: np.ndarray) -> np.ndarray:
+    """Contact forces (B, ..., N, c, 3) from weights beta (B, ..., N, D) on generators.
+
+    Args:
+        beta: (B, ..., N, D) weights.
+        sel: (B, N, D, 3) the generators they weigh.
+        owner: (N, D, c) one-hot contact of each generator.
+    """
+    sel = sel.reshape(sel.shape[:1] + (1,) * (beta.ndim - 3) + sel.shape[1:])
+    weighted = beta[..., None] * sel  # (B, ..., N, D, 3)
+    return (weighted[..., None, :] * owner[..., None]).sum(axis=-3)
+
+
+def _in_cones(f: np.ndarray, halfspaces: np.ndarray) -> np.ndarray:
+    """Whether every contact force of (B, ..., c, 3) lies in its cone (B, c, k + 1, 3)."""
+    B, c = halfspaces.shape[:2]
+    flat = np.moveaxis(f.reshape(B, -1, c, 3), 2, 1)  # (B, c, P, 3)
+    slack = np.matmul(flat, np.swapaxes(halfspaces, 2, 3))  # (B, c, P, k + 1)
+    size = np.linalg.norm(flat, axis=-1)[..., None]
+    return np.all(slack <= _FEASIBILITY_TOL * size, axis=(1, 3)).reshape(f.shape[:-2])
+
+
+def _compact(values: list[np.ndarray], valid: list[np.ndarray], minimum: int) -> np.ndarray:
+    """Concatenates (B, N_p, ...) candidates and keeps the valid ones, zero-padded per row."""
+    values, valid = np.concatenate(values, axis=1), np.concatenate(valid, axis=1)
     count = max(minimum, int(valid.sum(axis=1).max(initial=0)))
     order = np.argsort(~valid, axis=1, kind="stable")[:, :count]
-    kept = np.take_along_axis(values, order[..., None], axis=1)
-    return np.where(np.take_along_axis(valid, order, axis=1)[..., None], kept, 0.0)
+    trailing = (1,) * (values.ndim - 2)
+    kept = np.take_along_axis(values, order.reshape(order.shape + trailing), axis=1)
+    keep = np.take_along_axis(valid, order, axis=1).reshape(order.shape + trailing)
+    return np.where(keep, kept, 0.0)
 
 
 class _TorqueBudgetLp:
-    """One MathematicalProgram per grasp whose cost is re-aimed for every direction."""
+    """Support and ray-shooting LPs of one grasp's torque-budget wrench set.
+
+    Forces are non-negative cone-edge weights alpha with wrench E alpha, E (6, n k). The
+    support program's cost and the ray-shooting program's equality are re-aimed per call.
+    """
 
     def __init__(
         self,
@@ -990,35 +1020,76 @@ class _TorqueBudgetLp:
         edges = friction_cone_edges(contacts.n_O, mu, num_edges, contacts.t_O)
         G = grasp_matrix_rows(contacts.p_O, center_O, characteristic_length)
         self.edge_wrenches = np.einsum("cwx,ckx->ckw", G, edges)
-        self._prog = MathematicalProgram()
-        alpha = self._prog.NewContinuousVariables(contacts.num_contacts, num_edges, "alpha")
-        self._alpha = alpha.reshape(-1)
-        self._prog.AddBoundingBoxConstraint(0.0, np.inf, self._alpha)
+        self._E = self.edge_wrenches.reshape(-1, 6).T
+        self._support_prog, self._support_alpha = self._new_program(contacts, edges)
+        self._cost = self._support_prog.AddLinearCost(
+            np.zeros(self._support_alpha.size), 0.0, self._support_alpha
+        )
+        # Ray shooting: maximise t subject to E alpha = t u.
+        self._shot_prog, shot_alpha = self._new_program(contacts, edges)
+        t = self._shot_prog.NewContinuousVariables(1, "t")
+        self._shot_prog.AddLinearCost([-1.0], 0.0, t)
+        self._shot_vars = np.concatenate([shot_alpha, t])
+        self._shot = self._shot_prog.AddLinearEqualityConstraint(
+            np.hstack([self._E, np.zeros((6, 1))]), np.zeros(6), self._shot_vars
+        )
+
+    @staticmethod
+    def _new_program(
+        contacts: GraspContacts, edges: np.ndarray
+    ) -> tuple[MathematicalProgram, np.ndarray]:
+        """A program with edge weights alpha >= 0 and every finger's torque limits."""
+        prog = MathematicalProgram()
+        alpha = prog.NewContinuousVariables(contacts.num_contacts, edges.shape[1], "alpha")
+        prog.AddBoundingBoxConstraint(0.0, np.inf, alpha.reshape(-1))
         for finger, tau in enumerate(contacts.tau_max):
             idx = np.flatnonzero(contacts.finger_index == finger)
-            if idx.size == 0:
-                continue
-            A = np.hstack([contacts.J[c].T @ edges[c].T for c in idx])  # (m, |idx| k)
-            self._prog.AddLinearConstraint(A, -tau, tau, alpha[idx].reshape(-1))
-        # Wrench of the edge weights: w = E alpha with E (6, n k).
-        self._E = self.edge_wrenches.reshape(-1, 6).T
-        self._cost = self._prog.AddLinearCost(np.zeros(self._alpha.size), 0.0, self._alpha)
+            if idx.size:
+                A = np.hstack([contacts.J[c].T @ edges[c].T for c in idx])  # (m, |idx| k)
+                prog.AddLinearConstraint(A, -tau, tau, alpha[idx].reshape(-1))
+        return prog, alpha.reshape(-1)
 
     def support(self, d: np.ndarray) -> tuple[float, np.ndarray]:
         """Maximum of d.w over the wrench set, and the maximising wrench (nan if unbounded)."""
         self._cost.evaluator().UpdateCoefficients(-(self._E.T @ d), 0.0)
-        result = Solve(self._prog)
+        result = self._solve(self._support_prog, "support", d)
+        if result is None:
+            return np.inf, np.full(6, np.nan)
+        return -result.get_optimal_cost(), self._E @ result.GetSolution(self._support_alpha)
+
+    def ray_shot_normal(self, u: np.ndarray) -> np.ndarray | None:
+        """Unit outward normal of W where the ray along u leaves it (None if it never does).
+
+        The multipliers of E alpha = t u form a supporting hyperplane at the exit point; the
+        simplex solver returns a vertex of the dual, i.e. a facet normal.
+        """
+        self._shot.evaluator().UpdateCoefficients(
+            np.hstack([self._E, -u[:, None]]), np.zeros(6)
+        )
+        result = self._solve(self._shot_prog, "ray-shooting", u)
+        if result is None:
+            return None
+        normal = result.GetDualSolution(self._shot)
+        alignment = normal @ u
+        if abs(alignment) <= _SINGULAR_TOL * np.linalg.norm(normal):
+            return None
+        return normal * np.sign(alignment) / np.linalg.norm(normal)
+
+    @staticmethod
+    def _solve(prog: MathematicalProgram, name: str, direction: np.ndarray):
+        """Solves prog; None if unbounded, and raises on any other failure."""
+        result = Solve(prog)
         if result.is_success():
-            return -result.get_optimal_cost(), self._E @ result.GetSolution(self._alpha)
+            return result
         if result.get_solution_result() in (
             SolutionResult.kUnbounded,
             SolutionResult.kInfeasibleOrUnbounded,
             SolutionResult.kDualInfeasible,
         ):
-            return np.inf, np.full(6, np.nan)
+            return None
         raise RuntimeError(
-            f"{result.get_solver_id().name()} failed on the support LP for direction "
-            f"{d.tolist()}: {result.get_solution_result()}"
+            f"{result.get_solver_id().name()} failed on the {name} LP for direction "
+            f"{direction.tolist()}: {result.get_solution_result()}"
         )
 
 
@@ -1071,98 +1142,151 @@ def _quality_from_vertices(
     edge_wrenches: np.ndarray,
     search: DirectionSearch,
 ) -> np.ndarray:
-    """Quality of B grasps from their summand vertices, in memory-bounded chunks."""
-    B, F, K, _ = vertices.shape
-    chunk = max(1, int(4e6 // (F * K * (search.num_directions + 12))))
-    out = []
-    for start in range(0, B, chunk):
-        part = slice(start, start + chunk)
-        v, r = vertices[part], None if rays is None else rays[part]
+    """Minimum of a Minkowski sum's support function over unit directions, for B grasps.
 
-        def support(d: np.ndarray, points: bool, v=v, r=r) -> tuple[np.ndarray, np.ndarray]:
-            return _support(v, r, d, points)
-
-        out.append(_search_quality(support, edge_wrenches[part], search))
-    return np.concatenate(out)
-
-
-def _search_quality(
-    support: Callable[[np.ndarray, bool], np.ndarray | tuple[np.ndarray, np.ndarray]],
-    edge_wrenches: np.ndarray,
-    search: DirectionSearch,
-) -> np.ndarray:
-    """Minimum of a support function over unit directions, 0 where not force closure.
-
-    Coarse: the fixed directions. Refinement, per start and round: probe ``num_probes``
-    directions at angle ``radius`` around the current best (fixed seeded pattern), and fit the
-    hyperplane through the probes' support points: when they are vertices of one facet of W,
-    the part of the current direction orthogonal to their span is that facet's normal, whose
-    support value is the exact epsilon. The radius halves after a round without progress.
+    Coarse: h at the fixed directions (in memory-bounded chunks of grasps). Then, from each of
+    the ``num_starts`` best, ``num_shots`` rounds of ray shooting: minimise h over the plane
+    d.u = 1 (the dual of "how far along u does W reach"), whose solution scaled to unit length
+    has a value no larger than h(u), and is the normal of the facet of W hit by the ray. The
+    LP is solved by a batched interior-point method. Every candidate is scored with the exact, full
+    support function, so the result is an upper bound on the exact epsilon that equals it
+    (to about 1e-9) when a shot lands on the closest facet.
 
     Args:
-        support: Maps (B, M, 6) or shared (M, 6) unit directions and a flag to h (B, M), and
-            with the flag also to the support points (B, M, 6).
+        vertices: (B, F, K, 6) vertices of each summand, the origin first.
+        rays: (B, R, 6) unit rays of the sum, or None.
         edge_wrenches: (B, n, k, 6) cone-edge wrenches, for the rank test.
         search: Search settings.
 
     Returns:
-        (B,) qualities.
+        (B,) epsilons, 0 where not force closure.
     """
+    B, F, K, _ = vertices.shape
     coarse = search.directions()
-    h = support(coarse, False)
-    B = h.shape[0]
-    starts = np.argsort(h, axis=1)[:, : search.num_starts]  # (B, S)
-    d = coarse[starts]  # (B, S, 6)
+    chunk = max(1, int(4e6 // (F * K * coarse.shape[0])))
+    h = np.concatenate([
+        _support(vertices[i : i + chunk], None if rays is None else rays[i : i + chunk], coarse)
+        for i in range(0, B, chunk)
+    ])
+    starts = _distinct_starts(h, coarse, search.num_starts)
+    u = coarse[starts]  # (B, S, 6)
     best = np.take_along_axis(h, starts, axis=1)
-    # Spacing of M random points on S^5 (area pi^3): about (pi^3 / M)^(1/5) rad.
-    radius = np.full(best.shape, (np.pi**3 / coarse.shape[0]) ** 0.2)
-    # A stream of its own: probes equal to coarse directions would have no tangent part.
-    patterns = np.random.default_rng([search.seed, 1]).standard_normal(
-        (search.num_refine_rounds, search.num_probes, 6)
+    scale = np.abs(vertices).max(axis=(1, 2, 3)) + 1e-300  # (B,)
+    for shot_index in range(search.num_shots):
+        shot = _ray_shot(vertices, _tilted(u, search, shot_index), scale)
+        h_shot = _support(vertices, rays, shot)
+        improved = h_shot < best
+        u = np.where(improved[..., None], shot, u)
+        best = np.where(improved, h_shot, best)
+    return _epsilon_or_zero(best.min(axis=1), edge_wrenches)
+
+
+def _tilted(u: np.ndarray, search: DirectionSearch, shot_index: int) -> np.ndarray:
+    """Rays (..., S, 6) for a shot: the directions u tilted by about 0.01 rad.
+
+    A ray through a lower-dimensional face of W (as from a symmetric start such as an axis)
+    has a whole face of optimal normals, whose centre (the interior-point answer) is not a
+    facet normal; a slightly tilted, generic ray hits the interior of a facet.
+    """
+    tilt = 1e-2 * np.random.default_rng([search.seed, 1, shot_index]).standard_normal(
+        (search.num_starts, 6)
     )
-    S, P = search.num_starts, search.num_probes
-    for pattern in patterns:
-        tangent = pattern[None, None] - np.einsum("bsx,px->bsp", d, pattern)[..., None] * d[
-            :, :, None
-        ]
-        tangent /= np.linalg.norm(tangent, axis=-1, keepdims=True)
-        probes = d[:, :, None] + radius[..., None, None] * tangent
-        probes /= np.linalg.norm(probes, axis=-1, keepdims=True)  # (B, S, P, 6)
-        h_probe, s_probe = support(probes.reshape(B, S * P, 6), True)
-        fitted = _facet_normal(d, s_probe.reshape(B, S, P, 6))
-        h_fit = support(fitted, False)
-        candidates = np.concatenate([probes, fitted[:, :, None]], axis=2)
-        h_all = np.concatenate([h_probe.reshape(B, S, P), h_fit[..., None]], axis=2)
-        pick = h_all.argmin(axis=2)
-        h_pick = np.take_along_axis(h_all, pick[..., None], axis=2)[..., 0]
-        improved = h_pick < best
-        d = np.where(improved[..., None],
-                     np.take_along_axis(candidates, pick[..., None, None], axis=2)[:, :, 0], d)
-        best = np.minimum(best, h_pick)
-        radius = np.where(improved, radius, 0.5 * radius)
-    epsilon = best.min(axis=1)
-    flat = edge_wrenches.reshape(B, -1, 6)
+    ray = u + tilt - np.sum(tilt * u, axis=-1, keepdims=True) * u
+    return ray / np.linalg.norm(ray, axis=-1, keepdims=True)
+
+
+def _distinct_starts(h: np.ndarray, directions: np.ndarray, num_starts: int) -> np.ndarray:
+    """Indices (B, S) of the lowest coarse values, skipping directions within 60 degrees of a
+    better chosen one (they usually lead to the same facet) while enough candidates remain."""
+    pool = np.argsort(h, axis=1)[:, : 8 * num_starts]  # (B, P)
+    cosine = np.einsum("bpx,bqx->bpq", directions[pool], directions[pool])
+    chosen = np.zeros(pool.shape, dtype=bool)
+    chosen[:, 0] = True
+    for _ in range(1, num_starts):
+        near = np.any(chosen[:, None, :] & (cosine > 0.5), axis=2)
+        free = ~chosen & ~near
+        # Fall back to the next unchosen candidate where every remaining one is near.
+        pick = np.where(free.any(axis=1), free.argmax(axis=1), (~chosen).argmax(axis=1))
+        chosen[np.arange(pool.shape[0]), pick] = True
+    order = np.argsort(~chosen, axis=1, kind="stable")[:, :num_starts]
+    return np.take_along_axis(pool, order, axis=1)
+
+
+def _epsilon_or_zero(epsilon: np.ndarray, edge_wrenches: np.ndarray) -> np.ndarray:
+    """Zeroes epsilons of grasps that are not force closure (flat or origin not inside)."""
+    flat = edge_wrenches.reshape(edge_wrenches.shape[0], -1, 6)
     full_rank = np.linalg.matrix_rank(flat) == 6
     scale = np.abs(flat).max(axis=(1, 2))
     return np.where(full_rank & (epsilon > _FEASIBILITY_TOL * scale), epsilon, 0.0)
 
 
-def _facet_normal(d: np.ndarray, support_points: np.ndarray) -> np.ndarray:
-    """Unit directions (B, S, 6) orthogonal to the affine span of support points near d.
+def _ray_shot(vertices: np.ndarray, u: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Unit directions (B, S, 6) solving min_{d.u = 1} h(d) (ray shooting along u).
 
-    Projects d onto the orthogonal complement of the span of the (finite) support points; if
-    they span all of R^6, takes the direction of least spread, oriented along d.
+    The LP min sum_f z_f subject to v.d <= z_f for every vertex v of summand f, with
+    d = u + Q^T y, is solved by a batched Mehrotra predictor-corrector interior-point method
+    whose normal equations shrink to 5 x 5 once the diagonal z block is eliminated. 14
+    iterations reach about 1e-10 relative accuracy here. The LP is bounded below by 0 because
+    every summand has the origin as a vertex.
     """
-    finite = np.all(np.isfinite(support_points), axis=-1)  # (B, S, P)
-    weights = finite.astype(float)[..., None]
-    points = np.where(finite[..., None], support_points, 0.0)
-    mean = (weights * points).sum(axis=2) / np.maximum(weights.sum(axis=2), 1.0)
-    X = weights * (points - mean[:, :, None])
-    eigenvalues, eigenvectors = np.linalg.eigh(np.einsum("bspx,bspy->bsxy", X, X))
-    flat = eigenvalues <= _SINGULAR_TOL * np.maximum(eigenvalues[..., -1:], 1e-300)
-    null = eigenvectors * flat[..., None, :]
-    projected = np.einsum("bsxe,bsye,bsy->bsx", null, null, d)
-    norm = np.linalg.norm(projected, axis=-1, keepdims=True)
-    least = eigenvectors[..., 0]
-    least = least * np.where(np.sum(least * d, axis=-1, keepdims=True) < 0, -1.0, 1.0)
-    return np.where(norm > 1e-6, projected / np.maximum(norm, 1e-300), least)
+    B, S, _ = u.shape
+    _, F, K, _ = vertices.shape
+    L, N = B * S, F * K  # One LP per (grasp, start); N constraint rows, K per summand.
+    u = u.reshape(L, 6)
+    _, _, Vt = np.linalg.svd(u[:, None, :])
+    Q = Vt[:, 1:, :]  # (L, 5, 6): orthonormal basis of the plane orthogonal to u.
+    V = np.repeat(vertices.reshape(B, N, 6), S, axis=0)
+    # Rows a.y - z_f <= b per vertex v of summand f, with a = Q v (stored (L, 5, N)), b = -v.u.
+    a = np.matmul(Q, np.swapaxes(V, 1, 2))
+    b = -np.matmul(V, u[:, :, None])[..., 0]
+    scale = np.repeat(scale, S)[:, None]
+    y = np.zeros((L, 5))
+    z = (-b).reshape(L, F, K).max(axis=-1) + scale
+    lam = np.full((L, N), 1.0 / K)
+    # Floors keep the barrier weights lam / s finite once the method has converged.
+    s_floor, lam_floor = 1e-13 * scale, 1e-13
+    regularisation = 1e-14 * np.eye(5)
+
+    def per_summand_sum(w: np.ndarray) -> np.ndarray:  # (..., N) -> (..., F)
+        return w.reshape(w.shape[:-1] + (F, K)).sum(axis=-1)
+
+    def max_step(v: np.ndarray, dv: np.ndarray) -> np.ndarray:
+        """Largest step in (0, 1] keeping v + step dv >= 0, for v > 0."""
+        return 1.0 / np.maximum(1.0, (-dv / v).max(axis=1, keepdims=True))
+
+    for _ in range(14):
+        s = np.maximum(b - np.einsum("lj,ljn->ln", y, a) + np.repeat(z, K, axis=1), s_floor)
+        r_y = np.einsum("ljn,ln->lj", a, lam)  # Dual residuals of c + A^T lam = 0.
+        r_z = 1.0 - per_summand_sum(lam)
+        mu = (s * lam).mean(axis=1, keepdims=True)
+        D = lam / s
+        Da = a * D[:, None, :]
+        M_yz = -per_summand_sum(Da)  # (L, 5, F)
+        M_zz = per_summand_sum(D)  # (L, F)
+        schur = np.matmul(Da, np.swapaxes(a, 1, 2)) - np.matmul(
+            M_yz / M_zz[:, None, :], np.swapaxes(M_yz, 1, 2)
+        )
+        schur += np.trace(schur, axis1=1, axis2=2)[:, None, None] * regularisation
+
+        def direction(r_comp: np.ndarray) -> tuple[np.ndarray, ...]:
+            w = r_comp / s
+            rhs_z = per_summand_sum(w) - r_z
+            rhs = -r_y - np.einsum("ljn,ln->lj", a, w) - (M_yz * (rhs_z / M_zz)[:, None]).sum(-1)
+            dy = np.linalg.solve(schur, rhs[..., None])[..., 0]
+            dz = (rhs_z - (M_yz * dy[..., None]).sum(axis=1)) / M_zz
+            ds = np.repeat(dz, K, axis=1) - np.einsum("lj,ljn->ln", dy, a)
+            return dy, dz, ds, (r_comp - lam * ds) / s
+
+        dy, dz, ds, dl = direction(-lam * s)  # Affine-scaling predictor.
+        mu_affine = ((s + max_step(s, ds) * ds) * (lam + max_step(lam, dl) * dl)).mean(
+            axis=1, keepdims=True
+        )
+        sigma = (mu_affine / mu) ** 3
+        dy, dz, ds, dl = direction(-lam * s + sigma * mu - ds * dl)  # Centring corrector.
+        step_x, step_lam = 0.99 * max_step(s, ds), 0.99 * max_step(lam, dl)
+        ok = (np.isfinite(dy).all(axis=1) & np.isfinite(dz).all(axis=1))[:, None]
+        y = np.where(ok, y + step_x * dy, y)
+        z = np.where(ok, z + step_x * dz, z)
+        lam = np.where(ok, np.maximum(lam + step_lam * dl, lam_floor), lam)
+    d = u + np.matmul(y[:, None, :], Q)[:, 0]
+    return (d / np.linalg.norm(d, axis=1, keepdims=True)).reshape(B, S, 6)

@@ -2,7 +2,8 @@
 impedance control + joint sensing, built from a YAML-loadable config.
 
 Exported ports (names a user can guess):
-    inputs:  hand_q_desired (12); arm_q_desired (7, with the arm)
+    inputs:  hand_q_desired (12); applied_spatial_force (optional external wrenches, e.g.
+             test disturbances); arm_q_desired (7, with the arm)
     outputs: hand_q_measured, hand_q_desired_measured, hand_tau_measured (12, sampled
              at the sensor rate with noise), hand_history (z(t), 6 x 24), hand_state
              (true q, v of the 12 actuated joints), hand_tau_applied (true actuation),
@@ -311,6 +312,7 @@ def MakeHandStation(
     builder.Connect(hand_q_desired.get_output_port(), h.impedance.q_desired_input)
     builder.Connect(hand_q_desired.get_output_port(), h.sensor.q_desired_input)
     builder.ExportInput(hand_q_desired.get_input_port(), "hand_q_desired")
+    builder.ExportInput(plant.get_applied_spatial_force_input_port(), "applied_spatial_force")
     builder.ExportOutput(h.sensor.q_measured_output, "hand_q_measured")
     builder.ExportOutput(h.sensor.q_desired_measured_output, "hand_q_desired_measured")
     builder.ExportOutput(h.sensor.tau_measured_output, "hand_tau_measured")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -106,13 +107,14 @@ def small_config(**overrides: object) -> PPOConfig:
     """A CPU-sized config: 16 envs x 32 steps = 512 transitions per iteration."""
     config = PPOConfig(
         seed=3,
-        num_iterations=40,
+        num_iterations=30,
         rollout_steps=32,
-        num_epochs=4,
+        num_epochs=8,
         minibatch_size=128,
         learning_rate=1e-3,
-        actor_hidden_sizes=[32, 32],
-        critic_hidden_sizes=[32, 32],
+        max_learning_rate=3e-3,
+        actor_hidden_sizes=[64, 64],
+        critic_hidden_sizes=[64, 64],
         checkpoint_every=10,
         tensorboard=False,
     )
@@ -130,34 +132,50 @@ def read_rows(run_dir: Path) -> list[dict[str, str]]:
     return rows
 
 
-def random_policy_success_rate(num_steps: int) -> float:
-    env = PointReachEnv(num_envs=16)
-    env.reset(seed=1)
-    rng = np.random.default_rng(2)
-    successes = episodes = 0
-    for _ in range(num_steps):
-        batch = env.step(rng.uniform(-1, 1, (16, 2)))
+def evaluate(policy: Callable[[np.ndarray], np.ndarray]) -> tuple[float, float]:
+    """Success rate and mean return of the episodes that end in 64 envs x 200 steps."""
+    env = PointReachEnv(num_envs=64)
+    batch = env.reset(seed=123)
+    episode_return = np.zeros(64)
+    successes, returns = [], []
+    for _ in range(200):
+        batch = env.step(np.clip(policy(batch.policy_obs), -1, 1))
+        episode_return += batch.reward_dense + batch.reward_sparse
         done = batch.terminated | batch.truncated
-        successes += int(batch.info["success"][done].sum())
-        episodes += int(done.sum())
-    return successes / episodes
+        successes += batch.info["success"][done].tolist()
+        returns += episode_return[done].tolist()
+        episode_return[done] = 0
+    return float(np.mean(successes)), float(np.mean(returns))
 
 
 def test_ppo_learns_point_reach_and_random_policy_does_not(tmp_path: Path) -> None:
     # A uniformly random velocity walks about 0.06 sqrt(40) = 0.4 per axis in an episode,
     # which seldom meets a 0.1-radius goal at least 0.5 away; heading straight to the goal
-    # takes at most 2.8 / 0.1 = 28 steps < 40, so a learned policy can win every episode.
-    random_rate = random_policy_success_rate(num_steps=400)
-    assert random_rate < 0.3
+    # takes at most 2.8 / 0.1 = 28 steps < 40, so a learned policy can win every episode,
+    # collecting the shaped 10 x (distance - 0.1) > 4 plus the success bonus 1.
+    rng = np.random.default_rng(2)
+    random_success, random_return = evaluate(lambda obs: rng.uniform(-1, 1, (len(obs), 2)))
+    assert random_success < 0.3 and random_return < 2.0
 
     result = train(small_config(), PointReachEnv(num_envs=16), tmp_path, progress_bar=False)
+    assert result.iteration == 30 and result.env_steps == 30 * 16 * 32
+    generator = torch.Generator().manual_seed(0)
+
+    def sample_policy(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            distribution = result.actor(torch.from_numpy(obs))
+            noise = torch.randn(distribution.mean.shape, generator=generator)
+            return (distribution.mean + distribution.stddev * noise).numpy()
+
+    def mean_policy(obs: np.ndarray) -> np.ndarray:
+        return result.actor.deterministic_action(torch.from_numpy(obs)).numpy()
+
+    trained_success, trained_return = evaluate(sample_policy)
+    assert trained_success > 0.9 and trained_return > 8.0
+    assert evaluate(mean_policy)[0] > 0.8
+
     rows = read_rows(tmp_path)
-    assert len(rows) == 40 and result.iteration == 40
-    assert result.env_steps == 40 * 16 * 32
-    final_success = np.mean([float(row["charts/success_rate"]) for row in rows[-5:]])
-    assert final_success > 0.9
-    # The shaped return of a straight path is 10 x (distance - 0.1) > 3 plus the success bonus.
-    assert np.mean([float(row["charts/episode_return"]) for row in rows[-5:]]) > 5.0
+    assert len(rows) == 30
     for column in (
         "losses/pg_loss",
         "losses/v_dense_loss",
@@ -166,6 +184,8 @@ def test_ppo_learns_point_reach_and_random_policy_does_not(tmp_path: Path) -> No
         "losses/approx_kl",
         "charts/learning_rate",
         "charts/env_steps",
+        "charts/success_rate",
+        "charts/episode_return",
         "reward/progress",
         "reward/success",
         "info/success",
@@ -213,7 +233,11 @@ class CountingCallback(TrainCallback):
 def test_resume_after_kill_repeats_the_uninterrupted_run_exactly(tmp_path: Path) -> None:
     config = small_config(num_iterations=6, checkpoint_every=2)
     uninterrupted = train(
-        config, PointReachEnv(16), tmp_path / "a", callbacks=[CountingCallback()], progress_bar=False
+        config,
+        PointReachEnv(16),
+        tmp_path / "a",
+        callbacks=[CountingCallback()],
+        progress_bar=False,
     )
 
     # Killed during iteration 3: iterations 0-2 are logged, the last checkpoint is after 1.
@@ -227,13 +251,17 @@ def test_resume_after_kill_repeats_the_uninterrupted_run_exactly(tmp_path: Path)
         )
     assert len(read_rows(tmp_path / "b")) == 3
     resumed = train(
-        config, PointReachEnv(16), tmp_path / "b", callbacks=[CountingCallback()], progress_bar=False
+        config,
+        PointReachEnv(16),
+        tmp_path / "b",
+        callbacks=[CountingCallback()],
+        progress_bar=False,
     )
 
     rows_a, rows_b = read_rows(tmp_path / "a"), read_rows(tmp_path / "b")
     assert [row["iteration"] for row in rows_b] == [str(i) for i in range(6)]
     assert rows_a == rows_b
-    assert rows_b[-1]["test/rollouts_seen"] == "6"
+    assert float(rows_b[-1]["test/rollouts_seen"]) == 6
     assert resumed.env_steps == uninterrupted.env_steps
     for a, b in zip(
         uninterrupted.actor.state_dict().values(), resumed.actor.state_dict().values(), strict=True
@@ -253,8 +281,8 @@ def test_checkpoint_and_export_reproduce_actions_and_values(tmp_path: Path) -> N
     expected_action = result.actor.deterministic_action(obs[:, :4])
     expected_values = result.critic(obs)
 
-    actor = Actor(4, 2, [32, 32])
-    critic = TwoHeadCritic(5, [32, 32])
+    actor = Actor(4, 2, [64, 64])
+    critic = TwoHeadCritic(5, [64, 64])
     optimizer = torch.optim.Adam([*actor.parameters(), *critic.parameters()])
     progress = load_checkpoint(
         tmp_path / "checkpoint.pt",

@@ -16,7 +16,7 @@ def test_ports_are_named_for_users():
     station, _ = MakeHandStation(HandStationConfig())
     inputs = {station.get_input_port(i).get_name() for i in range(station.num_input_ports())}
     outputs = {station.get_output_port(i).get_name() for i in range(station.num_output_ports())}
-    assert inputs == {"hand_q_desired"}
+    assert inputs == {"hand_q_desired", "applied_spatial_force"}
     assert {"hand_q_measured", "hand_tau_measured", "object_pose", "contact_results",
             "hand_history", "hand_state"} <= outputs
     assert station.GetOutputPort("hand_history").size() == 6 * 24

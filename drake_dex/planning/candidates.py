@@ -1,0 +1,125 @@
+"""Candidate grasp sets: plan, test in simulation, keep diverse grasps; in worker processes.
+
+Work is split into batches with seeds derived from (seed, batch index); batches are
+consumed in index order and the diversity filter runs in that order, so the result does
+not depend on how many workers ran or in which order they finished.
+"""
+
+import multiprocessing as mp
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from tqdm import tqdm
+
+from drake_dex.objects import get_object
+from drake_dex.planning.grasp import Grasp
+from drake_dex.planning.grasp_planner import AnalyticalGraspPlanner, GraspPlannerConfig, _similar
+from drake_dex.planning.stability import StabilityConfig, StabilityTester
+
+
+@dataclass
+class CandidateSetConfig:
+    """How a candidate set is made."""
+
+    planner: GraspPlannerConfig = field(default_factory=GraspPlannerConfig)
+    stability: StabilityConfig = field(default_factory=StabilityConfig)
+    batch_size: int = 8  # candidates planned per batch
+    samples_per_batch: int = 400  # sampling budget per batch
+    max_batches: int = 200
+
+
+_worker_state: dict = {}
+
+
+def _init_worker(object_name: str, config: CandidateSetConfig) -> None:
+    spec = get_object(object_name)
+    _worker_state["planner"] = AnalyticalGraspPlanner(spec, config.planner)
+    _worker_state["tester"] = StabilityTester(spec, config.stability)
+    _worker_state["config"] = config
+
+
+def _run_batch(args: tuple[int, int]) -> tuple[int, list[Grasp], dict]:
+    seed, batch = args
+    planner: AnalyticalGraspPlanner = _worker_state["planner"]
+    tester: StabilityTester = _worker_state["tester"]
+    config: CandidateSetConfig = _worker_state["config"]
+    rng = np.random.default_rng([seed, batch])
+    grasps, stats = planner.plan(config.batch_size, rng, max_samples=config.samples_per_batch)
+    for g in grasps:
+        result = tester.test(g)
+        g.stable = result.stable
+        g.extras.update(max_translation=result.max_translation, max_rotation=result.max_rotation,
+                        failed_phase=result.failed_phase)
+    return batch, grasps, stats
+
+
+def plan_candidate_set(
+    object_name: str,
+    num_stable: int,
+    seed: int,
+    config: CandidateSetConfig = CandidateSetConfig(),
+    workers: int = 2,
+    progress: bool = True,
+) -> tuple[list[Grasp], dict]:
+    """Plans and tests grasps until `num_stable` diverse stable grasps are found.
+
+    Returns:
+        (grasps, stats): every tested, diverse candidate (stable flag set; the stable ones
+        number `num_stable` unless the batch budget ran out) and counts and timings.
+    """
+    if num_stable < 1:
+        raise ValueError(f"num_stable={num_stable} must be >= 1")
+    get_object(object_name)
+    start = time.perf_counter()
+    kept: list[Grasp] = []
+    totals = {"samples": 0, "closed": 0}
+    bar = tqdm(total=num_stable, desc=f"grasps {object_name}", unit="stable", disable=not progress)
+    pending: dict[int, tuple[list[Grasp], dict]] = {}
+    next_batch = 0
+
+    def consume(grasps: list[Grasp], stats: dict) -> None:
+        totals["samples"] += stats["samples"]
+        totals["closed"] += stats["closed"]
+        for g in grasps:
+            if sum(k.stable for k in kept) >= num_stable:
+                return
+            if any(_similar(g, k, config.planner) for k in kept):
+                continue
+            kept.append(g)
+            if g.stable:
+                bar.update(1)
+
+    context = mp.get_context("forkserver") if workers > 1 else None
+    if workers > 1:
+        pool = context.Pool(workers, initializer=_init_worker, initargs=(object_name, config))
+        results = pool.imap_unordered(_run_batch, ((seed, b) for b in range(config.max_batches)))
+    else:
+        _init_worker(object_name, config)
+        pool = None
+        results = (_run_batch((seed, b)) for b in range(config.max_batches))
+    try:
+        for batch, grasps, stats in results:
+            pending[batch] = (grasps, stats)
+            while next_batch in pending:
+                consume(*pending.pop(next_batch))
+                next_batch += 1
+            if sum(k.stable for k in kept) >= num_stable:
+                break
+    finally:
+        if pool is not None:
+            pool.terminate()
+        bar.close()
+    stable = sum(bool(g.stable) for g in kept)
+    stats = {
+        "object": object_name,
+        "stable_grasps": stable,
+        "planned_grasps": len(kept),
+        "stable_fraction": stable / max(len(kept), 1),
+        "samples": totals["samples"],
+        "batches": next_batch,
+        "wall_s": time.perf_counter() - start,
+        "workers": workers,
+        "seed": seed,
+    }
+    return kept, stats
