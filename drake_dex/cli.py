@@ -4,6 +4,8 @@ Commands:
   demo                 the palm-down hand grasps and holds the cuboid; writes a Meshcat
                        HTML replay, a contact-force plot and CSV, and a summary
   bench sim            real-time factor of the palm-down hold (--json PATH)
+  bench grasps         stable grasps of an object within the time budget, quality evals/s
+  grasps plan          plan, simulate and store a candidate grasp set (.npz, PNG, HTML)
   models generate      rewrite the generated model files under models/
 """
 
@@ -36,6 +38,28 @@ def _bench(args: argparse.Namespace) -> None:
 
     if args.what == "sim":
         _emit(bench.bench_sim(duration=args.duration), args.json)
+    elif args.what == "grasps":
+        _emit(bench.bench_grasps(args.object, num_stable=args.num, seed=args.seed), args.json)
+
+
+def _grasps(args: argparse.Namespace) -> None:
+    from drake_dex.objects import get_object
+    from drake_dex.planning.candidates import plan_candidate_set
+    from drake_dex.planning.grasp import save_grasps
+    from drake_dex.planning.grasp_figures import grasps_meshcat_html, plot_grasps
+
+    spec = get_object(args.object)
+    grasps, stats = plan_candidate_set(args.object, args.num, args.seed, workers=args.workers)
+    if not grasps:
+        raise ValueError(f"no grasp found for {args.object!r}: {stats}")
+    out = Path(args.out)
+    save_grasps(out, grasps, metadata={"seed": args.seed, "command": " ".join(sys.argv)})
+    stable = [g for g in grasps if g.stable]
+    shown = sorted(stable or grasps, key=lambda g: -g.quality)[:: max(1, len(stable or grasps) // 8)][:8]
+    plot_grasps(spec, shown, out.with_suffix(".png"))
+    grasps_meshcat_html(spec, shown, out.with_suffix(".html"))
+    _emit(stats, args.json)
+    print(f"wrote {out}, {out.with_suffix('.png')}, {out.with_suffix('.html')}")
 
 
 def _models(args: argparse.Namespace) -> None:
@@ -60,10 +84,23 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_demo)
 
     bench = sub.add_parser("bench", help="benchmarks")
-    bench.add_argument("what", choices=["sim"])
+    bench.add_argument("what", choices=["sim", "grasps"])
     bench.add_argument("--duration", type=float, default=10.0, help="simulated seconds (sim)")
+    bench.add_argument("--object", default="cuboid", help="object (grasps)")
+    bench.add_argument("--num", type=int, default=200, help="stable grasps wanted (grasps)")
+    bench.add_argument("--seed", type=int, default=0)
     bench.add_argument("--json", default=None, help="write the figures here")
     bench.set_defaults(func=_bench)
+
+    grasps = sub.add_parser("grasps", help="candidate grasp sets")
+    grasps.add_argument("action", choices=["plan"])
+    grasps.add_argument("--object", default="cuboid", help="registered object name")
+    grasps.add_argument("--num", type=int, default=200, help="stable grasps wanted")
+    grasps.add_argument("--seed", type=int, default=0)
+    grasps.add_argument("--workers", type=int, default=2, help="worker processes")
+    grasps.add_argument("--out", default="out/grasps/cuboid.npz", help=".npz path (PNG/HTML beside it)")
+    grasps.add_argument("--json", default=None, help="also write the statistics here")
+    grasps.set_defaults(func=_grasps)
 
     models = sub.add_parser("models", help="model files")
     models.add_argument("action", choices=["generate"])

@@ -35,7 +35,9 @@ iteration to 0, after which the policy only ever sees estimates, as at deploymen
 
 import math
 from collections import defaultdict
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Self
 
 import numpy as np
 import torch
@@ -274,28 +276,62 @@ class PoseEstimator(nn.Module):
 
 @dataclass
 class PoseSequences:
-    """B training sequences of T steps (numpy arrays).
+    """B training sequences of T steps (numpy arrays), as the env recorded them.
 
-    Step t: the estimator, in its state after step t - 1, observes `z[:, t]` and `shape[:, t]`
-    and predicts `true_pose[:, t]`. Before step 0 it is in (`initial_state`, `initial_pose`):
-    for sequences cut from a rollout, the env's latent and estimate at that point; for a
-    sequence starting an episode, zeros and the known initial pose.
+    Step t: the estimator, in state (latent, pose estimate) before step t, observes `z[:, t]`
+    and `shape[:, t]` and predicts `true_pose[:, t]`. Each sequence starts from the env's
+    recorded state before its first step, `(state_before[:, 0], pose_before[:, 0])`, and then
+    runs on its own predictions, except that before a step where `restart` is set (the env
+    re-initialised its estimator: a new episode began) it again takes the recorded state.
+    So every step carries a loss, and the data match what the env's estimator saw.
     """
 
     z: np.ndarray
-    """(B, T, joint_data_dim)."""
+    """(B, T, joint_data_dim): stacked joint data of each step."""
     shape: np.ndarray
-    """(B, T, shape_dim)."""
+    """(B, T, shape_dim): shape encoding the env computed from its estimate before the step."""
     true_pose: np.ndarray
-    """(B, T, 9)."""
-    initial_pose: np.ndarray
-    """(B, 9)."""
-    initial_state: np.ndarray | None = None
-    """(B, latent_dim); None means zeros."""
-    episode_start: np.ndarray | None = None
-    """(B, T) bool: step t starts a new episode. There the estimator does not predict; it is
-    re-initialised to (zero latent, true_pose[:, t]) (the known initial pose) and the step
-    carries no loss."""
+    """(B, T, 9): the object pose after the step (the target)."""
+    pose_before: np.ndarray
+    """(B, T, 9): the env's pose estimate before the step (at an episode start: the known
+    initial pose)."""
+    state_before: np.ndarray | None = None
+    """(B, T, latent_dim): the env's latent before the step; None means zeros."""
+    restart: np.ndarray | None = None
+    """(B, T) bool: restart from the recorded state before step t; None means never after
+    step 0 (which always starts from the recorded state)."""
+
+    @classmethod
+    def from_rollout(cls, info: Mapping[str, np.ndarray], done: np.ndarray) -> Self:
+        """One sequence per env from a rollout's stacked info arrays (`ppo.RolloutInfo.info`).
+
+        Reads the keys "estimator/z", "estimator/shape", "estimator/true_pose",
+        "estimator/pose_before" and, if present, "estimator/state_before", each (T, N, ...),
+        and restarts after every step where the episode ended.
+
+        Args:
+            info: The rollout's info arrays, stacked over the T steps.
+            done: (T, N) bool, `terminated | truncated`.
+
+        Returns:
+            N sequences of T steps.
+        """
+
+        def per_env(key: str) -> np.ndarray:
+            return np.swapaxes(np.asarray(info[key], dtype=np.float32), 0, 1)
+
+        restart = np.zeros(done.T.shape, dtype=bool)
+        restart[:, 1:] = done.T[:, :-1]
+        return cls(
+            z=per_env("estimator/z"),
+            shape=per_env("estimator/shape"),
+            true_pose=per_env("estimator/true_pose"),
+            pose_before=per_env("estimator/pose_before"),
+            state_before=(
+                per_env("estimator/state_before") if "estimator/state_before" in info else None
+            ),
+            restart=restart,
+        )
 
     def check(self, config: EstimatorConfig) -> None:
         """Raises ValueError naming the first array with a wrong shape."""
@@ -304,9 +340,9 @@ class PoseSequences:
             "z": (num_sequences, num_steps, config.joint_data_dim),
             "shape": (num_sequences, num_steps, config.shape_dim),
             "true_pose": (num_sequences, num_steps, POSE_DIM),
-            "initial_pose": (num_sequences, POSE_DIM),
-            "initial_state": (num_sequences, config.latent_dim),
-            "episode_start": (num_sequences, num_steps),
+            "pose_before": (num_sequences, num_steps, POSE_DIM),
+            "state_before": (num_sequences, num_steps, config.latent_dim),
+            "restart": (num_sequences, num_steps),
         }
         for name, shape in expected.items():
             value = getattr(self, name)
@@ -318,37 +354,37 @@ class PoseSequences:
 
 def unroll(
     estimator: PoseEstimator,
-    state: torch.Tensor,
-    pose: torch.Tensor,
     z: torch.Tensor,
     shape: torch.Tensor,
-    true_pose: torch.Tensor,
-    episode_start: torch.Tensor | None,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Runs the estimator over a chunk of steps (see `PoseSequences` for the step convention).
+    pose_before: torch.Tensor,
+    state_before: torch.Tensor,
+    restart: torch.Tensor,
+    carried: tuple[torch.Tensor, torch.Tensor] | None = None,
+) -> tuple[torch.Tensor, torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+    """Runs the estimator over K steps (see `PoseSequences` for the step convention).
 
     Args:
         estimator: The estimator.
-        state: (B, latent_dim) state before the first step.
-        pose: (B, 9) estimate before the first step.
         z: (B, K, joint_data_dim).
         shape: (B, K, shape_dim).
-        true_pose: (B, K, 9), used only where `episode_start`.
-        episode_start: (B, K) bool, or None for no episode starts.
+        pose_before: (B, K, 9) recorded estimates, taken where the recurrence restarts.
+        state_before: (B, K, latent_dim) recorded latents, taken where it restarts.
+        restart: (B, K) bool; step 0 restarts too unless `carried` is given.
+        carried: (latent, pose) from a previous chunk, to continue from.
 
     Returns:
-        (poses (B, K, 9), sigmas (B, K, 2), final state, final pose).
+        (poses (B, K, 9), sigmas (B, K, 2), (latent, pose) after the last step).
     """
+    state, pose = carried if carried is not None else (state_before[:, 0], pose_before[:, 0])
     poses, sigmas = [], []
     for t in range(z.shape[1]):
+        restart_t = restart[:, t : t + 1]
+        state = torch.where(restart_t, state_before[:, t], state)
+        pose = torch.where(restart_t, pose_before[:, t], pose)
         state, pose, sigma = estimator.step(state, z[:, t], shape[:, t], pose)
-        if episode_start is not None:
-            start = episode_start[:, t : t + 1]
-            state = torch.where(start, torch.zeros_like(state), state)
-            pose = torch.where(start, true_pose[:, t], pose)
         poses.append(pose)
         sigmas.append(sigma)
-    return torch.stack(poses, dim=1), torch.stack(sigmas, dim=1), state, pose
+    return torch.stack(poses, dim=1), torch.stack(sigmas, dim=1), (state, pose)
 
 
 def make_optimizer(estimator: PoseEstimator) -> torch.optim.Adam:
@@ -371,7 +407,7 @@ def fit_sequences(
     """Supervised truncated-BPTT training on sequences, `config.num_epochs` passes.
 
     Each minibatch of sequences is unrolled in chunks of `bptt_length` steps, with one gradient
-    step per chunk and the recurrent state detached between chunks.
+    step per chunk and the recurrent state carried, detached, into the next chunk.
 
     Args:
         estimator: Trained in place.
@@ -388,46 +424,38 @@ def fit_sequences(
     config = estimator.config
     sequences.check(config)
     num_sequences, num_steps = sequences.true_pose.shape[:2]
-
     z = torch.as_tensor(sequences.z, dtype=torch.float32)
     shape = torch.as_tensor(sequences.shape, dtype=torch.float32)
     true_pose = torch.as_tensor(sequences.true_pose, dtype=torch.float32)
-    initial_pose = torch.as_tensor(sequences.initial_pose, dtype=torch.float32)
-    if sequences.initial_state is None:
-        initial_state = estimator.initial_state(num_sequences)
+    pose_before = torch.as_tensor(sequences.pose_before, dtype=torch.float32)
+    if sequences.state_before is None:
+        state_before = torch.zeros(num_sequences, num_steps, config.latent_dim)
     else:
-        initial_state = torch.as_tensor(sequences.initial_state, dtype=torch.float32)
-    if sequences.episode_start is None:
-        episode_start = torch.zeros(num_sequences, num_steps, dtype=torch.bool)
+        state_before = torch.as_tensor(sequences.state_before, dtype=torch.float32)
+    if sequences.restart is None:
+        restart = torch.zeros(num_sequences, num_steps, dtype=torch.bool)
     else:
-        episode_start = torch.as_tensor(sequences.episode_start, dtype=torch.bool)
+        restart = torch.as_tensor(sequences.restart, dtype=torch.bool)
 
     stats: dict[str, list[float]] = defaultdict(list)
     for _ in range(config.num_epochs):
         order = torch.as_tensor(rng.permutation(num_sequences))
         for start in range(0, num_sequences, config.minibatch_size):
             index = order[start : start + config.minibatch_size]
-            state, pose = initial_state[index], initial_pose[index]
+            carried = None
             for chunk_start in range(0, num_steps, config.bptt_length):
                 steps = slice(chunk_start, chunk_start + config.bptt_length)
-                chunk_starts = episode_start[index, steps]
-                poses, sigmas, state, pose = unroll(
+                poses, sigmas, carried = unroll(
                     estimator,
-                    state,
-                    pose,
                     z[index, steps],
                     shape[index, steps],
-                    true_pose[index, steps],
-                    chunk_starts,
+                    pose_before[index, steps],
+                    state_before[index, steps],
+                    restart[index, steps],
+                    carried,
                 )
-                predicted = ~chunk_starts
-                if not predicted.any():
-                    state, pose = state.detach(), pose.detach()
-                    continue
-                position_error, rotation_error = pose_errors(
-                    poses[predicted], true_pose[index, steps][predicted]
-                )
-                sigma_position, sigma_rotation = sigmas[predicted].unbind(dim=-1)
+                position_error, rotation_error = pose_errors(poses, true_pose[index, steps])
+                sigma_position, sigma_rotation = sigmas.unbind(dim=-1)
                 position_loss = (position_error**2).mean() / config.position_scale**2
                 rotation_loss = (rotation_error**2).mean()
                 sigma_nll = (
@@ -441,7 +469,7 @@ def fit_sequences(
                 loss.backward()
                 nn.utils.clip_grad_norm_(estimator.parameters(), config.max_grad_norm)
                 optimizer.step()
-                state, pose = state.detach(), pose.detach()
+                carried = (carried[0].detach(), carried[1].detach())
 
                 chunk_stats = {
                     "estimator/loss": loss,

@@ -922,7 +922,7 @@ def _finger_polytope(
     tables = _finger_face_tables(c, num_edges, m)
     gen = generators.reshape(B, -1, 3)  # (B, C, 3)
     # Joint torques of unit weight on each generator: A[b, j, col] = (J_c^T g_col)_j.
-    A = np.swapaxes(np.matmul(generators, J), 1, 3).reshape(B, m, -1)
+    A = np.moveaxis(np.matmul(generators, J), 3, 1).reshape(B, m, -1)
     # Rays need a force in the cones with zero joint torque: with one contact only where J is
     # rank deficient, with several contacts always possible (internal forces).
     if c == 1:
@@ -1173,7 +1173,7 @@ def _quality_from_vertices(
     best = np.take_along_axis(h, starts, axis=1)
     scale = np.abs(vertices).max(axis=(1, 2, 3)) + 1e-300  # (B,)
     for shot_index in range(search.num_shots):
-        shot = _ray_shot(vertices, _tilted(u, search, shot_index), scale)
+        shot = _ray_shot(vertices, rays, _tilted(u, search, shot_index), scale)
         h_shot = _support(vertices, rays, shot)
         improved = h_shot < best
         u = np.where(improved[..., None], shot, u)
@@ -1220,73 +1220,104 @@ def _epsilon_or_zero(epsilon: np.ndarray, edge_wrenches: np.ndarray) -> np.ndarr
     return np.where(full_rank & (epsilon > _FEASIBILITY_TOL * scale), epsilon, 0.0)
 
 
-def _ray_shot(vertices: np.ndarray, u: np.ndarray, scale: np.ndarray) -> np.ndarray:
+def _ray_shot(
+    vertices: np.ndarray, rays: np.ndarray | None, u: np.ndarray, scale: np.ndarray
+) -> np.ndarray:
     """Unit directions (B, S, 6) solving min_{d.u = 1} h(d) (ray shooting along u).
 
-    The LP min sum_f z_f subject to v.d <= z_f for every vertex v of summand f, with
-    d = u + Q^T y, is solved by a batched Mehrotra predictor-corrector interior-point method
-    whose normal equations shrink to 5 x 5 once the diagonal z block is eliminated. 14
-    iterations reach about 1e-10 relative accuracy here. The LP is bounded below by 0 because
-    every summand has the origin as a vertex.
+    The LP min sum_f z_f subject to v.d <= z_f for every vertex v of summand f and r.d <= 0
+    for every ray r, with d = u + Q^T y, is solved by a batched infeasible-start Mehrotra
+    predictor-corrector interior-point method whose normal equations shrink to 5 x 5 once the
+    diagonal z block is eliminated. It iterates (at most 60 times, typically 12 to 30) until
+    every LP's duality gap and infeasibility are below 1e-11 of the wrench scale.
+    The LP is bounded below by 0 because every summand has the origin as a vertex.
     """
     B, S, _ = u.shape
     _, F, K, _ = vertices.shape
-    L, N = B * S, F * K  # One LP per (grasp, start); N constraint rows, K per summand.
+    L = B * S  # One LP per (grasp, start).
     u = u.reshape(L, 6)
     _, _, Vt = np.linalg.svd(u[:, None, :])
     Q = Vt[:, 1:, :]  # (L, 5, 6): orthonormal basis of the plane orthogonal to u.
-    V = np.repeat(vertices.reshape(B, N, 6), S, axis=0)
-    # Rows a.y - z_f <= b per vertex v of summand f, with a = Q v (stored (L, 5, N)), b = -v.u.
-    a = np.matmul(Q, np.swapaxes(V, 1, 2))
-    b = -np.matmul(V, u[:, :, None])[..., 0]
+    V = np.repeat(vertices.reshape(B, F * K, 6), S, axis=0)
+    R = np.repeat(np.zeros((B, 0, 6)) if rays is None else rays, S, axis=0)
+    # Rows a.y - z_f <= b for vertices (a = Q v, b = -v.u) and a.y <= b for rays; the a are
+    # stored as (L, 5, rows).
+    a_v, a_r = np.matmul(Q, np.swapaxes(V, 1, 2)), np.matmul(Q, np.swapaxes(R, 1, 2))
+    b_v, b_r = -np.matmul(V, u[:, :, None])[..., 0], -np.matmul(R, u[:, :, None])[..., 0]
     scale = np.repeat(scale, S)[:, None]
     y = np.zeros((L, 5))
-    z = (-b).reshape(L, F, K).max(axis=-1) + scale
-    lam = np.full((L, N), 1.0 / K)
-    # Floors keep the barrier weights lam / s finite once the method has converged.
-    s_floor, lam_floor = 1e-13 * scale, 1e-13
+    z = (-b_v).reshape(L, F, K).max(axis=-1) + scale
+    s_v, s_r = b_v + np.repeat(z, K, axis=1), np.maximum(b_r, scale)
+    lam_v, lam_r = np.full(s_v.shape, 1.0 / K), np.full(s_r.shape, 1.0 / K)
+    floor = 1e-13  # Keeps the barrier weights lam / s finite once converged.
     regularisation = 1e-14 * np.eye(5)
 
-    def per_summand_sum(w: np.ndarray) -> np.ndarray:  # (..., N) -> (..., F)
+    def per_summand_sum(w: np.ndarray) -> np.ndarray:  # (..., F K) -> (..., F)
         return w.reshape(w.shape[:-1] + (F, K)).sum(axis=-1)
 
-    def max_step(v: np.ndarray, dv: np.ndarray) -> np.ndarray:
-        """Largest step in (0, 1] keeping v + step dv >= 0, for v > 0."""
-        return 1.0 / np.maximum(1.0, (-dv / v).max(axis=1, keepdims=True))
+    def a_times(dy: np.ndarray, dz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return (np.einsum("lj,ljn->ln", dy, a_v) - np.repeat(dz, K, axis=1),
+                np.einsum("lj,ljn->ln", dy, a_r))
 
-    for _ in range(14):
-        s = np.maximum(b - np.einsum("lj,ljn->ln", y, a) + np.repeat(z, K, axis=1), s_floor)
-        r_y = np.einsum("ljn,ln->lj", a, lam)  # Dual residuals of c + A^T lam = 0.
-        r_z = 1.0 - per_summand_sum(lam)
-        mu = (s * lam).mean(axis=1, keepdims=True)
-        D = lam / s
-        Da = a * D[:, None, :]
-        M_yz = -per_summand_sum(Da)  # (L, 5, F)
-        M_zz = per_summand_sum(D)  # (L, F)
-        schur = np.matmul(Da, np.swapaxes(a, 1, 2)) - np.matmul(
-            M_yz / M_zz[:, None, :], np.swapaxes(M_yz, 1, 2)
+    def max_step(pairs: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        """Largest step in (0, 1] keeping every v + step dv >= 0, for v > 0."""
+        worst = np.ones((L, 1))
+        for v, dv in pairs:
+            if v.shape[1]:
+                worst = np.maximum(worst, (-dv / v).max(axis=1, keepdims=True))
+        return 1.0 / worst
+
+    num_rows = s_v.shape[1] + s_r.shape[1]
+    for _ in range(60):
+        Ax_v, Ax_r = a_times(y, z)
+        r_pv, r_pr = Ax_v + s_v - b_v, Ax_r + s_r - b_r  # Primal residuals.
+        r_y = np.einsum("ljn,ln->lj", a_v, lam_v) + np.einsum("ljn,ln->lj", a_r, lam_r)
+        r_z = 1.0 - per_summand_sum(lam_v)  # Dual residuals of c + A^T lam = 0.
+        gap = (s_v * lam_v).sum(axis=1) + (s_r * lam_r).sum(axis=1)
+        infeasibility = np.maximum(np.abs(r_pv).max(axis=1, initial=0.0),
+                                   np.abs(r_pr).max(axis=1, initial=0.0))
+        if np.all((gap <= 1e-11 * scale[:, 0]) & (infeasibility <= 1e-11 * scale[:, 0])):
+            break
+        mu = gap[:, None] / num_rows
+        D_v, D_r = lam_v / s_v, lam_r / s_r
+        Da_v, Da_r = a_v * D_v[:, None, :], a_r * D_r[:, None, :]
+        M_yz = -per_summand_sum(Da_v)  # (L, 5, F)
+        M_zz = per_summand_sum(D_v)  # (L, F)
+        schur = (
+            np.matmul(Da_v, np.swapaxes(a_v, 1, 2))
+            + np.matmul(Da_r, np.swapaxes(a_r, 1, 2))
+            - np.matmul(M_yz / M_zz[:, None, :], np.swapaxes(M_yz, 1, 2))
         )
         schur += np.trace(schur, axis1=1, axis2=2)[:, None, None] * regularisation
 
-        def direction(r_comp: np.ndarray) -> tuple[np.ndarray, ...]:
-            w = r_comp / s
-            rhs_z = per_summand_sum(w) - r_z
-            rhs = -r_y - np.einsum("ljn,ln->lj", a, w) - (M_yz * (rhs_z / M_zz)[:, None]).sum(-1)
+        def direction(rc_v: np.ndarray, rc_r: np.ndarray) -> tuple[np.ndarray, ...]:
+            w_v, w_r = (rc_v + lam_v * r_pv) / s_v, (rc_r + lam_r * r_pr) / s_r
+            rhs_z = per_summand_sum(w_v) - r_z
+            rhs = (-r_y - np.einsum("ljn,ln->lj", a_v, w_v) - np.einsum("ljn,ln->lj", a_r, w_r)
+                   - (M_yz * (rhs_z / M_zz)[:, None]).sum(axis=-1))
             dy = np.linalg.solve(schur, rhs[..., None])[..., 0]
             dz = (rhs_z - (M_yz * dy[..., None]).sum(axis=1)) / M_zz
-            ds = np.repeat(dz, K, axis=1) - np.einsum("lj,ljn->ln", dy, a)
-            return dy, dz, ds, (r_comp - lam * ds) / s
+            Ad_v, Ad_r = a_times(dy, dz)
+            ds_v, ds_r = -r_pv - Ad_v, -r_pr - Ad_r
+            return dy, dz, ds_v, ds_r, (rc_v - lam_v * ds_v) / s_v, (rc_r - lam_r * ds_r) / s_r
 
-        dy, dz, ds, dl = direction(-lam * s)  # Affine-scaling predictor.
-        mu_affine = ((s + max_step(s, ds) * ds) * (lam + max_step(lam, dl) * dl)).mean(
-            axis=1, keepdims=True
+        dy, dz, ds_v, ds_r, dl_v, dl_r = direction(-lam_v * s_v, -lam_r * s_r)  # Predictor.
+        step_s = max_step([(s_v, ds_v), (s_r, ds_r)])
+        step_l = max_step([(lam_v, dl_v), (lam_r, dl_r)])
+        gap_v = (s_v + step_s * ds_v) * (lam_v + step_l * dl_v)
+        gap_r = (s_r + step_s * ds_r) * (lam_r + step_l * dl_r)
+        mu_affine = (gap_v.sum(axis=1) + gap_r.sum(axis=1))[:, None] / num_rows
+        target = (mu_affine / mu) ** 3 * mu
+        dy, dz, ds_v, ds_r, dl_v, dl_r = direction(  # Centring corrector.
+            target - lam_v * s_v - ds_v * dl_v, target - lam_r * s_r - ds_r * dl_r
         )
-        sigma = (mu_affine / mu) ** 3
-        dy, dz, ds, dl = direction(-lam * s + sigma * mu - ds * dl)  # Centring corrector.
-        step_x, step_lam = 0.99 * max_step(s, ds), 0.99 * max_step(lam, dl)
+        step_s = 0.99 * max_step([(s_v, ds_v), (s_r, ds_r)])
+        step_l = 0.99 * max_step([(lam_v, dl_v), (lam_r, dl_r)])
         ok = (np.isfinite(dy).all(axis=1) & np.isfinite(dz).all(axis=1))[:, None]
-        y = np.where(ok, y + step_x * dy, y)
-        z = np.where(ok, z + step_x * dz, z)
-        lam = np.where(ok, np.maximum(lam + step_lam * dl, lam_floor), lam)
+        y, z = np.where(ok, y + step_s * dy, y), np.where(ok, z + step_s * dz, z)
+        s_v = np.where(ok, np.maximum(s_v + step_s * ds_v, floor * scale), s_v)
+        s_r = np.where(ok, np.maximum(s_r + step_s * ds_r, floor * scale), s_r)
+        lam_v = np.where(ok, np.maximum(lam_v + step_l * dl_v, floor), lam_v)
+        lam_r = np.where(ok, np.maximum(lam_r + step_l * dl_r, floor), lam_r)
     d = u + np.matmul(y[:, None, :], Q)[:, 0]
     return (d / np.linalg.norm(d, axis=1, keepdims=True)).reshape(B, S, 6)

@@ -75,18 +75,34 @@ def synthetic_sequences(num_sequences: int, num_steps: int, seed: int) -> PoseSe
     z = rng.normal(size=(num_sequences, num_steps, 8))
     position = rng.normal(0, 0.02, (num_sequences, 3))
     rotation = exp_so3(rng.normal(0, 1.0, (num_sequences, 3)))
-    initial_pose = pose_vector(position, rotation)
-    true_pose = np.zeros((num_sequences, num_steps, 9))
+    true_pose = np.zeros((num_sequences, num_steps + 1, 9))
+    true_pose[:, 0] = pose_vector(position, rotation)
     for t in range(num_steps):
         position = position + 0.01 * z[:, t] @ a_matrix.T
         rotation = exp_so3(0.1 * z[:, t] @ b_matrix.T) @ rotation
-        true_pose[:, t] = pose_vector(position, rotation)
+        true_pose[:, t + 1] = pose_vector(position, rotation)
+    # The env's estimate before each step, as if it had been exact (only read at restarts).
     return PoseSequences(
         z=z.astype(np.float32),
         shape=rng.normal(size=(num_sequences, num_steps, 4)).astype(np.float32),
-        true_pose=true_pose.astype(np.float32),
-        initial_pose=initial_pose.astype(np.float32),
+        true_pose=true_pose[:, 1:].astype(np.float32),
+        pose_before=true_pose[:, :-1].astype(np.float32),
     )
+
+
+def run(estimator: PoseEstimator, data: PoseSequences) -> tuple[torch.Tensor, torch.Tensor]:
+    """Poses and sigmas of the estimator left to itself from the first recorded state."""
+    num_sequences, num_steps = data.z.shape[:2]
+    with torch.no_grad():
+        poses, sigmas, _ = unroll(
+            estimator,
+            torch.from_numpy(data.z),
+            torch.from_numpy(data.shape),
+            torch.from_numpy(data.pose_before),
+            torch.zeros(num_sequences, num_steps, estimator.config.latent_dim),
+            torch.zeros(num_sequences, num_steps, dtype=torch.bool),
+        )
+    return poses, sigmas
 
 
 def test_pose_errors_match_known_rotation() -> None:
@@ -122,24 +138,43 @@ def test_step_applies_the_transition_increment_in_the_hand_frame() -> None:
     assert sigma.shape == (1, 2) and np.all(sigma > 0)
 
 
-def test_episode_start_reinitialises_to_the_true_pose() -> None:
+def test_restart_takes_the_recorded_state() -> None:
     config = small_config()
     estimator = PoseEstimator(config, generator=torch.Generator().manual_seed(0))
     data = synthetic_sequences(num_sequences=4, num_steps=5, seed=0)
-    starts = torch.zeros(4, 5, dtype=torch.bool)
-    starts[1, 2] = True
+    z, shape, pose_before = (torch.from_numpy(x) for x in (data.z, data.shape, data.pose_before))
+    # Zero latents before step 0 (as `run` assumes), arbitrary recorded ones after.
+    state_before = torch.rand(4, 5, config.latent_dim, generator=torch.Generator().manual_seed(1))
+    state_before[:, 0] = 0.0
+    restart = torch.zeros(4, 5, dtype=torch.bool)
+    restart[1, 2] = True
     with torch.no_grad():
-        poses, _, _, _ = unroll(
-            estimator,
-            estimator.initial_state(4),
-            torch.from_numpy(data.initial_pose),
-            torch.from_numpy(data.z),
-            torch.from_numpy(data.shape),
-            torch.from_numpy(data.true_pose),
-            starts,
+        poses, _, _ = unroll(estimator, z, shape, pose_before, state_before, restart)
+        _, restarted_pose, _ = estimator.step(
+            state_before[1:2, 2], z[1:2, 2], shape[1:2, 2], pose_before[1:2, 2]
         )
-    assert torch.equal(poses[1, 2], torch.from_numpy(data.true_pose[1, 2]))
-    assert not torch.equal(poses[0, 2], torch.from_numpy(data.true_pose[0, 2]))
+    running_poses, _ = run(estimator, data)
+    # Env 1 restarts before step 2 from the recorded (latent, pose); env 0 runs on its own.
+    torch.testing.assert_close(poses[1, 2], restarted_pose[0])
+    assert not torch.allclose(poses[1, 2], running_poses[1, 2])
+    torch.testing.assert_close(poses[0], running_poses[0])
+
+
+def test_sequences_from_rollout_info() -> None:
+    # A rollout of T = 3 steps over N = 2 envs; env 1's episode ends at step 0.
+    rng = np.random.default_rng(0)
+    info = {
+        "estimator/z": rng.normal(size=(3, 2, 8)),
+        "estimator/shape": rng.normal(size=(3, 2, 4)),
+        "estimator/true_pose": rng.normal(size=(3, 2, 9)),
+        "estimator/pose_before": rng.normal(size=(3, 2, 9)),
+    }
+    done = np.array([[False, True], [False, False], [False, False]])
+    sequences = PoseSequences.from_rollout(info, done)
+    sequences.check(small_config())
+    np.testing.assert_allclose(sequences.z[1, 2], info["estimator/z"][2, 1], rtol=1e-6)
+    assert sequences.restart.tolist() == [[False, False, False], [False, True, False]]
+    assert sequences.state_before is None
 
 
 def test_fit_sequences_learns_a_known_motion_model() -> None:
@@ -152,19 +187,10 @@ def test_fit_sequences_learns_a_known_motion_model() -> None:
 
     test_data = synthetic_sequences(num_sequences=128, num_steps=8, seed=2)
     true_pose = torch.from_numpy(test_data.true_pose)
-    with torch.no_grad():
-        poses, sigmas, _, _ = unroll(
-            estimator,
-            estimator.initial_state(128),
-            torch.from_numpy(test_data.initial_pose),
-            torch.from_numpy(test_data.z),
-            torch.from_numpy(test_data.shape),
-            true_pose,
-            None,
-        )
+    poses, sigmas = run(estimator, test_data)
     position_error, rotation_error = pose_errors(poses, true_pose)
     # Baseline: the estimate that never leaves the initial pose drifts like the random walk.
-    still = torch.from_numpy(test_data.initial_pose)[:, None].expand_as(true_pose)
+    still = torch.from_numpy(test_data.pose_before[:, :1]).expand_as(true_pose)
     still_position_error, still_rotation_error = pose_errors(still, true_pose)
     assert position_error.mean() < 0.3 * still_position_error.mean()
     assert rotation_error.mean() < 0.2 * still_rotation_error.mean()
