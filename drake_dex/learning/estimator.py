@@ -26,6 +26,13 @@ so the pose is fitted directly and sigma learns the RMS error it should expect. 
 the errors and the latent detached: a large predicted sigma cannot down-weight the pose loss,
 and the uncertainty head cannot pull the latent away from what the pose needs.
 
+In the environment, each env keeps (latent, estimate): zeros and the known initial pose at an
+episode start. After each physics step it writes into `info` the estimator's inputs
+"estimator/z", "estimator/shape", "estimator/pose_before", "estimator/state_before" and the
+target "estimator/true_pose", then updates its estimate with `step_numpy`. A training callback
+turns a rollout into sequences with `PoseSequences.from_rollout`, fits them, and sends the new
+weights to the envs.
+
 ECRL coupling (`coupling_rho`): rho is the probability that an environment's policy observes the
 TRUE object pose (and the shape encoding computed from it) instead of the estimator's. We read
 it as drawn once per environment at every episode start, so an episode is either fully coupled

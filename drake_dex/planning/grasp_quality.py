@@ -1228,8 +1228,8 @@ def _ray_shot(
     The LP min sum_f z_f subject to v.d <= z_f for every vertex v of summand f and r.d <= 0
     for every ray r, with d = u + Q^T y, is solved by a batched infeasible-start Mehrotra
     predictor-corrector interior-point method whose normal equations shrink to 5 x 5 once the
-    diagonal z block is eliminated. It iterates (at most 60 times, typically 12 to 30) until
-    every LP's duality gap and infeasibility are below 1e-11 of the wrench scale.
+    diagonal z block is eliminated. It iterates (typically 12 to 30 times, at most 40) until
+    every LP's duality gap and infeasibility are below 1e-9 of the wrench scale.
     The LP is bounded below by 0 because every summand has the origin as a vertex.
     """
     B, S, _ = u.shape
@@ -1268,7 +1268,7 @@ def _ray_shot(
         return 1.0 / worst
 
     num_rows = s_v.shape[1] + s_r.shape[1]
-    for _ in range(60):
+    for _ in range(40):
         Ax_v, Ax_r = a_times(y, z)
         r_pv, r_pr = Ax_v + s_v - b_v, Ax_r + s_r - b_r  # Primal residuals.
         r_y = np.einsum("ljn,ln->lj", a_v, lam_v) + np.einsum("ljn,ln->lj", a_r, lam_r)
@@ -1276,7 +1276,7 @@ def _ray_shot(
         gap = (s_v * lam_v).sum(axis=1) + (s_r * lam_r).sum(axis=1)
         infeasibility = np.maximum(np.abs(r_pv).max(axis=1, initial=0.0),
                                    np.abs(r_pr).max(axis=1, initial=0.0))
-        if np.all((gap <= 1e-11 * scale[:, 0]) & (infeasibility <= 1e-11 * scale[:, 0])):
+        if np.all((gap <= 1e-9 * scale[:, 0]) & (infeasibility <= 1e-9 * scale[:, 0])):
             break
         mu = gap[:, None] / num_rows
         D_v, D_r = lam_v / s_v, lam_r / s_r
