@@ -46,12 +46,13 @@ def add_object(parser: Parser, spec: ObjectSpec, model_name: str | None = None) 
     name = model_name or spec.name
     if parser.plant().HasModelInstanceNamed(name):
         raise ValueError(f"model instance name {name!r} is already in the plant")
+    renaming = parser.GetAutoRenaming()
     parser.SetAutoRenaming(True)
     if spec.name in OBJECTS and OBJECTS[spec.name] == spec:
         (instance,) = parser.AddModels(url=object_url(spec.name))
     else:
         (instance,) = parser.AddModelsFromString(spec.sdf(), "sdf")
-    parser.SetAutoRenaming(False)
+    parser.SetAutoRenaming(renaming)
     if parser.plant().GetModelInstanceName(instance) != name:
         parser.plant().RenameModelInstance(instance, name)
     return instance

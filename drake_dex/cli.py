@@ -5,6 +5,7 @@ Commands:
                        HTML replay, a contact-force plot and CSV, and a summary
   bench sim            real-time factor of the palm-down hold (--json PATH)
   bench grasps         stable grasps of an object within the time budget, quality evals/s
+  inhand train         train (or resume) the in-hand agent: PPO + ECRL estimator
   grasps plan          plan, simulate and store a candidate grasp set (.npz, PNG, HTML)
   models generate      rewrite the generated model files under models/
 """
@@ -62,6 +63,14 @@ def _grasps(args: argparse.Namespace) -> None:
     print(f"wrote {out}, {out.with_suffix('.png')}, {out.with_suffix('.html')}")
 
 
+def _inhand(args: argparse.Namespace) -> None:
+    from drake_dex.learning.train_inhand import load_train_config, train_inhand
+
+    config = load_train_config(Path(args.config) if args.config else None, args.overrides)
+    result, _ = train_inhand(config, Path(args.run_dir))
+    print(f"trained to iteration {result.iteration}, {result.env_steps} env steps in {args.run_dir}")
+
+
 def _models(args: argparse.Namespace) -> None:
     from drake_dex.assets import models_dir
     from drake_dex.modelgen.write_all import write_all
@@ -101,6 +110,13 @@ def build_parser() -> argparse.ArgumentParser:
     grasps.add_argument("--out", default="out/grasps/cuboid.npz", help=".npz path (PNG/HTML beside it)")
     grasps.add_argument("--json", default=None, help="also write the statistics here")
     grasps.set_defaults(func=_grasps)
+
+    inhand = sub.add_parser("inhand", help="the tactile in-hand agent")
+    inhand.add_argument("action", choices=["train"])
+    inhand.add_argument("--config", default="models/agents/cuboid/config.yaml", help="InHandTrainConfig YAML")
+    inhand.add_argument("--overrides", default=None, help="YAML text applied after the file")
+    inhand.add_argument("--run-dir", default="runs/cuboid", help="checkpoints, logs, curves")
+    inhand.set_defaults(func=_inhand)
 
     models = sub.add_parser("models", help="model files")
     models.add_argument("action", choices=["generate"])

@@ -265,20 +265,20 @@ class SubprocessBatchedEnv:
         self._connections: list[multiprocessing.connection.Connection] = []
         self._processes: list[multiprocessing.process.BaseProcess] = []
         self._closed = False
-        for worker_index in range(num_workers):
-            parent_end, child_end = context.Pipe()
-            process = context.Process(
-                target=_worker_main,
-                args=(child_end, env_factory, worker_index, seed),
-                name=f"batched_env_worker_{worker_index}",
-                daemon=True,
-            )
-            process.start()
-            # Only the worker may hold its end, so that the worker sees EOF if the parent dies.
-            child_end.close()
-            self._connections.append(parent_end)
-            self._processes.append(process)
         try:
+            for worker_index in range(num_workers):
+                parent_end, child_end = context.Pipe()
+                process = context.Process(
+                    target=_worker_main,
+                    args=(child_end, env_factory, worker_index, seed),
+                    name=f"batched_env_worker_{worker_index}",
+                    daemon=True,
+                )
+                self._connections.append(parent_end)
+                process.start()
+                self._processes.append(process)
+                # Only the worker may hold its end, so it sees EOF when the parent dies.
+                child_end.close()
             dims = self._receive_all()
         except BaseException:
             self.close()

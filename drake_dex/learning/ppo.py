@@ -491,9 +491,12 @@ def train(
     atomic_write(run_dir / "config.yaml", lambda file: file.write(config_yaml.encode()))
     log = _ProgressLog(run_dir, progress.iteration, env_steps, config.tensorboard)
     bar = tqdm(
-        total=config.num_iterations, initial=progress.iteration, disable=not progress_bar,
-        unit="iter", dynamic_ncols=True,
-    )  # fmt: skip
+        total=config.num_iterations,
+        initial=progress.iteration,
+        disable=not progress_bar,
+        unit="iter",
+        dynamic_ncols=True,
+    )
 
     episode_return = np.zeros(num_envs)
     episode_length = np.zeros(num_envs, dtype=np.int64)
@@ -591,13 +594,23 @@ def train(
         # ---- Advantages: one GAE per reward, each against its own value head. ----
         dones = terminated | truncated
         adv_dense, returns_dense = compute_gae(
-            reward_dense, v_dense, dones, last_v_dense.numpy(), done_v_dense,
-            config.gamma_dense, config.gae_lambda_dense,
-        )  # fmt: skip
+            reward_dense,
+            v_dense,
+            dones,
+            last_v_dense.numpy(),
+            done_v_dense,
+            gamma=config.gamma_dense,
+            gae_lambda=config.gae_lambda_dense,
+        )
         adv_sparse, returns_sparse = compute_gae(
-            reward_sparse, v_sparse, dones, last_v_sparse.numpy(), done_v_sparse,
-            config.gamma_sparse, config.gae_lambda_sparse,
-        )  # fmt: skip
+            reward_sparse,
+            v_sparse,
+            dones,
+            last_v_sparse.numpy(),
+            done_v_sparse,
+            gamma=config.gamma_sparse,
+            gae_lambda=config.gae_lambda_sparse,
+        )
         policy_advantages = adv_dense + config.sparse_weight * adv_sparse
         policy_advantages = (policy_advantages - policy_advantages.mean()) / (
             policy_advantages.std() + 1e-8
@@ -634,13 +647,19 @@ def train(
                 ).mean()
                 new_v_dense, new_v_sparse = critic(b_critic_obs[index])
                 v_dense_loss = _value_loss(
-                    new_v_dense, b_v_dense[index], b_returns_dense[index],
-                    config.clip_coef, config.clip_value_loss,
-                )  # fmt: skip
+                    new_v_dense,
+                    b_v_dense[index],
+                    b_returns_dense[index],
+                    config.clip_coef,
+                    config.clip_value_loss,
+                )
                 v_sparse_loss = _value_loss(
-                    new_v_sparse, b_v_sparse[index], b_returns_sparse[index],
-                    config.clip_coef, config.clip_value_loss,
-                )  # fmt: skip
+                    new_v_sparse,
+                    b_v_sparse[index],
+                    b_returns_sparse[index],
+                    config.clip_coef,
+                    config.clip_value_loss,
+                )
                 bounds_loss = actor.bounds_loss(distribution.mean).mean()
                 loss = (
                     pg_loss

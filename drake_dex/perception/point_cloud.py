@@ -27,6 +27,9 @@ class CropConfig:
     voxel_size: float = 0.002  # [m] merges duplicate returns before clustering (0: off)
     cluster_eps: float = 0.008  # [m] DBSCAN neighbour distance
     cluster_min_points: int = 5  # DBSCAN core point neighbours
+    # Clusters this large relative to the largest are kept too: one object can appear in
+    # pieces (a handle cut off by the dropout along its silhouette, disjoint parts).
+    min_cluster_fraction: float = 0.2
     normal_radius: float = 0.008  # [m] neighbourhood of the normal estimate
     normal_max_neighbors: int = 30
 
@@ -44,14 +47,15 @@ class CropConfig:
 
 
 def crop_object_points(cloud_W: np.ndarray, config: CropConfig = CropConfig()) -> np.ndarray:
-    """The object's points of a camera cloud: no table, no background, one cluster.
+    """The object's points of a camera cloud: no table, no background, no stray returns.
 
     Args:
         cloud_W: Points (N x 3) in the world frame; non-finite rows (no return) are ignored.
         config: The table and workspace.
 
     Returns:
-        The points (M x 3, M may be 0) of the largest cluster above the table.
+        The points (M x 3, M may be 0) of the largest cluster above the table, and of the
+        clusters at least `min_cluster_fraction` of its size.
     """
     points = np.asarray(cloud_W, dtype=float).reshape(-1, 3)
     lower = np.maximum(config.workspace_min_W, [-np.inf, -np.inf, config.table_height + config.table_margin])
@@ -65,8 +69,9 @@ def crop_object_points(cloud_W: np.ndarray, config: CropConfig = CropConfig()) -
     labels = np.asarray(cloud.cluster_dbscan(config.cluster_eps, config.cluster_min_points))
     if labels.max() < 0:
         return np.zeros((0, 3))
-    largest = np.argmax(np.bincount(labels[labels >= 0]))
-    return np.asarray(cloud.points)[labels == largest]
+    sizes = np.bincount(labels[labels >= 0])
+    kept = np.flatnonzero(sizes >= config.min_cluster_fraction * sizes.max())
+    return np.asarray(cloud.points)[np.isin(labels, kept)]
 
 
 def normals_toward(points: np.ndarray, viewpoint: np.ndarray, config: CropConfig = CropConfig()) -> np.ndarray:

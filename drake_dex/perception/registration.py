@@ -1,9 +1,20 @@
 """Model-to-cloud registration: FPFH features + RANSAC for the global pose, then ICP.
 
 The observed cloud is a partial view, so the observed points are registered onto the full
-model (source = observation, target = model): the ICP fitness is then the fraction of the
-observed points the model explains, near 1 for the right object at the right pose whatever
-the view, and the check that rejects a wrong model or a wrong pose.
+model (source = observation, target = model) and every pose is judged by three numbers:
+
+- fitness: the fraction of the observed points within `icp_distance` of the model surface
+  (a wrong object or a wrong pose leaves observed points unexplained);
+- coverage: the fraction of the model points the camera should see at that pose (facing it,
+  not self-occluded, above the cropped table band) that have an observed point nearby (a
+  partial view fits many poses of the model; the wrong ones show model surface where the
+  camera saw nothing);
+- penetration: how deep the model would sink into the table.
+
+Open3D's RANSAC stops at the first hypothesis whose inlier fraction looks good, and on a
+partial view of a box many wrong ones do. So each RANSAC run is polished by a short ICP, the
+best is kept, and its discrete near-symmetries (the octahedral rotations, which confuse
+partial views of compounds of axis-aligned primitives) are tried as well before the final ICP.
 """
 
 import time
@@ -13,6 +24,13 @@ import numpy as np
 import open3d as o3d
 import trimesh
 from pydrake.math import RigidTransform
+from scipy.spatial import cKDTree
+
+from drake_dex.perception.symmetry import (
+    candidate_rotations,
+    distinct_modulo_symmetry,
+    symmetry_group,
+)
 
 reg = o3d.pipelines.registration
 
@@ -28,25 +46,39 @@ class RegistrationConfig:
     model_samples: int = 20000  # surface samples of the model before down-sampling
     ransac_distance: float = 0.006  # [m] inlier distance of a RANSAC hypothesis
     ransac_edge_ratio: float = 0.9  # edge length checker: similar triangle edges
-    ransac_max_iterations: int = 100000
+    ransac_max_iterations: int = 20000
     ransac_confidence: float = 0.999
-    ransac_restarts: int = 3  # independent RANSAC runs; the best ICP fitness wins
-    icp_distance: float = 0.005  # [m] ICP correspondence distance (also the fitness radius)
-    icp_voxel_size: float = 0.002  # [m] resolution of both clouds during ICP
+    ransac_restarts: int = 3  # independent RANSAC runs (seeds seed, seed + 1, ...)
+    try_near_symmetries: bool = True  # also start ICP from the octahedral turns of the best
+    coarse_icp_distance: float = 0.01  # [m] ICP on the feature clouds, per hypothesis
+    coarse_icp_iterations: int = 15
+    icp_distance: float = 0.005  # [m] final ICP correspondence distance; fitness radius
+    icp_voxel_size: float = 0.002  # [m] resolution of both clouds in the final ICP
     icp_iterations: int = 30
+    visible_angle_deg: float = 60.0  # model points seen more obliquely may be missing
+    table_margin: float = 0.008  # [m] model points this close to the table may be cropped
+    coverage_distance: float = 0.005  # [m] a visible model point needs an observation this close
     min_points: int = 50  # fewer observed points: no estimate
-    min_fitness: float = 0.85  # fraction of the observed points the model must explain
-    max_rmse: float = 0.003  # [m] largest RMS distance of those points to the model
+    min_fitness: float = 0.9  # fraction of the observed points the model must explain
+    max_rmse: float = 0.0025  # [m] RMS distance of those points to the model surface
+    min_coverage: float = 0.8  # fraction of the visible model points that must be observed
+    max_penetration: float = 0.005  # [m] deepest model point below the table
     seed: int = 0  # seeds the model sampling and Open3D's RANSAC
 
     def __post_init__(self) -> None:
-        for name in ("voxel_size", "normal_radius", "feature_radius", "ransac_distance", "icp_distance", "icp_voxel_size", "max_rmse"):
+        positive = (
+            "voxel_size", "normal_radius", "feature_radius", "ransac_distance",
+            "coarse_icp_distance", "icp_distance", "icp_voxel_size", "coverage_distance",
+            "max_rmse", "max_penetration",
+        )
+        for name in positive:
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ValueError(f"registration {name}={getattr(self, name)} must be positive")
         if self.ransac_restarts < 1:
             raise ValueError(f"registration ransac_restarts={self.ransac_restarts} must be >= 1")
-        if not 0.0 <= self.min_fitness <= 1.0:
-            raise ValueError(f"registration min_fitness={self.min_fitness} must be in [0, 1]")
+        for name in ("min_fitness", "min_coverage"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"registration {name}={getattr(self, name)} must be in [0, 1]")
 
 
 @dataclass
@@ -54,18 +86,21 @@ class RegistrationResult:
     """An estimate X_WO_hat with its quality; `status` False means do not use the pose."""
 
     X_WO_hat: RigidTransform
-    fitness: float  # fraction of observed points within icp_distance of the model
-    inlier_rmse: float  # [m] RMS distance of those points
+    fitness: float  # fraction of observed points within icp_distance of the model surface
+    inlier_rmse: float  # [m] RMS surface distance of those points
+    coverage: float  # fraction of the visible model points with an observation nearby
+    penetration: float  # [m] depth of the deepest model point below the table
     status: bool
     reason: str  # why the estimate failed ("" when it is good)
     wall_s: float = 0.0  # [s] time spent in `register`
 
 
 class ModelCloud:
-    """The model's surface samples, normals and FPFH features in the object frame O.
+    """An object's model in its frame O: surface samples, FPFH features, mesh for ray casts.
 
-    Built once per object: the features at `voxel_size` for RANSAC and a denser cloud at
-    `icp_voxel_size` for ICP and the fitness.
+    Built once per object and configuration: the features at `voxel_size` for RANSAC, a
+    denser cloud at `icp_voxel_size` for ICP and the checks, and the rotations worth trying
+    from the best hypothesis (the octahedral group modulo the object's own symmetry).
     """
 
     def __init__(self, mesh: trimesh.Trimesh, config: RegistrationConfig = RegistrationConfig()):
@@ -76,6 +111,14 @@ class ModelCloud:
         self.dense = _down_sample(cloud, config.icp_voxel_size)
         self.coarse = _down_sample(cloud, config.voxel_size)
         self.features = _fpfh(self.coarse, config)
+        self.p_OP = np.asarray(self.dense.points)  # dense points P
+        self.n_OP = np.asarray(self.dense.normals)
+        self.scene = o3d.t.geometry.RaycastingScene()
+        self.scene.add_triangles(
+            o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32)),
+            o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.uint32)),
+        )
+        self.turns = distinct_modulo_symmetry(candidate_rotations(mesh), symmetry_group(mesh))[1:]
 
 
 def _down_sample(cloud: o3d.geometry.PointCloud, voxel_size: float) -> o3d.geometry.PointCloud:
@@ -89,20 +132,94 @@ def _fpfh(cloud: o3d.geometry.PointCloud, config: RegistrationConfig) -> reg.Fea
     return reg.compute_fpfh_feature(cloud, search)
 
 
-def _observed_cloud(points: np.ndarray, normals: np.ndarray, voxel_size: float, config: RegistrationConfig) -> o3d.geometry.PointCloud:
-    """Down-samples and re-estimates the normals, keeping the sign of the given ones."""
+def observed_cloud(
+    points: np.ndarray, normals: np.ndarray, voxel_size: float, config: RegistrationConfig
+) -> o3d.geometry.PointCloud:
+    """Down-samples and re-estimates the normals at `normal_radius`, keeping the given signs."""
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     cloud.normals = o3d.utility.Vector3dVector(normals)
     down = cloud.voxel_down_sample(voxel_size)
     reference = np.asarray(down.normals).copy()
-    down.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(config.normal_radius, config.max_neighbors))
+    search = o3d.geometry.KDTreeSearchParamHybrid(config.normal_radius, config.max_neighbors)
+    down.estimate_normals(search)
     estimated = np.asarray(down.normals)
     estimated[np.sum(estimated * reference, axis=1) < 0] *= -1
     return down
 
 
-def _failed(reason: str, start: float, fitness: float = 0.0, rmse: float = np.inf, X_WO_hat: RigidTransform | None = None) -> RegistrationResult:
-    return RegistrationResult(X_WO_hat or RigidTransform(), fitness, rmse, False, reason, time.perf_counter() - start)
+@dataclass
+class _Score:
+    T_OW: np.ndarray  # the pose hypothesis, observation (W) to model (O)
+    fitness: float
+    rmse: float
+    coverage: float
+    penetration: float
+
+    def rank(self, config: RegistrationConfig) -> tuple[bool, float, float]:
+        return (self.penetration <= config.max_penetration, self.fitness * self.coverage, -self.rmse)
+
+
+class _Scorer:
+    """Judges pose hypotheses against one observation (see the module docstring)."""
+
+    def __init__(
+        self,
+        model: ModelCloud,
+        p_WQ: np.ndarray,
+        config: RegistrationConfig,
+        p_WC: np.ndarray | None,
+        table_height: float | None,
+    ):
+        self._model = model
+        self._p_WQ = p_WQ  # observed points Q
+        self._tree_W = cKDTree(p_WQ)
+        self._config = config
+        self._p_WC = p_WC
+        self._table_height = table_height
+
+    def __call__(self, T_OW: np.ndarray) -> _Score:
+        config, model = self._config, self._model
+        R_OW, p_OW = T_OW[:3, :3], T_OW[:3, 3]
+        p_OQ = (self._p_WQ @ R_OW.T + p_OW).astype(np.float32)
+        distance = model.scene.compute_distance(o3d.core.Tensor(p_OQ)).numpy()
+        inliers = distance <= config.icp_distance
+        fitness = float(np.mean(inliers))
+        rmse = float(np.sqrt(np.mean(distance[inliers] ** 2))) if inliers.any() else np.inf
+        p_WP = (model.p_OP - p_OW) @ R_OW  # R_WO = R_OW^T
+        penetration = 0.0
+        if self._table_height is not None:
+            penetration = max(0.0, float(self._table_height - p_WP[:, 2].min()))
+        return _Score(T_OW, fitness, rmse, self._coverage(R_OW, p_OW, p_WP), penetration)
+
+    def _coverage(self, R_OW: np.ndarray, p_OW: np.ndarray, p_WP: np.ndarray) -> float:
+        if self._p_WC is None:
+            return 1.0
+        config, model = self._config, self._model
+        p_OC = R_OW @ self._p_WC + p_OW
+        ray = model.p_OP - p_OC
+        length = np.linalg.norm(ray, axis=1)
+        facing = -np.sum(ray * model.n_OP, axis=1) > np.cos(np.deg2rad(config.visible_angle_deg)) * length
+        if self._table_height is not None:
+            facing &= p_WP[:, 2] > self._table_height + config.table_margin
+        if not facing.any():
+            return 0.0
+        rays = np.hstack([np.broadcast_to(p_OC, ray[facing].shape), ray[facing] / length[facing, None]])
+        hit = model.scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
+        visible = hit >= length[facing] - 0.5 * config.coverage_distance
+        if not visible.any():
+            return 0.0
+        distance, _ = self._tree_W.query(p_WP[facing][visible], distance_upper_bound=config.coverage_distance)
+        return float(np.mean(np.isfinite(distance)))
+
+
+def _failed(reason: str, start: float, score: _Score | None = None) -> RegistrationResult:
+    wall_s = time.perf_counter() - start
+    if score is None:
+        return RegistrationResult(RigidTransform(), 0.0, np.inf, 0.0, 0.0, False, reason, wall_s)
+    X_WO_hat = RigidTransform(np.linalg.inv(score.T_OW))
+    return RegistrationResult(
+        X_WO_hat, score.fitness, score.rmse, score.coverage, score.penetration, False, reason, wall_s
+    )
 
 
 def register(
@@ -110,46 +227,79 @@ def register(
     points_W: np.ndarray,
     normals_W: np.ndarray,
     config: RegistrationConfig = RegistrationConfig(),
+    *,
+    p_WC: np.ndarray | None = None,
+    table_height: float | None = None,
 ) -> RegistrationResult:
     """Estimates the object pose X_WO from its observed points.
 
     Args:
-        model: The object's model cloud (`ModelCloud(mesh, config)`, same config).
+        model: The object's model (`ModelCloud(mesh, config)`, same config).
         points_W: Observed object points (N x 3) in the world frame.
         normals_W: Their normals (N x 3), turned toward the camera (outward).
         config: Registration parameters and acceptance checks.
+        p_WC: Camera position; enables the coverage check (else coverage reads 1).
+        table_height: World z of the table top the object rests on; enables the
+            penetration check and drops the cropped band above it from the coverage.
 
     Returns:
-        The estimate; `status` is False (with the reason) for too few points or a fit that
-        fails the fitness or RMSE check.
+        The estimate; `status` is False, with the reason, for too few points or a pose
+        that fails the fitness, RMSE, coverage or penetration check.
     """
     start = time.perf_counter()
     if len(points_W) < config.min_points:
         return _failed(f"too few points: {len(points_W)} < min_points={config.min_points}", start)
-    coarse = _observed_cloud(points_W, normals_W, config.voxel_size, config)
-    dense = _observed_cloud(points_W, normals_W, config.icp_voxel_size, config)
+    coarse = observed_cloud(points_W, normals_W, config.voxel_size, config)
+    dense = observed_cloud(points_W, normals_W, config.icp_voxel_size, config)
     features = _fpfh(coarse, config)
-    mutual = reg.CorrespondenceCheckerBasedOnEdgeLength(config.ransac_edge_ratio)
-    distance = reg.CorrespondenceCheckerBasedOnDistance(config.ransac_distance)
+    score = _Scorer(model, np.asarray(dense.points), config, p_WC, table_height)
+
+    def polish(T_OW: np.ndarray) -> _Score:
+        fit = reg.registration_icp(
+            coarse, model.coarse, config.coarse_icp_distance, T_OW,
+            reg.TransformationEstimationPointToPlane(),
+            reg.ICPConvergenceCriteria(max_iteration=config.coarse_icp_iterations),
+        )
+        return score(fit.transformation)
+
+    checkers = [
+        reg.CorrespondenceCheckerBasedOnEdgeLength(config.ransac_edge_ratio),
+        reg.CorrespondenceCheckerBasedOnDistance(config.ransac_distance),
+    ]
     criteria = reg.RANSACConvergenceCriteria(config.ransac_max_iterations, config.ransac_confidence)
-    icp_criteria = reg.ICPConvergenceCriteria(max_iteration=config.icp_iterations)
-    best = None
+    hypotheses = []
     for restart in range(config.ransac_restarts):
         o3d.utility.random.seed(config.seed + restart)
-        coarse_fit = reg.registration_ransac_based_on_feature_matching(
+        ransac = reg.registration_ransac_based_on_feature_matching(
             coarse, model.coarse, features, model.features, True, config.ransac_distance,
-            reg.TransformationEstimationPointToPoint(False), 3, [mutual, distance], criteria,
+            reg.TransformationEstimationPointToPoint(False), 3, checkers, criteria,
         )
-        fine_fit = reg.registration_icp(
-            dense, model.dense, config.icp_distance, coarse_fit.transformation,
-            reg.TransformationEstimationPointToPlane(), icp_criteria,
-        )
-        if best is None or (fine_fit.fitness, -fine_fit.inlier_rmse) > (best.fitness, -best.inlier_rmse):
-            best = fine_fit
-    X_WO_hat = RigidTransform(np.linalg.inv(best.transformation))
-    fitness, rmse = float(best.fitness), float(best.inlier_rmse)
-    if fitness < config.min_fitness:
-        return _failed(f"fitness {fitness:.3f} < min_fitness={config.min_fitness}", start, fitness, rmse, X_WO_hat)
-    if rmse > config.max_rmse:
-        return _failed(f"inlier_rmse {rmse * 1e3:.2f} mm > max_rmse={config.max_rmse * 1e3:.2f} mm", start, fitness, rmse, X_WO_hat)
-    return RegistrationResult(X_WO_hat, fitness, rmse, True, "", time.perf_counter() - start)
+        hypotheses.append(polish(ransac.transformation))
+    best = max(hypotheses, key=lambda s: s.rank(config))
+    if config.try_near_symmetries:
+        p_OQ_mean = best.T_OW[:3, :3] @ np.asarray(dense.points).mean(axis=0) + best.T_OW[:3, 3]
+        for R in model.turns:  # turn the model by R about the observed centroid
+            X_turn = np.eye(4)
+            X_turn[:3, :3] = R.T
+            X_turn[:3, 3] = p_OQ_mean - R.T @ p_OQ_mean
+            best = max(best, polish(X_turn @ best.T_OW), key=lambda s: s.rank(config))
+    fine = reg.registration_icp(
+        dense, model.dense, config.icp_distance, best.T_OW,
+        reg.TransformationEstimationPointToPlane(),
+        reg.ICPConvergenceCriteria(max_iteration=config.icp_iterations),
+    )
+    final = score(fine.transformation)
+    checks = [
+        (final.fitness >= config.min_fitness, f"fitness {final.fitness:.3f} < min_fitness={config.min_fitness}"),
+        (final.rmse <= config.max_rmse, f"inlier_rmse {final.rmse * 1e3:.2f} mm > max_rmse={config.max_rmse * 1e3:.2f} mm"),
+        (final.coverage >= config.min_coverage, f"coverage {final.coverage:.3f} < min_coverage={config.min_coverage}"),
+        (final.penetration <= config.max_penetration, f"table penetration {final.penetration * 1e3:.1f} mm > max_penetration={config.max_penetration * 1e3:.1f} mm"),
+    ]
+    for ok, reason in checks:
+        if not ok:
+            return _failed(reason, start, final)
+    X_WO_hat = RigidTransform(np.linalg.inv(final.T_OW))
+    return RegistrationResult(
+        X_WO_hat, final.fitness, final.rmse, final.coverage, final.penetration, True, "",
+        time.perf_counter() - start,
+    )

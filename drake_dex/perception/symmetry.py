@@ -70,7 +70,7 @@ def _axis_angle_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
 
 
-def _principal_axes(mesh: trimesh.Trimesh) -> np.ndarray:
+def principal_axes(mesh: trimesh.Trimesh) -> np.ndarray:
     """Columns: principal axes of inertia (about the centroid), a right-handed frame."""
     _, vectors = np.linalg.eigh(np.asarray(mesh.moment_inertia))
     if np.linalg.det(vectors) < 0:
@@ -82,6 +82,26 @@ def _unique(rotations: list[np.ndarray], atol: float = 1e-6) -> list[np.ndarray]
     kept: list[np.ndarray] = []
     for R in rotations:
         if not any(np.allclose(R, K, atol=atol) for K in kept):
+            kept.append(R)
+    return kept
+
+
+def candidate_rotations(mesh: trimesh.Trimesh) -> list[np.ndarray]:
+    """The octahedral group in O's axes and in the principal axes of inertia, identity first.
+
+    These are the symmetries a compound of axis-aligned primitives can have, and the
+    rotations a partial view most often confuses with the true one.
+    """
+    R_OP = principal_axes(mesh)
+    octahedral = octahedral_group()
+    return _unique(octahedral + [R_OP @ g @ R_OP.T for g in octahedral])
+
+
+def distinct_modulo_symmetry(rotations: list[np.ndarray], group: SymmetryGroup) -> list[np.ndarray]:
+    """One rotation R_OS per class of rotations that differ only by an element of `group`."""
+    kept: list[np.ndarray] = []
+    for R in rotations:
+        if all(rotation_error_modulo_symmetry(K, R, group) > 1e-6 for K in kept):
             kept.append(R)
     return kept
 
@@ -112,10 +132,8 @@ def symmetry_group(mesh: trimesh.Trimesh, config: SymmetryConfig = SymmetryConfi
         rotated = o3d.core.Tensor((samples @ R.T).astype(np.float32))
         return float(scene.compute_distance(rotated).numpy().max()) <= config.tolerance
 
-    R_OP = _principal_axes(mesh)
-    octahedral = octahedral_group()
-    candidates = _unique(octahedral + [R_OP @ g @ R_OP.T for g in octahedral])
-    discrete = [R for R in candidates if is_symmetry(R)]
+    R_OP = principal_axes(mesh)
+    discrete = [R for R in candidate_rotations(mesh) if is_symmetry(R)]
     axes: list[np.ndarray] = []
     for a in [*np.eye(3), *R_OP.T]:  # distinct lines through the origin
         if not any(abs(a @ b) > 1.0 - 1e-6 for b in axes):

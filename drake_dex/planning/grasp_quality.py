@@ -17,15 +17,20 @@ Friction cones are linearised with ``num_edges`` edges of unit normal component.
   largest origin-centred ball inside ``W = sum_i G_i F_i``.
 
 The last two are the minimum over unit wrench directions d of a support function
-``h_W(d) = max_{w in W} d.w``. They are searched over a fixed, seeded set of directions on
-S^5 followed by a deterministic local refinement (:class:`DirectionSearch`). Every evaluated
-direction gives ``h_W(d) >= epsilon``, so the result is an upper bound on the exact value; the
-refinement fits the facet through the support points it finds and so usually lands on the
-exact value (``ferrari_canny_linf_exact`` checks that on small cases). Without refinement,
-2000 random directions on S^5 are about 0.4 rad apart, which leaves errors of tens of percent
-and reports many grasps that are not force closure as positive. A metric returns exactly 0.0
-when the cone-edge wrenches span fewer than six dimensions or the search finds a direction
-with ``h_W(d) <= 0`` (the origin is not strictly inside W).
+``h_W(d) = max_{w in W} d.w``, found by :class:`DirectionSearch`: h at a fixed, seeded set of
+directions on S^5 picks a few starts, and from each a couple of rounds of ray shooting (a
+small LP per start, batched interior-point) move to the normal of the facet of W that the ray
+along the start crosses. Every evaluated direction gives ``h_W(d) >= epsilon``, so results are
+upper bounds on the exact value; they equal it (to about 1e-9) whenever a shot lands on the
+closest facet, which ``ferrari_canny_linf_exact`` and the LP reference confirm on most grasps.
+The coarse directions alone (``num_shots=0``) are far from enough in six dimensions: on
+random four-finger grasps, 1000 (4000) directions overestimate epsilon by a median of 200 %
+(150 %) and report 55 % (45 %) of the grasps that are not force closure as positive.
+
+A metric returns exactly 0.0 when the cone-edge wrenches span fewer than six dimensions or
+the search finds a direction with ``h_W(d) <= 0`` (the origin is not strictly inside W); a
+grasp whose origin lies just outside W in a direction the search misses can still come out
+slightly positive, as for any direction-sampled epsilon.
 """
 
 from __future__ import annotations
@@ -94,8 +99,7 @@ class GraspContacts:
             if bad.size:
                 j = bad[0]
                 raise ValueError(
-                    f"tau_max[{i}][{j}] = {tau[j]}; joint torque limits must be positive and "
-                    "finite"
+                    f"tau_max[{i}][{j}] = {tau[j]}; joint torque limits must be positive and finite"
                 )
         for c, i in enumerate(finger_index):
             if not 0 <= i < len(tau_max):
@@ -116,6 +120,8 @@ class GraspContacts:
             if not np.all(np.isfinite(Jc)):
                 raise ValueError(f"J[{c}] has non-finite entries: {Jc.tolist()}")
         t_O = None if self.t_O is None else _as_points("t_O", self.t_O, n)
+        if t_O is not None:
+            _tangent_basis(n_O, t_O)  # Rejects references parallel to their normals.
         for name, value in [("p_O", p_O), ("n_O", n_O), ("finger_index", finger_index)]:
             value.setflags(write=False)
             object.__setattr__(self, name, value)
@@ -169,7 +175,7 @@ class DirectionSearch:
 
 
 @functools.lru_cache(maxsize=8)
-def default_wrench_directions(num_directions: int = 2000, seed: int = 0) -> np.ndarray:
+def default_wrench_directions(num_directions: int = 250, seed: int = 0) -> np.ndarray:
     """Deterministic, well-spread unit directions on S^5 for support-function searches.
 
     Args:
@@ -212,7 +218,9 @@ def friction_cone_edges(
     _check_num_edges(num_edges)
     t1, t2 = _tangent_basis(n, t)
     theta = 2.0 * np.pi * np.arange(num_edges) / num_edges
-    tangent = np.cos(theta)[None, :, None] * t1[:, None] + np.sin(theta)[None, :, None] * t2[:, None]
+    tangent = (
+        np.cos(theta)[None, :, None] * t1[:, None] + np.sin(theta)[None, :, None] * t2[:, None]
+    )
     return n[:, None, :] + mu * tangent
 
 
@@ -387,8 +395,9 @@ def torque_budget_support(
         (M,) values ``sum_i max_{f in F_i} d.G_i f``; +inf where a finger's admissible force
         set is unbounded along d (a force in its cone(s) that needs no joint torque).
     """
-    vertices, rays, _ = _torque_budget_polytopes([contacts], mu, characteristic_length,
-                                                 center_O, num_edges)
+    vertices, rays, _ = _torque_budget_polytopes(
+        [contacts], mu, characteristic_length, center_O, num_edges
+    )
     return _support(vertices, rays, _as_directions(directions))[0]
 
 
@@ -451,8 +460,11 @@ def torque_budget_quality(
     Returns:
         Quality [N] (torques divided by L), or exactly 0.0 when not force closure.
     """
-    return float(torque_budget_quality_batch([contacts], mu, characteristic_length, center_O,
-                                             num_edges, search)[0])
+    return float(
+        torque_budget_quality_batch(
+            [contacts], mu, characteristic_length, center_O, num_edges, search
+        )[0]
+    )
 
 
 def torque_budget_quality_batch(
@@ -493,8 +505,8 @@ def torque_budget_quality_lp(
     """Reference ``torque_budget_quality`` from linear programs (Drake's ``Solve``).
 
     Same coarse directions and starts; each ray shot is an exact LP whose multipliers give the
-    facet normal, and every support value is an LP. Slow (about a thousand LPs per grasp);
-    meant for tests and spot checks.
+    facet normal, and every support value is an LP. Slow (a few hundred LPs per grasp); meant
+    for tests and spot checks.
 
     Args:
         contacts: The grasp.
@@ -548,7 +560,7 @@ def perturb_contacts_rigidly(contacts: GraspContacts, X_perturb: RigidTransform)
 
 
 def robust_quality(
-    contacts: GraspContacts | Callable[[RigidTransform], GraspContacts],
+    contacts: GraspContacts | Callable[[RigidTransform], GraspContacts | None],
     mu: float,
     characteristic_length: float,
     center_O: np.ndarray,
@@ -571,7 +583,8 @@ def robust_quality(
     Args:
         contacts: Nominal contacts, displaced by ``perturb_contacts_rigidly``; or a function
             mapping ``X_perturb`` to the contacts the perturbed grasp would have (e.g. the
-            planner recomputing contacts with the object surface).
+            planner recomputing contacts with the object surface), None when no finger
+            touches any more (quality 0).
         mu: Friction coefficient, >= 0.
         characteristic_length: Torque scaling length L [m].
         center_O: (3,) torque reference point in O [m].
@@ -607,15 +620,22 @@ def robust_quality(
         axis = rotation_vector / angle if angle > 0 else np.array([0.0, 0.0, 1.0])
         R = RotationMatrix(AngleAxis(angle, axis))
         samples.append(contacts_fn(RigidTransform(R, sigma_position * rng.standard_normal(3))))
-    args = (mu, characteristic_length, center_O, num_edges, search)
-    if all(_same_structure(samples[0], s) for s in samples):
-        qualities = torque_budget_quality_batch(samples, *args)
-    else:
-        qualities = np.array([torque_budget_quality(s, *args) for s in samples])
+    qualities = np.zeros(num_samples)
+    # Batch the samples that share a contact structure (which fingers touch, and how often).
+    groups: dict[tuple, list[int]] = {}
+    for i, sample in enumerate(samples):
+        if sample is not None:
+            groups.setdefault(_structure_key(sample), []).append(i)
+    for members in groups.values():
+        qualities[members] = torque_budget_quality_batch(
+            [samples[i] for i in members], mu, characteristic_length, center_O, num_edges, search
+        )
     return float(np.quantile(qualities, quantile))
 
 
-def measure_quality_throughput(num_grasps: int = 2000, seed: int = 0) -> float:
+def measure_quality_throughput(
+    num_grasps: int = 2000, seed: int = 0, search: DirectionSearch | None = None
+) -> float:
     """Times ``torque_budget_quality_batch`` on random four-finger fingertip grasps.
 
     The grasps put one contact per finger on a sphere of radius 4 cm with normals tilted up to
@@ -625,9 +645,11 @@ def measure_quality_throughput(num_grasps: int = 2000, seed: int = 0) -> float:
     Args:
         num_grasps: Number of grasps B evaluated in one batch.
         seed: Seed of the random grasps.
+        search: Direction search settings; None uses ``DirectionSearch()``.
 
     Returns:
-        Quality evaluations per second (wall clock, contact construction excluded).
+        Quality evaluations per CPU second of this process (all its threads, so per core and
+        insensitive to other load on the machine; contact construction excluded).
     """
     rng = np.random.default_rng(seed)
     radius = 0.04
@@ -645,9 +667,9 @@ def measure_quality_throughput(num_grasps: int = 2000, seed: int = 0) -> float:
                 tau_max=tuple(np.ones((4, 3))),
             )
         )
-    start = time.perf_counter()
-    torque_budget_quality_batch(grasps, 0.5, radius, np.zeros(3))
-    return num_grasps / (time.perf_counter() - start)
+    start = time.process_time()
+    torque_budget_quality_batch(grasps, 0.5, radius, np.zeros(3), search=search)
+    return num_grasps / (time.process_time() - start)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -656,8 +678,11 @@ def measure_quality_throughput(num_grasps: int = 2000, seed: int = 0) -> float:
 
 def _as_points(name: str, value: np.ndarray, num_rows: int | None = None) -> np.ndarray:
     array = np.array(value, dtype=float)
-    if array.ndim != 2 or array.shape[1] != 3 or (num_rows is not None
-                                                   and array.shape[0] != num_rows):
+    if (
+        array.ndim != 2
+        or array.shape[1] != 3
+        or (num_rows is not None and array.shape[0] != num_rows)
+    ):
         expected = f"({'n' if num_rows is None else num_rows}, 3)"
         raise ValueError(f"{name} must have shape {expected}; got {array.shape}")
     bad = np.flatnonzero(~np.all(np.isfinite(array), axis=1))
@@ -712,12 +737,12 @@ def _check_length(characteristic_length: float) -> float:
     return float(characteristic_length)
 
 
-def _same_structure(a: GraspContacts, b: GraspContacts) -> bool:
+def _structure_key(contacts: GraspContacts) -> tuple:
+    """What grasps batched together must share: contacts per finger, joints, tangents."""
     return (
-        a.num_contacts == b.num_contacts
-        and np.array_equal(a.finger_index, b.finger_index)
-        and [t.size for t in a.tau_max] == [t.size for t in b.tau_max]
-        and (a.t_O is None) == (b.t_O is None)
+        tuple(contacts.finger_index.tolist()),
+        tuple(t.size for t in contacts.tau_max),
+        contacts.t_O is None,
     )
 
 
@@ -861,18 +886,22 @@ def _torque_budget_polytopes(
         raise ValueError("contacts is empty; give at least one grasp")
     first = contacts[0]
     for b, grasp in enumerate(contacts):
-        if not _same_structure(first, grasp):
+        if _structure_key(grasp) != _structure_key(first):
             raise ValueError(
-                f"contacts[{b}] has finger_index {grasp.finger_index.tolist()} and joint counts "
-                f"{[t.size for t in grasp.tau_max]}, but contacts[0] has "
-                f"{first.finger_index.tolist()} and {[t.size for t in first.tau_max]}; a batch "
-                "must share its contact structure"
+                f"contacts[{b}] has (finger_index, joints per finger, t_O is None) = "
+                f"{_structure_key(grasp)}, but contacts[0] has {_structure_key(first)}; a "
+                "batch must share its contact structure"
             )
     mu = _check_mu(mu)
     k = _check_num_edges(num_edges)
     L = _check_length(characteristic_length)
     B, n = len(contacts), first.num_contacts
-    centers = np.broadcast_to(np.array(center_O, dtype=float), (B, 3))
+    centers = np.array(center_O, dtype=float)
+    if centers.shape not in ((3,), (B, 3)) or not np.all(np.isfinite(centers)):
+        raise ValueError(
+            f"center_O must be a finite (3,) or ({B}, 3) array; got shape {centers.shape}"
+        )
+    centers = np.broadcast_to(centers, (B, 3))
     p = np.stack([g.p_O for g in contacts])
     normals = np.stack([g.n_O for g in contacts]).reshape(B * n, 3)
     t = None if first.t_O is None else np.stack([g.t_O for g in contacts]).reshape(B * n, 3)
@@ -1063,9 +1092,7 @@ class _TorqueBudgetLp:
         The multipliers of E alpha = t u form a supporting hyperplane at the exit point; the
         simplex solver returns a vertex of the dual, i.e. a facet normal.
         """
-        self._shot.evaluator().UpdateCoefficients(
-            np.hstack([self._E, -u[:, None]]), np.zeros(6)
-        )
+        self._shot.evaluator().UpdateCoefficients(np.hstack([self._E, -u[:, None]]), np.zeros(6))
         result = self._solve(self._shot_prog, "ray-shooting", u)
         if result is None:
             return None
@@ -1144,13 +1171,13 @@ def _quality_from_vertices(
 ) -> np.ndarray:
     """Minimum of a Minkowski sum's support function over unit directions, for B grasps.
 
-    Coarse: h at the fixed directions (in memory-bounded chunks of grasps). Then, from each of
-    the ``num_starts`` best, ``num_shots`` rounds of ray shooting: minimise h over the plane
-    d.u = 1 (the dual of "how far along u does W reach"), whose solution scaled to unit length
-    has a value no larger than h(u), and is the normal of the facet of W hit by the ray. The
-    LP is solved by a batched interior-point method. Every candidate is scored with the exact, full
-    support function, so the result is an upper bound on the exact epsilon that equals it
-    (to about 1e-9) when a shot lands on the closest facet.
+    Coarse: h at the fixed directions picks ``num_starts`` starts. Then ``num_shots`` rounds
+    of ray shooting from each: minimise h over the plane d.u = 1 (the LP dual of "how far
+    along u does W reach"); the solution scaled to unit length has a value no larger than
+    h(u) and is the normal of the facet of W that the ray crosses. Every candidate is scored
+    with the exact support function, so the result is an upper bound on the exact epsilon that
+    equals it (to about 1e-9) when a shot lands on the closest facet. Grasps are processed in
+    chunks that bound the memory.
 
     Args:
         vertices: (B, F, K, 6) vertices of each summand, the origin first.
@@ -1163,22 +1190,23 @@ def _quality_from_vertices(
     """
     B, F, K, _ = vertices.shape
     coarse = search.directions()
-    chunk = max(1, int(4e6 // (F * K * coarse.shape[0])))
-    h = np.concatenate([
-        _support(vertices[i : i + chunk], None if rays is None else rays[i : i + chunk], coarse)
-        for i in range(0, B, chunk)
-    ])
-    starts = _distinct_starts(h, coarse, search.num_starts)
-    u = coarse[starts]  # (B, S, 6)
-    best = np.take_along_axis(h, starts, axis=1)
-    scale = np.abs(vertices).max(axis=(1, 2, 3)) + 1e-300  # (B,)
-    for shot_index in range(search.num_shots):
-        shot = _ray_shot(vertices, rays, _tilted(u, search, shot_index), scale)
-        h_shot = _support(vertices, rays, shot)
-        improved = h_shot < best
-        u = np.where(improved[..., None], shot, u)
-        best = np.where(improved, h_shot, best)
-    return _epsilon_or_zero(best.min(axis=1), edge_wrenches)
+    chunk = max(1, int(4e6 // (F * K * max(coarse.shape[0], 40 * search.num_starts))))
+    epsilon = []
+    for i in range(0, B, chunk):
+        v, r = vertices[i : i + chunk], None if rays is None else rays[i : i + chunk]
+        h = _support(v, r, coarse)
+        starts = _distinct_starts(h, coarse, search.num_starts)
+        u = coarse[starts]  # (b, S, 6)
+        best = np.take_along_axis(h, starts, axis=1)
+        scale = np.abs(v).max(axis=(1, 2, 3)) + 1e-300
+        for shot_index in range(search.num_shots):
+            shot = _ray_shot(v, r, _tilted(u, search, shot_index), scale)
+            h_shot = _support(v, r, shot)
+            improved = h_shot < best
+            u = np.where(improved[..., None], shot, u)
+            best = np.where(improved, h_shot, best)
+        epsilon.append(best.min(axis=1))
+    return _epsilon_or_zero(np.concatenate(epsilon), edge_wrenches)
 
 
 def _tilted(u: np.ndarray, search: DirectionSearch, shot_index: int) -> np.ndarray:
@@ -1227,97 +1255,144 @@ def _ray_shot(
 
     The LP min sum_f z_f subject to v.d <= z_f for every vertex v of summand f and r.d <= 0
     for every ray r, with d = u + Q^T y, is solved by a batched infeasible-start Mehrotra
-    predictor-corrector interior-point method whose normal equations shrink to 5 x 5 once the
-    diagonal z block is eliminated. It iterates (typically 12 to 30 times, at most 40) until
-    every LP's duality gap and infeasibility are below 1e-9 of the wrench scale.
-    The LP is bounded below by 0 because every summand has the origin as a vertex.
+    predictor-corrector interior-point method (``_RayShotLp``). It is bounded below by 0
+    because every summand has the origin as a vertex.
     """
     B, S, _ = u.shape
-    _, F, K, _ = vertices.shape
-    L = B * S  # One LP per (grasp, start).
-    u = u.reshape(L, 6)
+    u = u.reshape(B * S, 6)
     _, _, Vt = np.linalg.svd(u[:, None, :])
     Q = Vt[:, 1:, :]  # (L, 5, 6): orthonormal basis of the plane orthogonal to u.
-    V = np.repeat(vertices.reshape(B, F * K, 6), S, axis=0)
+    V = np.repeat(vertices, S, axis=0)
     R = np.repeat(np.zeros((B, 0, 6)) if rays is None else rays, S, axis=0)
-    # Rows a.y - z_f <= b for vertices (a = Q v, b = -v.u) and a.y <= b for rays; the a are
-    # stored as (L, 5, rows).
-    a_v, a_r = np.matmul(Q, np.swapaxes(V, 1, 2)), np.matmul(Q, np.swapaxes(R, 1, 2))
-    b_v, b_r = -np.matmul(V, u[:, :, None])[..., 0], -np.matmul(R, u[:, :, None])[..., 0]
-    scale = np.repeat(scale, S)[:, None]
-    y = np.zeros((L, 5))
-    z = (-b_v).reshape(L, F, K).max(axis=-1) + scale
-    s_v, s_r = b_v + np.repeat(z, K, axis=1), np.maximum(b_r, scale)
-    lam_v, lam_r = np.full(s_v.shape, 1.0 / K), np.full(s_r.shape, 1.0 / K)
-    floor = 1e-13  # Keeps the barrier weights lam / s finite once converged.
-    regularisation = 1e-14 * np.eye(5)
-
-    def per_summand_sum(w: np.ndarray) -> np.ndarray:  # (..., F K) -> (..., F)
-        return w.reshape(w.shape[:-1] + (F, K)).sum(axis=-1)
-
-    def a_times(dy: np.ndarray, dz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return (np.einsum("lj,ljn->ln", dy, a_v) - np.repeat(dz, K, axis=1),
-                np.einsum("lj,ljn->ln", dy, a_r))
-
-    def max_step(pairs: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
-        """Largest step in (0, 1] keeping every v + step dv >= 0, for v > 0."""
-        worst = np.ones((L, 1))
-        for v, dv in pairs:
-            if v.shape[1]:
-                worst = np.maximum(worst, (-dv / v).max(axis=1, keepdims=True))
-        return 1.0 / worst
-
-    num_rows = s_v.shape[1] + s_r.shape[1]
+    lp = _RayShotLp(V, R, u, Q, np.repeat(scale, S)[:, None])
+    # Typically 12 to 30 iterations bring every duality gap and infeasibility below 1e-9 of
+    # the wrench scale.
     for _ in range(40):
-        Ax_v, Ax_r = a_times(y, z)
-        r_pv, r_pr = Ax_v + s_v - b_v, Ax_r + s_r - b_r  # Primal residuals.
-        r_y = np.einsum("ljn,ln->lj", a_v, lam_v) + np.einsum("ljn,ln->lj", a_r, lam_r)
-        r_z = 1.0 - per_summand_sum(lam_v)  # Dual residuals of c + A^T lam = 0.
-        gap = (s_v * lam_v).sum(axis=1) + (s_r * lam_r).sum(axis=1)
-        infeasibility = np.maximum(np.abs(r_pv).max(axis=1, initial=0.0),
-                                   np.abs(r_pr).max(axis=1, initial=0.0))
-        if np.all((gap <= 1e-9 * scale[:, 0]) & (infeasibility <= 1e-9 * scale[:, 0])):
+        if lp.converged():
             break
+        lp.step()
+    d = u + np.matmul(lp.y[:, None, :], Q)[:, 0]
+    return (d / np.linalg.norm(d, axis=1, keepdims=True)).reshape(B, S, 6)
+
+
+class _RayShotLp:
+    """L ray-shooting LPs in x = (y, z), rows a.y - z_f <= b (vertices), a.y <= b (rays).
+
+    Vertex rows have a = Q v, b = -v.u; ray rows a = Q r, b = -r.u; the a are stored as
+    (L, 5, rows). The 5 + F variable normal equations shrink to 5 x 5 once the diagonal z
+    block is eliminated.
+    """
+
+    _FLOOR = 1e-13  # Keeps the barrier weights lam / s finite once converged.
+
+    def __init__(
+        self, V: np.ndarray, R: np.ndarray, u: np.ndarray, Q: np.ndarray, scale: np.ndarray
+    ) -> None:
+        L, F, K, _ = V.shape
+        self.F, self.K, self.scale = F, K, scale
+        V = V.reshape(L, F * K, 6)
+        self.a_v, self.a_r = np.matmul(Q, np.swapaxes(V, 1, 2)), np.matmul(Q, np.swapaxes(R, 1, 2))
+        self.b_v = -np.matmul(V, u[:, :, None])[..., 0]
+        self.b_r = -np.matmul(R, u[:, :, None])[..., 0]
+        self.y = np.zeros((L, 5))
+        self.z = (-self.b_v).reshape(L, F, K).max(axis=-1) + scale
+        self.s_v, self.s_r = self.b_v + np.repeat(self.z, K, axis=1), np.maximum(self.b_r, scale)
+        self.lam_v, self.lam_r = np.full(self.s_v.shape, 1.0 / K), np.full(self.s_r.shape, 1 / K)
+        self._cached_residuals = None
+
+    def _per_summand_sum(self, w: np.ndarray) -> np.ndarray:  # (..., F K) -> (..., F)
+        return w.reshape(w.shape[:-1] + (self.F, self.K)).sum(axis=-1)
+
+    def _a_times(self, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return (
+            np.einsum("lj,ljn->ln", y, self.a_v) - np.repeat(z, self.K, axis=1),
+            np.einsum("lj,ljn->ln", y, self.a_r),
+        )
+
+    def _residuals(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Primal residuals of the vertex and ray rows, and the duality gaps (cached)."""
+        if self._cached_residuals is None:
+            Ax_v, Ax_r = self._a_times(self.y, self.z)
+            gap = (self.s_v * self.lam_v).sum(axis=1) + (self.s_r * self.lam_r).sum(axis=1)
+            self._cached_residuals = (Ax_v + self.s_v - self.b_v, Ax_r + self.s_r - self.b_r, gap)
+        return self._cached_residuals
+
+    def converged(self) -> bool:
+        """Whether every LP's duality gap and infeasibility are below 1e-9 of its scale."""
+        r_pv, r_pr, gap = self._residuals()
+        infeasibility = np.maximum(
+            np.abs(r_pv).max(axis=1, initial=0.0), np.abs(r_pr).max(axis=1, initial=0.0)
+        )
+        return bool(np.all(np.maximum(gap, infeasibility) <= 1e-9 * self.scale[:, 0]))
+
+    def step(self) -> None:
+        """One predictor-corrector step."""
+        a_v, a_r, lam_v, lam_r, s_v, s_r = (
+            self.a_v,
+            self.a_r,
+            self.lam_v,
+            self.lam_r,
+            self.s_v,
+            self.s_r,
+        )
+        r_pv, r_pr, gap = self._residuals()
+        r_y = np.einsum("ljn,ln->lj", a_v, lam_v) + np.einsum("ljn,ln->lj", a_r, lam_r)
+        r_z = 1.0 - self._per_summand_sum(lam_v)  # Dual residuals of c + A^T lam = 0.
+        num_rows = s_v.shape[1] + s_r.shape[1]
         mu = gap[:, None] / num_rows
         D_v, D_r = lam_v / s_v, lam_r / s_r
         Da_v, Da_r = a_v * D_v[:, None, :], a_r * D_r[:, None, :]
-        M_yz = -per_summand_sum(Da_v)  # (L, 5, F)
-        M_zz = per_summand_sum(D_v)  # (L, F)
+        M_yz = -self._per_summand_sum(Da_v)  # (L, 5, F)
+        M_zz = self._per_summand_sum(D_v)  # (L, F)
         schur = (
             np.matmul(Da_v, np.swapaxes(a_v, 1, 2))
             + np.matmul(Da_r, np.swapaxes(a_r, 1, 2))
             - np.matmul(M_yz / M_zz[:, None, :], np.swapaxes(M_yz, 1, 2))
         )
-        schur += np.trace(schur, axis1=1, axis2=2)[:, None, None] * regularisation
+        schur += 1e-14 * np.trace(schur, axis1=1, axis2=2)[:, None, None] * np.eye(5)
 
         def direction(rc_v: np.ndarray, rc_r: np.ndarray) -> tuple[np.ndarray, ...]:
             w_v, w_r = (rc_v + lam_v * r_pv) / s_v, (rc_r + lam_r * r_pr) / s_r
-            rhs_z = per_summand_sum(w_v) - r_z
-            rhs = (-r_y - np.einsum("ljn,ln->lj", a_v, w_v) - np.einsum("ljn,ln->lj", a_r, w_r)
-                   - (M_yz * (rhs_z / M_zz)[:, None]).sum(axis=-1))
+            rhs_z = self._per_summand_sum(w_v) - r_z
+            rhs = (
+                -r_y
+                - np.einsum("ljn,ln->lj", a_v, w_v)
+                - np.einsum("ljn,ln->lj", a_r, w_r)
+                - (M_yz * (rhs_z / M_zz)[:, None]).sum(axis=-1)
+            )
             dy = np.linalg.solve(schur, rhs[..., None])[..., 0]
             dz = (rhs_z - (M_yz * dy[..., None]).sum(axis=1)) / M_zz
-            Ad_v, Ad_r = a_times(dy, dz)
+            Ad_v, Ad_r = self._a_times(dy, dz)
             ds_v, ds_r = -r_pv - Ad_v, -r_pr - Ad_r
             return dy, dz, ds_v, ds_r, (rc_v - lam_v * ds_v) / s_v, (rc_r - lam_r * ds_r) / s_r
 
         dy, dz, ds_v, ds_r, dl_v, dl_r = direction(-lam_v * s_v, -lam_r * s_r)  # Predictor.
-        step_s = max_step([(s_v, ds_v), (s_r, ds_r)])
-        step_l = max_step([(lam_v, dl_v), (lam_r, dl_r)])
-        gap_v = (s_v + step_s * ds_v) * (lam_v + step_l * dl_v)
-        gap_r = (s_r + step_s * ds_r) * (lam_r + step_l * dl_r)
-        mu_affine = (gap_v.sum(axis=1) + gap_r.sum(axis=1))[:, None] / num_rows
-        target = (mu_affine / mu) ** 3 * mu
+        step_s = _max_step([(s_v, ds_v), (s_r, ds_r)])
+        step_l = _max_step([(lam_v, dl_v), (lam_r, dl_r)])
+        gap_affine = ((s_v + step_s * ds_v) * (lam_v + step_l * dl_v)).sum(axis=1) + (
+            (s_r + step_s * ds_r) * (lam_r + step_l * dl_r)
+        ).sum(axis=1)
+        target = (gap_affine[:, None] / num_rows / mu) ** 3 * mu
         dy, dz, ds_v, ds_r, dl_v, dl_r = direction(  # Centring corrector.
             target - lam_v * s_v - ds_v * dl_v, target - lam_r * s_r - ds_r * dl_r
         )
-        step_s = 0.99 * max_step([(s_v, ds_v), (s_r, ds_r)])
-        step_l = 0.99 * max_step([(lam_v, dl_v), (lam_r, dl_r)])
+        step_s = 0.99 * _max_step([(s_v, ds_v), (s_r, ds_r)])
+        step_l = 0.99 * _max_step([(lam_v, dl_v), (lam_r, dl_r)])
         ok = (np.isfinite(dy).all(axis=1) & np.isfinite(dz).all(axis=1))[:, None]
-        y, z = np.where(ok, y + step_s * dy, y), np.where(ok, z + step_s * dz, z)
-        s_v = np.where(ok, np.maximum(s_v + step_s * ds_v, floor * scale), s_v)
-        s_r = np.where(ok, np.maximum(s_r + step_s * ds_r, floor * scale), s_r)
-        lam_v = np.where(ok, np.maximum(lam_v + step_l * dl_v, floor), lam_v)
-        lam_r = np.where(ok, np.maximum(lam_r + step_l * dl_r, floor), lam_r)
-    d = u + np.matmul(y[:, None, :], Q)[:, 0]
-    return (d / np.linalg.norm(d, axis=1, keepdims=True)).reshape(B, S, 6)
+        floor = self._FLOOR * self.scale
+        self._cached_residuals = None
+        self.y = np.where(ok, self.y + step_s * dy, self.y)
+        self.z = np.where(ok, self.z + step_s * dz, self.z)
+        self.s_v = np.where(ok, np.maximum(s_v + step_s * ds_v, floor), s_v)
+        self.s_r = np.where(ok, np.maximum(s_r + step_s * ds_r, floor), s_r)
+        self.lam_v = np.where(ok, np.maximum(lam_v + step_l * dl_v, self._FLOOR), lam_v)
+        self.lam_r = np.where(ok, np.maximum(lam_r + step_l * dl_r, self._FLOOR), lam_r)
+
+
+def _max_step(pairs: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """Largest step (L, 1) in (0, 1] keeping every v + step dv >= 0, for v > 0."""
+    worst = np.ones((pairs[0][0].shape[0], 1))
+    for v, dv in pairs:
+        if v.shape[1]:
+            worst = np.maximum(worst, (-dv / v).max(axis=1, keepdims=True))
+    return 1.0 / worst

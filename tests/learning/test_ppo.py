@@ -269,8 +269,13 @@ def test_resume_after_kill_repeats_the_uninterrupted_run_exactly(tmp_path: Path)
         assert torch.equal(a, b)
 
     # Training further continues from iteration 6.
-    train(small_config(num_iterations=7, checkpoint_every=2), PointReachEnv(16), tmp_path / "b",
-          callbacks=[CountingCallback()], progress_bar=False)  # fmt: skip
+    train(
+        small_config(num_iterations=7, checkpoint_every=2),
+        PointReachEnv(16),
+        tmp_path / "b",
+        callbacks=[CountingCallback()],
+        progress_bar=False,
+    )
     assert [row["iteration"] for row in read_rows(tmp_path / "b")][-2:] == ["5", "6"]
 
 
@@ -364,8 +369,12 @@ def test_bad_config_and_mismatched_checkpoint_raise_value_error(tmp_path: Path) 
 
     train(small_config(num_iterations=1), PointReachEnv(16), tmp_path, progress_bar=False)
     with pytest.raises(ValueError, match=r"obs_dim=4 \(this run: 6\)"):
-        train(small_config(num_iterations=2), PointReachEnv(16, policy_obs_dim=6), tmp_path,
-              progress_bar=False)  # fmt: skip
+        train(
+            small_config(num_iterations=2),
+            PointReachEnv(16, policy_obs_dim=6),
+            tmp_path,
+            progress_bar=False,
+        )
 
 
 def test_env_batch_with_nan_is_reported(tmp_path: Path) -> None:

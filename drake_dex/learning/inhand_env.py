@@ -1,0 +1,422 @@
+"""The purely tactile in-hand reorientation environment (batched, Drake).
+
+Several copies of the hand-and-object system live in one MultibodyPlant, far apart (so
+their geometries never meet), stepped by one Simulator: this amortises the per-step
+overhead. Each copy starts from a stable candidate grasp of the object, hand pointing
+down, no supporting surface, and gets goals drawn from SO(3) (uniformly once the goal-angle
+curriculum has grown to pi). The policy runs at 20 Hz and outputs 12 joint-target deltas;
+joints are sampled at 60 Hz into z(t) (6 samples, 0.1 s).
+
+Each copy carries the ECRL pose estimator: the policy sees the estimate (or, with the
+coupling probability rho, the true pose for the whole episode), never the true pose
+otherwise; the critic also sees privileged values (see `drake_dex.observation`).
+
+Episode: success when the TRUE orientation is within 0.4 rad of the goal, then a new goal
+is drawn and the episode continues; 10 s per goal (timeout: truncated); a drop (object more
+than `drop_distance` from where it started in the hand) ends the episode (terminated).
+"""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+torch.set_num_threads(1)  # the small networks run ~15x slower with 2 threads here
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from drake_dex.assets import HAND_URL, ConfigureParser, add_object, models_dir
+from drake_dex.geometry import from_6d, rotation_distance, rotations_within, to_6d, uniform_rotations
+from drake_dex.learning.batched_env import StepBatch
+from drake_dex.learning.estimator import EstimatorConfig, PoseEstimator
+from drake_dex.modelgen.hand import FINGER_NAMES
+from drake_dex.objects import get_object
+from drake_dex.observation import (
+    CRITIC_OBS_DIM,
+    HISTORY_LENGTH,
+    NUM_JOINTS,
+    POLICY_OBS_DIM,
+    ShapeEncoder,
+    critic_observation,
+    pose_features,
+    policy_observation,
+)
+from drake_dex.planning.grasp import load_grasps
+from drake_dex.systems.hand_station import _set_contact_properties, palm_down_X_WH
+from drake_dex.systems.impedance import ImpedanceController, configure_pd_actuators
+
+COPY_SPACING = 1.0  # [m] between copies along world x
+
+
+@dataclass
+class RewardConfig:
+    """Dense reward terms (scaled, logged separately) and the sparse success reward."""
+
+    rotation: float = 1.0  # per rad of progress toward the goal
+    position: float = 2.0  # per m of object offset from its start in the hand
+    joint: float = 0.05  # per rad^2 of joint deviation from the grasp's angles
+    action: float = 0.002  # per squared action
+    drop: float = 5.0  # penalty when the object drops
+    success: float = 1.0  # sparse: reward at each reached goal
+
+
+@dataclass
+class RandomizationConfig:
+    """Domain randomisation, drawn per copy at every episode start."""
+
+    # Controller gains and friction are not randomised yet: Drake keeps PD gains and
+    # friction in the model, not in the Context, so they cannot differ per episode here.
+    mass_scale: tuple[float, float] = (0.8, 1.2)
+    q_noise_std: float = 0.004  # [rad] joint angle measurement noise
+    initial_pose_noise: tuple[float, float] = (0.003, 0.03)  # vision error [m], [rad]
+
+
+@dataclass
+class CurriculumConfig:
+    """Goal-angle curriculum: goals within `max_angle` of the current orientation."""
+
+    start_angle: float = 0.8  # [rad]
+    step: float = 0.1  # growth when the recent success rate exceeds `threshold`
+    threshold: float = 0.5
+    window: int = 200  # goal attempts averaged
+
+
+@dataclass
+class InHandEnvConfig:
+    """The in-hand task."""
+
+    object: str = "cuboid"
+    grasps: str = ""  # .npz of candidate grasps; "" = models/grasps/<object>.npz
+    num_copies: int = 4
+    seed: int = 0
+    time_step: float = 0.01
+    policy_period: float = 0.05  # 20 Hz
+    sensor_period: float = 1.0 / 60.0
+    action_scale: float = 0.05  # [rad] target change per policy step at |action| = 1
+    success_angle: float = 0.4  # [rad]
+    goal_timeout: float = 10.0  # [s]
+    max_goals: int = 5  # goals per episode
+    drop_distance: float = 0.05  # [m]
+    privileged_policy: bool = False  # baseline: the policy sees the true pose
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+
+    def validate(self) -> None:
+        get_object(self.object)
+        if self.num_copies < 1:
+            raise ValueError(f"num_copies={self.num_copies} must be >= 1")
+        steps = self.policy_period / self.sensor_period
+        if abs(steps - round(steps)) > 1e-9:
+            raise ValueError(f"policy_period={self.policy_period} must be a multiple of sensor_period")
+
+    def grasp_path(self) -> Path:
+        return Path(self.grasps) if self.grasps else models_dir() / "grasps" / f"{self.object}.npz"
+
+
+class InHandEnv:
+    """`BatchedEnv` over `num_copies` hand-object copies in one plant."""
+
+    action_dim = NUM_JOINTS
+    policy_obs_dim = POLICY_OBS_DIM
+    critic_obs_dim = CRITIC_OBS_DIM
+
+    def __init__(self, config: InHandEnvConfig):
+        config.validate()
+        self.config = config
+        n = config.num_copies
+        self.num_envs = n
+        spec = get_object(config.object)
+        grasps = load_grasps(config.grasp_path(), stable_only=True)
+        if not grasps:
+            raise ValueError(f"no stable grasps in {config.grasp_path()}")
+        self._grasp_X_HO = np.stack([g.X_HO.GetAsMatrix4() for g in grasps])
+        self._grasp_q = np.stack([g.q for g in grasps])
+        self._grasp_q_desired = np.stack([g.q_desired for g in grasps])
+        self._encoder = ShapeEncoder(spec)
+
+        builder = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlant(
+            MultibodyPlantConfig(time_step=config.time_step, discrete_contact_approximation="sap",
+                                 sap_near_rigid_threshold=0.01),
+            builder,
+        )
+        parser = Parser(plant)
+        ConfigureParser(parser)
+        parser.SetAutoRenaming(True)
+        self._hands, self._objects, self._X_WH = [], [], []
+        for k in range(n):
+            (hand,) = parser.AddModels(url=HAND_URL)
+            X_WH = RigidTransform([k * COPY_SPACING, 0, 0]) @ palm_down_X_WH()
+            plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("hand_base", hand), X_WH)
+            configure_pd_actuators(plant, hand, 5.0, 0.36, 1.0)
+            obj = add_object(parser, spec, f"object_{k}")
+            _set_contact_properties(plant, scene_graph, hand, 0.9, 2e4)
+            _set_contact_properties(plant, scene_graph, obj, 0.9, 2e4)
+            self._hands.append(hand)
+            self._objects.append(obj)
+            self._X_WH.append(X_WH.GetAsMatrix4())
+        plant.Finalize()
+        self._plant = plant
+        self._desired_ports = []
+        for hand in self._hands:
+            impedance = builder.AddSystem(ImpedanceController(
+                plant, hand, True, coupled_joints={f"{f}_distal": f"{f}_middle" for f in FINGER_NAMES}))
+            builder.Connect(plant.get_state_output_port(), impedance.plant_state_input)
+            builder.Connect(impedance.desired_state_output, plant.get_desired_state_input_port(hand))
+            builder.Connect(impedance.feedforward_torque_output, plant.get_actuation_input_port(hand))
+            self._desired_ports.append(builder.ExportInput(impedance.q_desired_input, f"q_desired_{len(self._desired_ports)}"))
+        self._diagram = builder.Build()
+        self._desired_ports = [self._diagram.get_input_port(i) for i in self._desired_ports]
+        self._simulator = Simulator(self._diagram)
+        self._root = self._simulator.get_mutable_context()
+        self._plant_context = plant.GetMyMutableContextFromRoot(self._root)
+
+        # Index maps into the plant's position and velocity vectors.
+        self._q_index = np.array([[plant.GetJointByName(f"{f}_{j}", h).position_start()
+                                   for f in FINGER_NAMES for j in ("proximal", "knuckle", "middle")]
+                                  for h in self._hands])
+        self._object_bodies = [plant.GetBodyByName("object", o) for o in self._objects]
+        self._object_q_start = np.array([b.floating_positions_start() for b in self._object_bodies])
+        self._object_v_start = np.array([b.floating_velocities_start_in_v() for b in self._object_bodies])
+        self._masses = np.array([b.default_mass() for b in self._object_bodies])
+        self._X_WH = np.stack(self._X_WH)
+        joints = [plant.GetJointByName(f"f1_{j}", self._hands[0]) for j in ("proximal", "knuckle", "middle")]
+        self._q_lower = np.tile([j.position_lower_limits()[0] for j in joints], 4)
+        self._q_upper = np.tile([j.position_upper_limits()[0] for j in joints], 4)
+
+        self._estimator = PoseEstimator(config.estimator)
+        self._estimator.eval()
+        self._rng = np.random.default_rng(config.seed)
+        self._rho = 1.0
+        self._max_goal_angle = config.curriculum.start_angle
+        self._recent_success: list[float] = []
+        self._allocate()
+
+    # --- state ----------------------------------------------------------------------
+    def _allocate(self) -> None:
+        n = self.num_envs
+        self._z = np.zeros((n, HISTORY_LENGTH, 2 * NUM_JOINTS))
+        self._q_d = np.zeros((n, NUM_JOINTS))
+        self._q_default = np.zeros((n, NUM_JOINTS))
+        self._R_HG = np.tile(np.eye(3), (n, 1, 1))
+        self._p_HO_start = np.zeros((n, 3))
+        self._goal_time = np.zeros(n)
+        self._goals_done = np.zeros(n, int)
+        self._prev_angle = np.zeros(n)
+        self._pose_hat = np.zeros((n, 9))
+        self._sigma = np.zeros((n, 2))
+        self._latent = np.zeros((n, self.config.estimator.latent_dim), np.float32)
+        self._use_true_pose = np.zeros(n, bool)
+
+    def set_estimator_state(self, state_dict: dict) -> None:
+        """Loads new estimator weights (the trainer sends them after each fit)."""
+        self._estimator.load_state_dict(state_dict)
+
+    def set_coupling(self, rho: float) -> None:
+        """Probability that a new episode's policy sees the true pose (ECRL)."""
+        self._rho = float(rho)
+
+    def curriculum_angle(self) -> float:
+        return self._max_goal_angle
+
+    # --- simulation helpers ---------------------------------------------------------
+    def _read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q (N,12), X_HO (N,4,4), V_HO (N,6)) from the plant state."""
+        x = self._plant.GetPositions(self._plant_context)
+        v = self._plant.GetVelocities(self._plant_context)
+        q = x[self._q_index]
+        qs = x[self._object_q_start[:, None] + np.arange(7)]
+        X_WO = np.tile(np.eye(4), (self.num_envs, 1, 1))
+        X_WO[:, :3, :3] = _quaternion_to_matrix(qs[:, :4])
+        X_WO[:, :3, 3] = qs[:, 4:]
+        X_HO = np.linalg.inv(self._X_WH) @ X_WO
+        vs = v[self._object_v_start[:, None] + np.arange(6)]
+        R_HW = np.swapaxes(self._X_WH[:, :3, :3], 1, 2)
+        V_HO = np.concatenate([np.einsum("nij,nj->ni", R_HW, vs[:, :3]),
+                               np.einsum("nij,nj->ni", R_HW, vs[:, 3:])], axis=1)
+        return q, X_HO, V_HO
+
+    def _apply_targets(self) -> None:
+        for k, port in enumerate(self._desired_ports):
+            port.FixValue(self._root, self._q_d[k])
+
+    def _sample(self, k: np.ndarray, q: np.ndarray) -> None:
+        noise = self.config.randomization.q_noise_std * self._rng.standard_normal((len(k), NUM_JOINTS))
+        self._z[k] = np.roll(self._z[k], -1, axis=1)
+        self._z[k, -1] = np.concatenate([q[k] + noise, self._q_d[k]], axis=1)
+
+    def _reset_copies(self, k: np.ndarray) -> None:
+        """New grasp, randomisation, goal and estimator state for copies `k`."""
+        if len(k) == 0:
+            return
+        c, r = self.config, self.config.randomization
+        plant, context = self._plant, self._plant_context
+        choice = self._rng.integers(len(self._grasp_q), size=len(k))
+        for i, g in zip(k, choice):
+            X_WO = RigidTransform(self._X_WH[i] @ self._grasp_X_HO[g])
+            plant.SetFreeBodyPose(context, self._object_bodies[i], X_WO)
+            plant.SetFreeBodySpatialVelocity(context, self._object_bodies[i], _zero_velocity())
+            hand_q = np.concatenate([[self._grasp_q[g][3 * f], self._grasp_q[g][3 * f + 1],
+                                      self._grasp_q[g][3 * f + 2], self._grasp_q[g][3 * f + 2]] for f in range(4)])
+            plant.SetPositions(context, self._hands[i], hand_q)
+            plant.SetVelocities(context, self._hands[i], np.zeros(16))
+            self._object_bodies[i].SetMass(context, self._masses[i] * self._rng.uniform(*r.mass_scale))
+        self._q_d[k] = self._grasp_q_desired[choice]
+        self._q_default[k] = self._grasp_q[choice]
+        self._z[k] = np.concatenate([self._grasp_q[choice], self._q_d[k]], axis=1)[:, None, :]
+        X_HO = self._grasp_X_HO[choice]
+        self._p_HO_start[k] = X_HO[:, :3, 3]
+        self._new_goal(k, X_HO[:, :3, :3])
+        self._goals_done[k] = 0
+        # The vision estimate that initialises the tactile estimator.
+        noisy = X_HO.copy()
+        noisy[:, :3, 3] += self._rng.normal(0, r.initial_pose_noise[0], (len(k), 3))
+        noisy[:, :3, :3] = rotations_within(self._rng, X_HO[:, :3, :3], np.abs(self._rng.normal(0, r.initial_pose_noise[1], len(k))))
+        self._pose_hat[k] = pose_features(noisy)
+        self._sigma[k] = 0.0
+        self._latent[k] = 0.0
+        self._use_true_pose[k] = c.privileged_policy | (self._rng.uniform(size=len(k)) < self._rho)
+
+    def _new_goal(self, k: np.ndarray, R_HO: np.ndarray) -> None:
+        self._R_HG[k] = rotations_within(self._rng, R_HO, self._max_goal_angle)
+        self._goal_time[k] = 0.0
+        self._prev_angle[k] = rotation_distance(R_HO, self._R_HG[k])
+
+    def _observe(self, X_HO: np.ndarray, V_HO: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        X_hat = np.tile(np.eye(4), (self.num_envs, 1, 1))
+        X_hat[:, :3, 3] = self._pose_hat[:, :3]
+        X_hat[:, :3, :3] = from_6d(self._pose_hat[:, 3:])
+        X_seen = np.where(self._use_true_pose[:, None, None], X_HO, X_hat)
+        sigma = np.where(self._use_true_pose[:, None], 0.0, self._sigma)
+        policy = policy_observation(self._z, X_seen, self._R_HG, sigma, self._encoder.encode(X_seen))
+        return policy, critic_observation(policy, X_HO, self._R_HG, V_HO)
+
+    # --- BatchedEnv -----------------------------------------------------------------
+    def reset(self, seed: int) -> StepBatch:
+        self._rng = np.random.default_rng([self.config.seed, seed])
+        self._allocate()
+        self._reset_copies(np.arange(self.num_envs))
+        self._apply_targets()
+        q, X_HO, V_HO = self._read()
+        policy, critic = self._observe(X_HO, V_HO)
+        zeros = np.zeros(self.num_envs)
+        return StepBatch(policy, critic, zeros, zeros.copy(), zeros.astype(bool), zeros.astype(bool),
+                         self._info_template())
+
+    def _info_template(self) -> dict[str, np.ndarray]:
+        n = self.num_envs
+        return {k: np.zeros(n) for k in ("success", "drop", "reward/rotation", "reward/position",
+                                          "reward/joint", "reward/action", "reward/drop", "info/goal_angle")} | {
+            "success_evaluated": np.zeros(n, bool),
+            "final_critic_obs": np.zeros((n, CRITIC_OBS_DIM), np.float32),
+            "estimator/z": np.zeros((n, 6 * 24), np.float32),
+            "estimator/shape": np.zeros((n, 192), np.float32),
+            "estimator/pose_before": np.zeros((n, 9), np.float32),
+            "estimator/state_before": np.zeros((n, self.config.estimator.latent_dim), np.float32),
+            "estimator/true_pose": np.zeros((n, 9), np.float32),
+        }
+
+    def step(self, actions: np.ndarray) -> StepBatch:
+        c, w = self.config, self.config.reward
+        actions = np.asarray(actions, float)
+        if actions.shape != (self.num_envs, NUM_JOINTS) or not np.all(np.isfinite(actions)):
+            raise ValueError(f"actions must be finite with shape {(self.num_envs, NUM_JOINTS)}; got {actions.shape}")
+        a = np.clip(actions, -1.0, 1.0)
+        self._q_d = np.clip(self._q_d + c.action_scale * a, self._q_lower, self._q_upper)
+        self._apply_targets()
+        all_k = np.arange(self.num_envs)
+        t0 = self._root.get_time()
+        for s in range(1, int(round(c.policy_period / c.sensor_period)) + 1):
+            self._simulator.AdvanceTo(t0 + s * c.sensor_period)
+            q, _, _ = self._read()
+            self._sample(all_k, q)
+        q, X_HO, V_HO = self._read()
+        info = self._info_template()
+
+        # Estimator update (inputs recorded for its supervised training).
+        X_hat = np.tile(np.eye(4), (self.num_envs, 1, 1))
+        X_hat[:, :3, 3] = self._pose_hat[:, :3]
+        X_hat[:, :3, :3] = from_6d(self._pose_hat[:, 3:])
+        z_flat = self._z.reshape(self.num_envs, -1).astype(np.float32)
+        shape_hat = self._encoder.encode(X_hat).astype(np.float32)
+        info["estimator/z"], info["estimator/shape"] = z_flat, shape_hat
+        info["estimator/pose_before"] = self._pose_hat.astype(np.float32)
+        info["estimator/state_before"] = self._latent.copy()
+        info["estimator/true_pose"] = pose_features(X_HO).astype(np.float32)
+        with torch.no_grad():
+            self._latent, pose, sigma = self._estimator.step_numpy(self._latent, z_flat, shape_hat, self._pose_hat)
+        self._pose_hat, self._sigma = pose.astype(float), sigma.astype(float)
+
+        # Rewards (true state).
+        angle = rotation_distance(X_HO[:, :3, :3], self._R_HG)
+        offset = np.linalg.norm(X_HO[:, :3, 3] - self._p_HO_start, axis=1)
+        dropped = offset > c.drop_distance
+        terms = {
+            "reward/rotation": w.rotation * (self._prev_angle - angle),
+            "reward/position": -w.position * offset,
+            "reward/joint": -w.joint * np.sum((q - self._q_default) ** 2, axis=1),
+            "reward/action": -w.action * np.sum(a**2, axis=1),
+            "reward/drop": -w.drop * dropped,
+        }
+        reward_dense = sum(terms.values())
+        success = (angle < c.success_angle) & ~dropped
+        reward_sparse = w.success * success
+        self._prev_angle = angle
+        self._goal_time += c.policy_period
+        timeout = (self._goal_time >= c.goal_timeout) & ~success & ~dropped
+        info.update(terms)
+        info["success"] = success.astype(float)
+        info["success_evaluated"] = success | timeout | dropped
+        info["drop"] = dropped.astype(float)
+        info["info/goal_angle"] = np.full(self.num_envs, self._max_goal_angle)
+        self._update_curriculum(success[info["success_evaluated"]])
+
+        # New goals after success; episode ends on a drop, a timeout or the last goal.
+        self._goals_done += success
+        finished = success & (self._goals_done >= c.max_goals)
+        terminated = dropped
+        truncated = (timeout | finished) & ~terminated
+        continuing = np.flatnonzero(success & ~finished)
+        if len(continuing):
+            self._new_goal(continuing, X_HO[continuing, :3, :3])
+        policy, critic = self._observe(X_HO, V_HO)
+        info["final_critic_obs"] = critic.copy()
+        done = np.flatnonzero(terminated | truncated)
+        if len(done):
+            self._reset_copies(done)
+            self._apply_targets()
+            q, X_HO, V_HO = self._read()
+            policy, critic = self._observe(X_HO, V_HO)
+        return StepBatch(policy, critic, reward_dense, reward_sparse.astype(float), terminated, truncated, info)
+
+    def _update_curriculum(self, outcomes: np.ndarray) -> None:
+        cc = self.config.curriculum
+        self._recent_success.extend(outcomes.astype(float).tolist())
+        if len(self._recent_success) >= cc.window:
+            if np.mean(self._recent_success[-cc.window:]) > cc.threshold:
+                self._max_goal_angle = min(np.pi, self._max_goal_angle + cc.step)
+            self._recent_success = []
+
+    def close(self) -> None:
+        pass
+
+
+def _zero_velocity():
+    from pydrake.multibody.math import SpatialVelocity
+
+    return SpatialVelocity(np.zeros(3), np.zeros(3))
+
+
+def _quaternion_to_matrix(wxyz: np.ndarray) -> np.ndarray:
+    w, x, y, z = (wxyz / np.linalg.norm(wxyz, axis=1, keepdims=True)).T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], axis=1)

@@ -1,0 +1,108 @@
+"""Training the in-hand agent: PPO over the Drake environment in worker processes, with the
+ECRL pose estimator trained between rollouts on the rollouts' true poses.
+
+`drake-dex inhand train --config models/agents/cuboid/config.yaml --run-dir runs/cuboid`
+resumes from `run_dir/checkpoint.pt` when present, so a killed run continues.
+"""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+
+from drake_dex.io import atomic_write, write_text
+from drake_dex.learning.batched_env import SubprocessBatchedEnv
+from drake_dex.learning.estimator import (
+    PoseEstimator,
+    PoseSequences,
+    coupling_rho,
+    fit_sequences,
+    make_optimizer,
+)
+from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
+from drake_dex.learning.ppo import PPOConfig, RolloutInfo, TrainCallback, train
+
+
+@dataclass
+class InHandTrainConfig:
+    """Everything a training run needs (saved beside its checkpoints)."""
+
+    env: InHandEnvConfig = field(default_factory=InHandEnvConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    workers: int = 2  # worker processes, each with `env.num_copies` copies
+
+
+def load_train_config(path: Path | None, overrides: str | None = None) -> InHandTrainConfig:
+    config = InHandTrainConfig()
+    if path is not None:
+        if not Path(path).is_file():
+            raise FileNotFoundError(f"training config {path} not found")
+        config = yaml_load_typed(schema=InHandTrainConfig, filename=str(path), defaults=config)
+    if overrides:
+        config = yaml_load_typed(schema=InHandTrainConfig, data=overrides, defaults=config)
+    config.env.validate()
+    config.ppo.validate()
+    return config
+
+
+class _EnvFactory:
+    """Picklable factory: worker w gets copies seeded from (seed, w)."""
+
+    def __init__(self, config: InHandEnvConfig):
+        self.config = config
+
+    def __call__(self, worker_index: int, seed: int) -> InHandEnv:
+        env_config = yaml_load_typed(
+            schema=InHandEnvConfig, data=yaml_dump_typed(self.config), defaults=InHandEnvConfig()
+        )
+        env_config.seed = seed * 1000 + worker_index
+        return InHandEnv(env_config)
+
+
+class EstimatorCoupling(TrainCallback):
+    """ECRL: fits the estimator on each rollout, sends it to the envs, decays rho."""
+
+    def __init__(self, env: SubprocessBatchedEnv, config: InHandEnvConfig, seed: int):
+        self._env = env
+        self.estimator = PoseEstimator(config.estimator)
+        self._optimizer = make_optimizer(self.estimator)
+        self._rng = np.random.default_rng(seed)
+        self._config = config
+
+    def on_rollout_end(self, rollout: RolloutInfo, iteration: int) -> dict[str, float]:
+        sequences = PoseSequences.from_rollout(rollout.info, rollout.terminated | rollout.truncated)
+        stats = fit_sequences(self.estimator, self._optimizer, sequences, self._rng)
+        rho = coupling_rho(iteration, self._config.estimator.rho_0, self._config.estimator.delta_rho)
+        self._env.call("set_estimator_state", {k: v.clone() for k, v in self.estimator.state_dict().items()})
+        self._env.call("set_coupling", rho)
+        angles = self._env.call("curriculum_angle")
+        return {**stats, "charts/rho": rho, "charts/goal_max_angle": float(np.mean(angles))}
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "estimator": self.estimator.state_dict(),
+            "optimizer": self._optimizer.state_dict(),
+            "rng": self._rng.bit_generator.state,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.estimator.load_state_dict(state["estimator"])
+        self._optimizer.load_state_dict(state["optimizer"])
+        self._rng.bit_generator.state = state["rng"]
+        self._env.call("set_estimator_state", self.estimator.state_dict())
+
+
+def train_inhand(config: InHandTrainConfig, run_dir: Path, progress_bar: bool = True):
+    """Runs (or resumes) a training run in `run_dir`; returns the trained modules."""
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    write_text(run_dir / "config.yaml", yaml_dump_typed(config))
+    with SubprocessBatchedEnv(_EnvFactory(config.env), config.workers, seed=config.ppo.seed) as env:
+        coupling = EstimatorCoupling(env, config.env, config.ppo.seed)
+        result = train(config.ppo, env, run_dir, callbacks=[coupling], progress_bar=progress_bar)
+        state = coupling.estimator.state_dict()
+        atomic_write(run_dir / "estimator.pt", lambda f: torch.save(state, f), binary=True)
+    return result, coupling.estimator
