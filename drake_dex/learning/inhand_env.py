@@ -70,9 +70,9 @@ class RandomizationConfig:
 
     # Controller gains and friction are not randomised yet: Drake keeps PD gains and
     # friction in the model, not in the Context, so they cannot differ per episode here.
-    mass_scale: tuple[float, float] = (0.8, 1.2)
+    mass_scale: list[float] = field(default_factory=lambda: [0.8, 1.2])
     q_noise_std: float = 0.004  # [rad] joint angle measurement noise
-    initial_pose_noise: tuple[float, float] = (0.003, 0.03)  # vision error [m], [rad]
+    initial_pose_noise: list[float] = field(default_factory=lambda: [0.003, 0.03])  # vision error [m], [rad]
 
 
 @dataclass

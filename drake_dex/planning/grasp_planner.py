@@ -9,7 +9,7 @@ and keep the candidate when it is force closure, robust to pose noise, and far e
 pose and joint space) from those already kept.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import trimesh
@@ -41,11 +41,11 @@ class GraspPlannerConfig:
 
     seed: int = 0
     squeeze: float = 0.2  # [rad] beyond contact: Kp * 0.2 = 1 Nm, the full torque budget
-    palm_gap: tuple[float, float] = (0.005, 0.08)  # object to palm distance range [m]
+    palm_gap: list[float] = field(default_factory=lambda: [0.005, 0.08])  # object to palm distance range [m]
     # Object centre range in the palm plane [m]: the thumb opposes fingers 2 and 3 along
     # H x; finger 1 closes the -y side, so long objects reach out toward +y.
-    x_range: tuple[float, float] = (-0.015, 0.015)
-    y_range: tuple[float, float] = (-0.02, 0.08)
+    x_range: list[float] = field(default_factory=lambda: [-0.015, 0.015])
+    y_range: list[float] = field(default_factory=lambda: [-0.02, 0.08])
     tilt_std: float = 0.1  # [rad] hand tilt from pointing straight down
     narrow_yaw_fraction: float = 0.7  # samples that oppose thumb and fingers across the
     # object's narrowest horizontal width (the rest sample the yaw uniformly)

@@ -1243,8 +1243,11 @@ def _distinct_starts(h: np.ndarray, directions: np.ndarray, num_starts: int) -> 
 def _epsilon_or_zero(epsilon: np.ndarray, edge_wrenches: np.ndarray) -> np.ndarray:
     """Zeroes epsilons of grasps that are not force closure (flat or origin not inside)."""
     flat = edge_wrenches.reshape(edge_wrenches.shape[0], -1, 6)
-    full_rank = np.linalg.matrix_rank(flat) == 6
     scale = np.abs(flat).max(axis=(1, 2))
+    # Rank 6 test on the 6 x 6 Gram matrix, whose eigenvalues are the squared singular values:
+    # sigma_min > 1e-7 sigma_max, about the finest ratio the Gram matrix resolves.
+    eigenvalues = np.linalg.eigvalsh(np.matmul(np.swapaxes(flat, 1, 2), flat))
+    full_rank = eigenvalues[:, 0] > 1e-14 * eigenvalues[:, -1]
     return np.where(full_rank & (epsilon > _FEASIBILITY_TOL * scale), epsilon, 0.0)
 
 
@@ -1260,18 +1263,27 @@ def _ray_shot(
     """
     B, S, _ = u.shape
     u = u.reshape(B * S, 6)
-    _, _, Vt = np.linalg.svd(u[:, None, :])
-    Q = Vt[:, 1:, :]  # (L, 5, 6): orthonormal basis of the plane orthogonal to u.
+    # Rows 1..5 of the Householder reflection taking u to -+e_0: an orthonormal basis (L, 5, 6)
+    # of the plane orthogonal to u.
+    v = u + np.where(u[:, :1] < 0, -1.0, 1.0) * np.eye(6)[0]
+    Q = np.eye(6)[1:] - 2.0 * v[:, 1:, None] * v[:, None, :] / np.sum(v * v, axis=1)[:, None, None]
     V = np.repeat(vertices, S, axis=0)
     R = np.repeat(np.zeros((B, 0, 6)) if rays is None else rays, S, axis=0)
     lp = _RayShotLp(V, R, u, Q, np.repeat(scale, S)[:, None])
-    # Typically 12 to 30 iterations bring every duality gap and infeasibility below 1e-9 of
-    # the wrench scale.
+    # Typically 7 to 16 iterations bring an LP's duality gap and infeasibility below 1e-9 of
+    # its wrench scale; converged LPs leave the batch.
+    y, active = np.zeros((B * S, 5)), np.arange(B * S)
     for _ in range(40):
-        if lp.converged():
+        done = lp.converged()
+        y[active[done]] = lp.y[done]
+        if done.all():
             break
+        if done.any():
+            lp, active = lp.subset(~done), active[~done]
         lp.step()
-    d = u + np.matmul(lp.y[:, None, :], Q)[:, 0]
+    else:
+        y[active] = lp.y
+    d = u + np.matmul(y[:, None, :], Q)[:, 0]
     return (d / np.linalg.norm(d, axis=1, keepdims=True)).reshape(B, S, 6)
 
 
@@ -1317,13 +1329,22 @@ class _RayShotLp:
             self._cached_residuals = (Ax_v + self.s_v - self.b_v, Ax_r + self.s_r - self.b_r, gap)
         return self._cached_residuals
 
-    def converged(self) -> bool:
-        """Whether every LP's duality gap and infeasibility are below 1e-9 of its scale."""
+    def converged(self) -> np.ndarray:
+        """(L,) whether each LP's duality gap and infeasibility are below 1e-9 of its scale."""
         r_pv, r_pr, gap = self._residuals()
         infeasibility = np.maximum(
             np.abs(r_pv).max(axis=1, initial=0.0), np.abs(r_pr).max(axis=1, initial=0.0)
         )
-        return bool(np.all(np.maximum(gap, infeasibility) <= 1e-9 * self.scale[:, 0]))
+        return np.maximum(gap, infeasibility) <= 1e-9 * self.scale[:, 0]
+
+    def subset(self, keep: np.ndarray) -> _RayShotLp:
+        """The LPs selected by the boolean mask ``keep``, in their current state."""
+        part = object.__new__(_RayShotLp)
+        part.F, part.K, part._cached_residuals = self.F, self.K, None
+        for name in ("scale", "a_v", "a_r", "b_v", "b_r", "y", "z", "s_v", "s_r", "lam_v"):
+            setattr(part, name, getattr(self, name)[keep])
+        part.lam_r = self.lam_r[keep]
+        return part
 
     def step(self) -> None:
         """One predictor-corrector step."""

@@ -1,0 +1,74 @@
+"""The Drake in-hand environment: interface, rewards, success and drop detection."""
+
+import numpy as np
+import pytest
+
+from drake_dex.assets import models_dir
+from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
+
+
+@pytest.fixture(scope="module")
+def env():
+    return InHandEnv(InHandEnvConfig(num_copies=2, seed=0))
+
+
+def test_reset_is_deterministic_and_shapes_match(env):
+    a = env.reset(3)
+    a.check(2, env.policy_obs_dim, env.critic_obs_dim)
+    b = env.reset(3)
+    np.testing.assert_array_equal(a.policy_obs, b.policy_obs)
+    batch = env.step(np.zeros((2, 12)))
+    batch.check(2, env.policy_obs_dim, env.critic_obs_dim)
+    assert np.all(np.isfinite(batch.policy_obs))
+
+
+def test_holding_still_keeps_the_object_and_penalties_are_small(env):
+    env.reset(0)
+    for _ in range(20):
+        batch = env.step(np.zeros((2, 12)))
+    # Stable grasps: holding the targets neither drops the object nor moves it far.
+    assert batch.info["drop"].sum() == 0
+    assert np.all(batch.info["reward/position"] > -2.0 * 0.02)
+    assert np.all(batch.info["reward/action"] == 0.0)
+
+
+def test_reward_signs_on_scripted_motions(env):
+    env.reset(1)
+    # Teleport the goal onto the object's current orientation: success, sparse reward.
+    _, X_HO, _ = env._read()
+    env._R_HG[:] = X_HO[:, :3, :3]
+    env._prev_angle[:] = 0.5
+    batch = env.step(np.zeros((2, 12)))
+    assert np.all(batch.info["success"] == 1.0) and np.all(batch.reward_sparse > 0)
+    # Rotation term rewards the angle decrease 0.5 -> ~0.
+    assert np.all(batch.info["reward/rotation"] > 0.4)
+    # Large actions cost an action penalty.
+    batch = env.step(np.ones((2, 12)))
+    assert np.all(batch.info["reward/action"] < 0)
+
+
+def test_drop_is_detected_and_ends_the_episode(env):
+    env.reset(2)
+    # Pull the object out of the hand: more than drop_distance from its start.
+    body = env._object_bodies[0]
+    X = env._plant.EvalBodyPoseInWorld(env._plant_context, body)
+    from pydrake.math import RigidTransform
+
+    env._plant.SetFreeBodyPose(env._plant_context, body, RigidTransform(X.rotation(), X.translation() + [0, 0, -0.2]))
+    batch = env.step(np.zeros((2, 12)))
+    assert batch.terminated[0] and batch.info["drop"][0] == 1.0
+    assert batch.info["reward/drop"][0] < 0
+    assert not batch.terminated[1]
+
+
+def test_bad_config_and_actions_are_named():
+    with pytest.raises(ValueError, match="'cubiod' not found"):
+        InHandEnv(InHandEnvConfig(object="cubiod"))
+    with pytest.raises(FileNotFoundError, match="nope.npz"):
+        InHandEnv(InHandEnvConfig(grasps=str(models_dir() / "grasps" / "nope.npz")))
+
+
+def test_bad_actions_are_named(env):
+    env.reset(0)
+    with pytest.raises(ValueError, match="actions must be finite"):
+        env.step(np.full((2, 12), np.nan))
