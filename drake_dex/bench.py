@@ -32,3 +32,40 @@ def bench_grasps(object_name: str = "cuboid", num_stable: int = 200, seed: int =
         "workers": workers,
         "quality_evals_per_s": measure_quality_throughput(),
     }
+
+
+def bench_env(steps: int = 100, workers: int = 2, config_path: str | None = None) -> dict:
+    """Policy steps per second of the in-hand env over `workers` processes, with the policy
+    (the shipped training config's actor size) run on every step in the main process."""
+    import time
+
+    import numpy as np
+    import torch
+
+    from drake_dex.assets import models_dir
+    from drake_dex.learning.batched_env import SubprocessBatchedEnv
+    from drake_dex.learning.networks import Actor
+    from drake_dex.learning.train_inhand import _EnvFactory, load_train_config
+    from drake_dex.observation import POLICY_OBS_DIM
+
+    config = load_train_config(config_path or models_dir() / "agents" / "cuboid" / "config.yaml")
+    actor = Actor(POLICY_OBS_DIM, 12, config.ppo.actor_hidden_sizes)
+    torch.set_num_threads(1)
+    with SubprocessBatchedEnv(_EnvFactory(config.env), workers, seed=0) as env:
+        batch = env.reset(0)
+        for _ in range(5):  # warm-up: first contacts settle, caches fill
+            batch = env.step(np.zeros((env.num_envs, 12)))
+        start = time.perf_counter()
+        for _ in range(steps):
+            with torch.no_grad():
+                actions = actor(torch.as_tensor(batch.policy_obs)).sample().clamp(-1, 1).numpy()
+            batch = env.step(actions)
+        wall = time.perf_counter() - start
+    return {
+        "policy_steps_per_s": steps * env.num_envs / wall,
+        "num_envs": env.num_envs,
+        "workers": workers,
+        "copies_per_worker": config.env.num_copies,
+        "time_step": config.env.time_step,
+        "steps": steps,
+    }

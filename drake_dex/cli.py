@@ -6,6 +6,9 @@ Commands:
   bench sim            real-time factor of the palm-down hold (--json PATH)
   bench grasps         stable grasps of an object within the time budget, quality evals/s
   inhand train         train (or resume) the in-hand agent: PPO + ECRL estimator
+  inhand export        write a run's checkpoint as models/agents/<name>/ (weights, log, curve)
+  inhand eval          success, drop, time to goal vs holding still (--json PATH)
+  bench env            policy steps per second over both cores, policy inference included
   grasps plan          plan, simulate and store a candidate grasp set (.npz, PNG, HTML)
   models generate      rewrite the generated model files under models/
 """
@@ -39,6 +42,8 @@ def _bench(args: argparse.Namespace) -> None:
 
     if args.what == "sim":
         _emit(bench.bench_sim(duration=args.duration), args.json)
+    elif args.what == "env":
+        _emit(bench.bench_env(steps=args.steps), args.json)
     elif args.what == "grasps":
         _emit(bench.bench_grasps(args.object, num_stable=args.num, seed=args.seed), args.json)
 
@@ -66,9 +71,19 @@ def _grasps(args: argparse.Namespace) -> None:
 def _inhand(args: argparse.Namespace) -> None:
     from drake_dex.learning.train_inhand import load_train_config, train_inhand
 
-    config = load_train_config(Path(args.config) if args.config else None, args.overrides)
-    result, _ = train_inhand(config, Path(args.run_dir))
-    print(f"trained to iteration {result.iteration}, {result.env_steps} env steps in {args.run_dir}")
+    if args.action == "train":
+        config = load_train_config(Path(args.config) if args.config else None, args.overrides)
+        result, _ = train_inhand(config, Path(args.run_dir))
+        print(f"trained to iteration {result.iteration}, {result.env_steps} env steps in {args.run_dir}")
+    elif args.action == "export":
+        from drake_dex.assets import models_dir
+        from drake_dex.learning.agent import export_agent
+
+        print(export_agent(Path(args.run_dir), models_dir() / "agents" / args.agent))
+    else:
+        from drake_dex.learning.evaluation import evaluate_agent
+
+        _emit(evaluate_agent(args.agent, args.trials, args.seed), args.json)
 
 
 def _models(args: argparse.Namespace) -> None:
@@ -93,7 +108,8 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_demo)
 
     bench = sub.add_parser("bench", help="benchmarks")
-    bench.add_argument("what", choices=["sim", "grasps"])
+    bench.add_argument("what", choices=["sim", "grasps", "env"])
+    bench.add_argument("--steps", type=int, default=100, help="policy steps per env (env)")
     bench.add_argument("--duration", type=float, default=10.0, help="simulated seconds (sim)")
     bench.add_argument("--object", default="cuboid", help="object (grasps)")
     bench.add_argument("--num", type=int, default=200, help="stable grasps wanted (grasps)")
@@ -112,7 +128,11 @@ def build_parser() -> argparse.ArgumentParser:
     grasps.set_defaults(func=_grasps)
 
     inhand = sub.add_parser("inhand", help="the tactile in-hand agent")
-    inhand.add_argument("action", choices=["train"])
+    inhand.add_argument("action", choices=["train", "export", "eval"])
+    inhand.add_argument("--agent", default="cuboid", help="agent name under models/agents (export, eval)")
+    inhand.add_argument("--trials", type=int, default=200, help="evaluation trials (eval)")
+    inhand.add_argument("--seed", type=int, default=0)
+    inhand.add_argument("--json", default=None, help="write the figures here (eval)")
     inhand.add_argument("--config", default="models/agents/cuboid/config.yaml", help="InHandTrainConfig YAML")
     inhand.add_argument("--overrides", default=None, help="YAML text applied after the file")
     inhand.add_argument("--run-dir", default="runs/cuboid", help="checkpoints, logs, curves")

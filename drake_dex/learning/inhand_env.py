@@ -193,6 +193,7 @@ class InHandEnv:
         self._estimator = PoseEstimator(config.estimator)
         self._estimator.eval()
         self._rng = np.random.default_rng(config.seed)
+        self._reset_seed = 0
         self._rho = 1.0
         self._max_goal_angle = config.curriculum.start_angle
         self._recent_success: list[float] = []
@@ -213,6 +214,7 @@ class InHandEnv:
         self._sigma = np.zeros((n, 2))
         self._latent = np.zeros((n, self.config.estimator.latent_dim), np.float32)
         self._use_true_pose = np.zeros(n, bool)
+        self._episodes = np.zeros(n, int)
 
     def set_estimator_state(self, state_dict: dict) -> None:
         """Loads new estimator weights (the trainer sends them after each fit)."""
@@ -224,6 +226,10 @@ class InHandEnv:
 
     def curriculum_angle(self) -> float:
         return self._max_goal_angle
+
+    def set_goal_max_angle(self, angle: float) -> None:
+        """Goals within `angle` of the current orientation (pi: uniform on SO(3))."""
+        self._max_goal_angle = float(angle)
 
     # --- simulation helpers ---------------------------------------------------------
     def _read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -252,36 +258,41 @@ class InHandEnv:
         self._z[k, -1] = np.concatenate([q[k] + noise, self._q_d[k]], axis=1)
 
     def _reset_copies(self, k: np.ndarray) -> None:
-        """New grasp, randomisation, goal and estimator state for copies `k`."""
-        if len(k) == 0:
-            return
+        """New grasp, randomisation, goal and estimator state for copies `k`.
+
+        Copy i's j-th episode draws from a generator seeded by (seed, reset seed, i, j), so
+        two policies evaluated from the same reset see the same grasps and goals.
+        """
         c, r = self.config, self.config.randomization
         plant, context = self._plant, self._plant_context
-        choice = self._rng.integers(len(self._grasp_q), size=len(k))
-        for i, g in zip(k, choice):
-            X_WO = RigidTransform(self._X_WH[i] @ self._grasp_X_HO[g])
-            plant.SetFreeBodyPose(context, self._object_bodies[i], X_WO)
+        for i in k:
+            rng = np.random.default_rng([c.seed, self._reset_seed, int(i), int(self._episodes[i])])
+            self._episodes[i] += 1
+            g = int(rng.integers(len(self._grasp_q)))
+            X_HO = self._grasp_X_HO[g]
+            plant.SetFreeBodyPose(context, self._object_bodies[i], RigidTransform(self._X_WH[i] @ X_HO))
             plant.SetFreeBodySpatialVelocity(context, self._object_bodies[i], _zero_velocity())
-            hand_q = np.concatenate([[self._grasp_q[g][3 * f], self._grasp_q[g][3 * f + 1],
-                                      self._grasp_q[g][3 * f + 2], self._grasp_q[g][3 * f + 2]] for f in range(4)])
+            q = self._grasp_q[g]
+            hand_q = np.concatenate([[q[3 * f], q[3 * f + 1], q[3 * f + 2], q[3 * f + 2]] for f in range(4)])
             plant.SetPositions(context, self._hands[i], hand_q)
             plant.SetVelocities(context, self._hands[i], np.zeros(16))
-            self._object_bodies[i].SetMass(context, self._masses[i] * self._rng.uniform(*r.mass_scale))
-        self._q_d[k] = self._grasp_q_desired[choice]
-        self._q_default[k] = self._grasp_q[choice]
-        self._z[k] = np.concatenate([self._grasp_q[choice], self._q_d[k]], axis=1)[:, None, :]
-        X_HO = self._grasp_X_HO[choice]
-        self._p_HO_start[k] = X_HO[:, :3, 3]
-        self._new_goal(k, X_HO[:, :3, :3])
-        self._goals_done[k] = 0
-        # The vision estimate that initialises the tactile estimator.
-        noisy = X_HO.copy()
-        noisy[:, :3, 3] += self._rng.normal(0, r.initial_pose_noise[0], (len(k), 3))
-        noisy[:, :3, :3] = rotations_within(self._rng, X_HO[:, :3, :3], np.abs(self._rng.normal(0, r.initial_pose_noise[1], len(k))))
-        self._pose_hat[k] = pose_features(noisy)
-        self._sigma[k] = 0.0
-        self._latent[k] = 0.0
-        self._use_true_pose[k] = c.privileged_policy | (self._rng.uniform(size=len(k)) < self._rho)
+            self._object_bodies[i].SetMass(context, self._masses[i] * rng.uniform(*r.mass_scale))
+            self._q_d[i] = self._grasp_q_desired[g]
+            self._q_default[i] = q
+            self._z[i] = np.concatenate([q, self._q_d[i]])[None, :]
+            self._p_HO_start[i] = X_HO[:3, 3]
+            self._R_HG[i] = rotations_within(rng, X_HO[None, :3, :3], self._max_goal_angle)[0]
+            self._goal_time[i] = 0.0
+            self._prev_angle[i] = rotation_distance(X_HO[:3, :3], self._R_HG[i])
+            self._goals_done[i] = 0
+            # The vision estimate that initialises the tactile estimator.
+            noisy = X_HO.copy()
+            noisy[:3, 3] += rng.normal(0, r.initial_pose_noise[0], 3)
+            noisy[:3, :3] = rotations_within(rng, X_HO[None, :3, :3], abs(rng.normal(0, r.initial_pose_noise[1])))[0]
+            self._pose_hat[i] = pose_features(noisy[None])[0]
+            self._sigma[i] = 0.0
+            self._latent[i] = 0.0
+            self._use_true_pose[i] = c.privileged_policy or rng.uniform() < self._rho
 
     def _new_goal(self, k: np.ndarray, R_HO: np.ndarray) -> None:
         self._R_HG[k] = rotations_within(self._rng, R_HO, self._max_goal_angle)
@@ -300,6 +311,7 @@ class InHandEnv:
     # --- BatchedEnv -----------------------------------------------------------------
     def reset(self, seed: int) -> StepBatch:
         self._rng = np.random.default_rng([self.config.seed, seed])
+        self._reset_seed = int(seed)
         self._allocate()
         self._reset_copies(np.arange(self.num_envs))
         self._apply_targets()
@@ -312,7 +324,9 @@ class InHandEnv:
     def _info_template(self) -> dict[str, np.ndarray]:
         n = self.num_envs
         return {k: np.zeros(n) for k in ("success", "drop", "reward/rotation", "reward/position",
-                                          "reward/joint", "reward/action", "reward/drop", "info/goal_angle")} | {
+                                          "reward/joint", "reward/action", "reward/drop", "info/goal_angle",
+                                          "info/goal_time", "info/estimator_rotation_error",
+                                          "info/goal_distance")} | {
             "success_evaluated": np.zeros(n, bool),
             "final_critic_obs": np.zeros((n, CRITIC_OBS_DIM), np.float32),
             "estimator/z": np.zeros((n, 6 * 24), np.float32),
@@ -375,6 +389,9 @@ class InHandEnv:
         info["success_evaluated"] = success | timeout | dropped
         info["drop"] = dropped.astype(float)
         info["info/goal_angle"] = np.full(self.num_envs, self._max_goal_angle)
+        info["info/goal_time"] = self._goal_time.copy()
+        info["info/goal_distance"] = angle
+        info["info/estimator_rotation_error"] = rotation_distance(from_6d(self._pose_hat[:, 3:]), X_HO[:, :3, :3])
         self._update_curriculum(success[info["success_evaluated"]])
 
         # New goals after success; episode ends on a drop, a timeout or the last goal.

@@ -1270,8 +1270,8 @@ def _ray_shot(
     V = np.repeat(vertices, S, axis=0)
     R = np.repeat(np.zeros((B, 0, 6)) if rays is None else rays, S, axis=0)
     lp = _RayShotLp(V, R, u, Q, np.repeat(scale, S)[:, None])
-    # Typically 7 to 16 iterations bring an LP's duality gap and infeasibility below 1e-9 of
-    # its wrench scale; converged LPs leave the batch.
+    # Most LPs bring their duality gap and infeasibility below 1e-11 of the wrench scale in 9
+    # to 16 iterations and then leave the batch; the few that stall at the floors stop at 40.
     y, active = np.zeros((B * S, 5)), np.arange(B * S)
     for _ in range(40):
         done = lp.converged()
@@ -1330,12 +1330,12 @@ class _RayShotLp:
         return self._cached_residuals
 
     def converged(self) -> np.ndarray:
-        """(L,) whether each LP's duality gap and infeasibility are below 1e-9 of its scale."""
+        """(L,) whether each LP's duality gap and infeasibility are below 1e-11 of its scale."""
         r_pv, r_pr, gap = self._residuals()
         infeasibility = np.maximum(
             np.abs(r_pv).max(axis=1, initial=0.0), np.abs(r_pr).max(axis=1, initial=0.0)
         )
-        return np.maximum(gap, infeasibility) <= 1e-9 * self.scale[:, 0]
+        return np.maximum(gap, infeasibility) <= 1e-11 * self.scale[:, 0]
 
     def subset(self, keep: np.ndarray) -> _RayShotLp:
         """The LPs selected by the boolean mask ``keep``, in their current state."""

@@ -1,0 +1,139 @@
+"""`InHandAgent`: a trained actor, two-head critic and pose estimator with their config,
+loaded from `models/agents/<name>/`; and the export from a training run into that folder.
+
+Folder contents: `agent.pt` (actor + critic, float32), `estimator.pt`, `config.yaml`
+(InHandTrainConfig), `progress.csv` (training log) and `learning_curve.png`.
+"""
+
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from pydrake.common.yaml import yaml_load_typed  # noqa: E402
+
+from drake_dex.assets import models_dir  # noqa: E402
+from drake_dex.io import atomic_write  # noqa: E402
+from drake_dex.learning.checkpoints import (  # noqa: E402
+    load_agent_export,
+    load_checkpoint,
+    save_agent_export,
+)
+from drake_dex.learning.estimator import PoseEstimator  # noqa: E402
+from drake_dex.learning.networks import Actor, TwoHeadCritic  # noqa: E402
+from drake_dex.learning.train_inhand import InHandTrainConfig  # noqa: E402
+from drake_dex.observation import CRITIC_OBS_DIM, POLICY_OBS_DIM  # noqa: E402
+
+
+@dataclass
+class InHandAgent:
+    """A deployable in-hand agent."""
+
+    name: str
+    actor: Actor
+    critic: TwoHeadCritic
+    estimator: PoseEstimator
+    config: InHandTrainConfig
+
+    @property
+    def object_name(self) -> str:
+        return self.config.env.object
+
+    @classmethod
+    def load(cls, name_or_dir: str | Path) -> "InHandAgent":
+        """Loads `models/agents/<name>/` (or a folder path); errors list the known agents."""
+        folder = Path(name_or_dir)
+        if not folder.is_dir():
+            folder = models_dir() / "agents" / str(name_or_dir)
+        if not (folder / "agent.pt").is_file():
+            known = sorted(p.name for p in (models_dir() / "agents").iterdir() if (p / "agent.pt").is_file())
+            raise ValueError(f"agent {str(name_or_dir)!r} not found (no agent.pt); known agents: {', '.join(known) or 'none'}")
+        export = load_agent_export(folder / "agent.pt")
+        config = yaml_load_typed(schema=InHandTrainConfig, data=(folder / "config.yaml").read_text(),
+                                 defaults=InHandTrainConfig())
+        if export.actor.spec["obs_dim"] != POLICY_OBS_DIM or export.critic.spec["obs_dim"] != CRITIC_OBS_DIM:
+            raise ValueError(
+                f"agent {folder} expects observations of sizes {export.actor.spec['obs_dim']} / "
+                f"{export.critic.spec['obs_dim']}; this code builds {POLICY_OBS_DIM} / {CRITIC_OBS_DIM}"
+            )
+        estimator = PoseEstimator(config.env.estimator)
+        estimator.load_state_dict(torch.load(folder / "estimator.pt", weights_only=True))
+        estimator.eval()
+        return cls(folder.name, export.actor, export.critic, estimator, config)
+
+    @torch.no_grad()
+    def act(self, policy_obs: np.ndarray) -> np.ndarray:
+        """Deterministic actions (the clipped mean) for (N, 353) observations."""
+        return self.actor.deterministic_action(torch.as_tensor(policy_obs, dtype=torch.float32)).numpy()
+
+    @torch.no_grad()
+    def values(self, critic_obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(v_dense, v_sparse) for (N, 374) critic observations."""
+        v_d, v_s = self.critic(torch.as_tensor(critic_obs, dtype=torch.float32))
+        return v_d.numpy(), v_s.numpy()
+
+
+def export_agent(run_dir: Path, out_dir: Path) -> Path:
+    """Writes a run's latest checkpoint as a committed agent folder (small, float32)."""
+    run_dir, out_dir = Path(run_dir), Path(out_dir)
+    checkpoint = run_dir / "checkpoint.pt"
+    if not checkpoint.is_file():
+        raise FileNotFoundError(f"no checkpoint in {run_dir}")
+    config = yaml_load_typed(schema=InHandTrainConfig, data=(run_dir / "config.yaml").read_text(),
+                             defaults=InHandTrainConfig())
+    ppo = config.ppo
+    actor = Actor(POLICY_OBS_DIM, 12, ppo.actor_hidden_sizes, action_bound=ppo.action_bound,
+                  init_log_std=ppo.init_log_std, obs_clip=ppo.obs_clip)
+    critic = TwoHeadCritic(CRITIC_OBS_DIM, ppo.critic_hidden_sizes, obs_clip=ppo.obs_clip)
+    optimizer = torch.optim.Adam([*actor.parameters(), *critic.parameters()])
+    progress = load_checkpoint(checkpoint, actor=actor, critic=critic, optimizer=optimizer,
+                               torch_generator=torch.Generator())
+    estimator_state = progress.callback_states[0]["estimator"]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    save_agent_export(out_dir / "agent.pt", actor=actor, critic=critic, config=ppo)
+    atomic_write(out_dir / "estimator.pt", lambda f: torch.save(estimator_state, f), binary=True)
+    shutil.copyfile(run_dir / "config.yaml", out_dir / "config.yaml")
+    shutil.copyfile(run_dir / "progress.csv", out_dir / "progress.csv")
+    plot_learning_curve(out_dir / "progress.csv", out_dir / "learning_curve.png")
+    return out_dir
+
+
+def plot_learning_curve(progress_csv: Path, path: Path) -> Path:
+    """Success rate, returns and estimator error against environment steps."""
+    import csv
+
+    with open(progress_csv) as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise ValueError(f"{progress_csv} has no rows")
+
+    def column(name: str) -> np.ndarray:
+        return np.array([float(r.get(name, "nan") or "nan") for r in rows])
+
+    steps = column("charts/env_steps")
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+    for ax, (name, label) in zip(axes.ravel(), [
+        ("charts/success_rate", "success rate per judged goal"),
+        ("charts/reward_dense", "mean dense reward per step"),
+        ("charts/goal_max_angle", "curriculum: max goal angle [rad]"),
+        ("estimator/rotation_error", "estimator rotation error [rad]"),
+    ]):
+        values = column(name)
+        ax.plot(steps, values, ".", ms=2, alpha=0.4)
+        if len(values) >= 10:
+            kernel = np.ones(10) / 10
+            finite = np.where(np.isfinite(values), values, np.nanmean(values))
+            ax.plot(steps[9:], np.convolve(finite, kernel, mode="valid"), lw=1.5)
+        ax.set_title(label, fontsize=10)
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("environment steps")
+    fig.tight_layout()
+    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=100), binary=True)
+    plt.close(fig)
+    return Path(path)
