@@ -17,6 +17,7 @@ best is kept, and its discrete near-symmetries (the octahedral rotations, which 
 partial views of compounds of axis-aligned primitives) are tried as well before the final ICP.
 """
 
+import functools
 import time
 from dataclasses import dataclass
 
@@ -49,7 +50,7 @@ class RegistrationConfig:
     ransac_max_iterations: int = 20000
     ransac_confidence: float = 0.999
     ransac_restarts: int = 3  # independent RANSAC runs (seeds seed, seed + 1, ...)
-    try_near_symmetries: bool = True  # also start ICP from the octahedral turns of the best
+    turns_polished: int = 3  # best-scoring octahedral turns of the hypotheses given an ICP
     coarse_icp_distance: float = 0.01  # [m] ICP on the feature clouds, per hypothesis
     coarse_icp_iterations: int = 15
     icp_distance: float = 0.005  # [m] final ICP correspondence distance; fitness radius
@@ -99,8 +100,8 @@ class ModelCloud:
     """An object's model in its frame O: surface samples, FPFH features, mesh for ray casts.
 
     Built once per object and configuration: the features at `voxel_size` for RANSAC, a
-    denser cloud at `icp_voxel_size` for ICP and the checks, and the rotations worth trying
-    from the best hypothesis (the octahedral group modulo the object's own symmetry).
+    denser cloud at `icp_voxel_size` for the final ICP and checks, and the turns worth trying
+    from each hypothesis (the octahedral group modulo the object's own symmetry).
     """
 
     def __init__(self, mesh: trimesh.Trimesh, config: RegistrationConfig = RegistrationConfig()):
@@ -111,8 +112,6 @@ class ModelCloud:
         self.dense = _down_sample(cloud, config.icp_voxel_size)
         self.coarse = _down_sample(cloud, config.voxel_size)
         self.features = _fpfh(self.coarse, config)
-        self.p_OP = np.asarray(self.dense.points)  # dense points P
-        self.n_OP = np.asarray(self.dense.normals)
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(
             o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32)),
@@ -149,67 +148,99 @@ def observed_cloud(
 
 @dataclass
 class _Score:
-    T_OW: np.ndarray  # the pose hypothesis, observation (W) to model (O)
+    T_OW: np.ndarray  # the pose hypothesis: maps observed points (W) into the model frame O
     fitness: float
     rmse: float
     coverage: float
     penetration: float
 
     def rank(self, config: RegistrationConfig) -> tuple[bool, float, float]:
-        return (self.penetration <= config.max_penetration, self.fitness * self.coverage, -self.rmse)
+        plausible = self.penetration <= config.max_penetration
+        return (plausible, self.fitness * self.coverage, -self.rmse)
 
 
 class _Scorer:
-    """Judges pose hypotheses against one observation (see the module docstring)."""
+    """Judges pose hypotheses of one model against one observation (see module docstring)."""
 
     def __init__(
         self,
         model: ModelCloud,
-        p_WQ: np.ndarray,
+        model_cloud: o3d.geometry.PointCloud,
+        observed: o3d.geometry.PointCloud,
         config: RegistrationConfig,
         p_WC: np.ndarray | None,
         table_height: float | None,
     ):
-        self._model = model
-        self._p_WQ = p_WQ  # observed points Q
-        self._tree_W = cKDTree(p_WQ)
+        self._scene = model.scene
+        self._p_OP = np.asarray(model_cloud.points)  # model points P
+        self._n_OP = np.asarray(model_cloud.normals)
+        self._p_WQ = np.asarray(observed.points)  # observed points Q
+        self._tree_W = cKDTree(self._p_WQ)
         self._config = config
         self._p_WC = p_WC
         self._table_height = table_height
 
     def __call__(self, T_OW: np.ndarray) -> _Score:
-        config, model = self._config, self._model
+        config = self._config
         R_OW, p_OW = T_OW[:3, :3], T_OW[:3, 3]
         p_OQ = (self._p_WQ @ R_OW.T + p_OW).astype(np.float32)
-        distance = model.scene.compute_distance(o3d.core.Tensor(p_OQ)).numpy()
+        distance = self._scene.compute_distance(o3d.core.Tensor(p_OQ)).numpy()
         inliers = distance <= config.icp_distance
         fitness = float(np.mean(inliers))
         rmse = float(np.sqrt(np.mean(distance[inliers] ** 2))) if inliers.any() else np.inf
-        p_WP = (model.p_OP - p_OW) @ R_OW  # R_WO = R_OW^T
+        p_WP = (self._p_OP - p_OW) @ R_OW  # R_WO = R_OW^T
         penetration = 0.0
         if self._table_height is not None:
             penetration = max(0.0, float(self._table_height - p_WP[:, 2].min()))
-        return _Score(T_OW, fitness, rmse, self._coverage(R_OW, p_OW, p_WP), penetration)
+        coverage = 1.0
+        if self._p_WC is not None:
+            visible = self._visible(R_OW, p_OW, p_WP)
+            near, _ = self._tree_W.query(p_WP[visible], distance_upper_bound=config.coverage_distance)
+            coverage = float(np.mean(np.isfinite(near))) if visible.any() else 0.0
+        return _Score(T_OW, fitness, rmse, coverage, penetration)
 
-    def _coverage(self, R_OW: np.ndarray, p_OW: np.ndarray, p_WP: np.ndarray) -> float:
+    def recenter(self, T_OW: np.ndarray) -> np.ndarray:
+        """Shifts the model so that its visible points' centroid is the observed centroid.
+
+        A hypothesis with the right orientation can sit centimetres off along a face, out of
+        ICP's reach; the centroid of what the camera would see fixes that.
+        """
         if self._p_WC is None:
-            return 1.0
-        config, model = self._config, self._model
-        p_OC = R_OW @ self._p_WC + p_OW
-        ray = model.p_OP - p_OC
-        length = np.linalg.norm(ray, axis=1)
-        facing = -np.sum(ray * model.n_OP, axis=1) > np.cos(np.deg2rad(config.visible_angle_deg)) * length
-        if self._table_height is not None:
-            facing &= p_WP[:, 2] > self._table_height + config.table_margin
-        if not facing.any():
-            return 0.0
-        rays = np.hstack([np.broadcast_to(p_OC, ray[facing].shape), ray[facing] / length[facing, None]])
-        hit = model.scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
-        visible = hit >= length[facing] - 0.5 * config.coverage_distance
+            return T_OW
+        R_OW, p_OW = T_OW[:3, :3], T_OW[:3, 3]
+        p_WP = (self._p_OP - p_OW) @ R_OW
+        visible = self._visible(R_OW, p_OW, p_WP)
         if not visible.any():
-            return 0.0
-        distance, _ = self._tree_W.query(p_WP[facing][visible], distance_upper_bound=config.coverage_distance)
-        return float(np.mean(np.isfinite(distance)))
+            return T_OW
+        shift_W = self._p_WQ.mean(axis=0) - p_WP[visible].mean(axis=0)
+        T = T_OW.copy()
+        T[:3, 3] -= R_OW @ shift_W
+        return T
+
+    def _visible(self, R_OW: np.ndarray, p_OW: np.ndarray, p_WP: np.ndarray) -> np.ndarray:
+        """Which model points the camera should see: facing it, unoccluded, above the table."""
+        config = self._config
+        p_OC = R_OW @ self._p_WC + p_OW
+        ray = self._p_OP - p_OC
+        length = np.linalg.norm(ray, axis=1)
+        cos_max = np.cos(np.deg2rad(config.visible_angle_deg))
+        visible = -np.sum(ray * self._n_OP, axis=1) > cos_max * length
+        if self._table_height is not None:
+            visible &= p_WP[:, 2] > self._table_height + config.table_margin
+        if visible.any():
+            origins = np.broadcast_to(p_OC, (visible.sum(), 3))
+            rays = np.hstack([origins, ray[visible] / length[visible, None]]).astype(np.float32)
+            hit = self._scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
+            visible[visible] = hit >= length[visible] - 0.5 * config.coverage_distance
+        return visible
+
+
+def _turned(T_OW: np.ndarray, R: np.ndarray, p_OQ_mean: np.ndarray) -> np.ndarray:
+    """The hypothesis with the model turned by R about the observed centroid (in O)."""
+    X_turn = np.eye(4)
+    X_turn[:3, :3] = R.T
+    X_turn[:3, 3] = p_OQ_mean - R.T @ p_OQ_mean
+    return X_turn @ T_OW
 
 
 def _failed(reason: str, start: float, score: _Score | None = None) -> RegistrationResult:
@@ -252,15 +283,16 @@ def register(
     coarse = observed_cloud(points_W, normals_W, config.voxel_size, config)
     dense = observed_cloud(points_W, normals_W, config.icp_voxel_size, config)
     features = _fpfh(coarse, config)
-    score = _Scorer(model, np.asarray(dense.points), config, p_WC, table_height)
+    search = _Scorer(model, model.coarse, coarse, config, p_WC, table_height)
+    rank = functools.partial(_Score.rank, config=config)
 
     def polish(T_OW: np.ndarray) -> _Score:
         fit = reg.registration_icp(
-            coarse, model.coarse, config.coarse_icp_distance, T_OW,
+            coarse, model.coarse, config.coarse_icp_distance, search.recenter(T_OW),
             reg.TransformationEstimationPointToPlane(),
             reg.ICPConvergenceCriteria(max_iteration=config.coarse_icp_iterations),
         )
-        return score(fit.transformation)
+        return search(fit.transformation)
 
     checkers = [
         reg.CorrespondenceCheckerBasedOnEdgeLength(config.ransac_edge_ratio),
@@ -275,20 +307,21 @@ def register(
             reg.TransformationEstimationPointToPoint(False), 3, checkers, criteria,
         )
         hypotheses.append(polish(ransac.transformation))
-    best = max(hypotheses, key=lambda s: s.rank(config))
-    if config.try_near_symmetries:
-        p_OQ_mean = best.T_OW[:3, :3] @ np.asarray(dense.points).mean(axis=0) + best.T_OW[:3, 3]
-        for R in model.turns:  # turn the model by R about the observed centroid
-            X_turn = np.eye(4)
-            X_turn[:3, :3] = R.T
-            X_turn[:3, 3] = p_OQ_mean - R.T @ p_OQ_mean
-            best = max(best, polish(X_turn @ best.T_OW), key=lambda s: s.rank(config))
+    p_WQ_mean = np.asarray(coarse.points).mean(axis=0)
+    turned = []
+    for h in hypotheses:
+        p_OQ_mean = h.T_OW[:3, :3] @ p_WQ_mean + h.T_OW[:3, 3]
+        for R in model.turns:
+            turned.append(search(search.recenter(_turned(h.T_OW, R, p_OQ_mean))))
+    turned.sort(key=rank, reverse=True)
+    polished = [polish(t.T_OW) for t in turned[: config.turns_polished]]
+    best = max(hypotheses + polished, key=rank)
     fine = reg.registration_icp(
         dense, model.dense, config.icp_distance, best.T_OW,
         reg.TransformationEstimationPointToPlane(),
         reg.ICPConvergenceCriteria(max_iteration=config.icp_iterations),
     )
-    final = score(fine.transformation)
+    final = _Scorer(model, model.dense, dense, config, p_WC, table_height)(fine.transformation)
     checks = [
         (final.fitness >= config.min_fitness, f"fitness {final.fitness:.3f} < min_fitness={config.min_fitness}"),
         (final.rmse <= config.max_rmse, f"inlier_rmse {final.rmse * 1e3:.2f} mm > max_rmse={config.max_rmse * 1e3:.2f} mm"),

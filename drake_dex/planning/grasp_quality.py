@@ -14,18 +14,21 @@ Friction cones are linearised with ``num_edges`` edges of unit normal component.
 * :func:`torque_budget_quality`: the paper's metric. Each finger pushes independently with
   any force in its friction cone(s) whose joint torques ``J^T f`` stay within ``tau_max``;
   the quality is the smallest external wrench that breaks the grasp, i.e. the radius of the
-  largest origin-centred ball inside ``W = sum_i G_i F_i``.
+  largest origin-centred ball inside ``W = sum_i G_i F_i``. Fingers with up to two contacts
+  use closed-form polytope vertices (vectorised over grasps); with more, linear programs.
 
 The last two are the minimum over unit wrench directions d of a support function
 ``h_W(d) = max_{w in W} d.w``, found by :class:`DirectionSearch`: h at a fixed, seeded set of
 directions on S^5 picks a few starts, and from each a couple of rounds of ray shooting (a
 small LP per start, batched interior-point) move to the normal of the facet of W that the ray
 along the start crosses. Every evaluated direction gives ``h_W(d) >= epsilon``, so results are
-upper bounds on the exact value; they equal it (to about 1e-9) whenever a shot lands on the
-closest facet, which ``ferrari_canny_linf_exact`` and the LP reference confirm on most grasps.
-The coarse directions alone (``num_shots=0``) are far from enough in six dimensions: on
-random four-finger grasps, 1000 (4000) directions overestimate epsilon by a median of 200 %
-(150 %) and report 55 % (45 %) of the grasps that are not force closure as positive.
+upper bounds on the exact value, equal to it (to about 1e-9) whenever a shot lands on the
+closest facet: on small cases ``ferrari_canny_linf_exact`` confirms this for most grasps, and
+on random four-finger grasps the default search matches a 30 times costlier one (8 starts,
+5 shots, 4000 directions) to 1e-6 on 81 % of them, with 90 % within 0.4 %. The coarse
+directions alone (``num_shots=0``) are far from enough in six dimensions: on the same grasps
+1000 (4000) directions overestimate epsilon by a median of 200 % (150 %) and report 55 %
+(45 %) of the grasps that are not force closure as positive.
 
 A metric returns exactly 0.0 when the cone-edge wrenches span fewer than six dimensions or
 the search finds a direction with ``h_W(d) <= 0`` (the origin is not strictly inside W); a
@@ -53,6 +56,9 @@ from scipy.spatial import ConvexHull, QhullError
 _FEASIBILITY_TOL = 1e-9
 _SINGULAR_TOL = 1e-10
 _UNIT_NORMAL_TOL = 1e-6
+# Most contacts per finger whose force-polytope vertices are enumerated; the count of vertices
+# grows about tenfold per contact.
+_MAX_VERTEX_CONTACTS = 2
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,6 +90,8 @@ class GraspContacts:
     def __post_init__(self) -> None:
         p_O = _as_points("p_O", self.p_O)
         n = p_O.shape[0]
+        if n == 0:
+            raise ValueError("p_O has no rows; GraspContacts needs at least one contact")
         n_O = _as_unit_rows("n_O", self.n_O, n)
         finger_index = np.array(self.finger_index)
         if finger_index.shape != (n,) or not np.issubdtype(finger_index.dtype, np.integer):
@@ -477,6 +485,10 @@ def torque_budget_quality_batch(
 ) -> np.ndarray:
     """``torque_budget_quality`` for B grasps sharing one contact structure, vectorised.
 
+    A finger with three or more contacts has thousands of force-polytope vertices (about 2000
+    for three), where the LP path is several times faster; such batches are evaluated grasp by
+    grasp with ``torque_budget_quality_lp``, which returns the same values.
+
     Args:
         contacts: B grasps with equal ``finger_index`` and Jacobian shapes.
         mu: Friction coefficient, >= 0.
@@ -488,6 +500,14 @@ def torque_budget_quality_batch(
     Returns:
         (B,) qualities [N].
     """
+    if len(contacts) and np.bincount(contacts[0].finger_index).max() >= _MAX_VERTEX_CONTACTS + 1:
+        centers = np.broadcast_to(np.array(center_O, dtype=float), (len(contacts), 3))
+        return np.array(
+            [
+                torque_budget_quality_lp(g, mu, characteristic_length, c, num_edges, search)
+                for g, c in zip(contacts, centers, strict=True)
+            ]
+        )
     vertices, rays, edge_wrenches = _torque_budget_polytopes(
         contacts, mu, characteristic_length, center_O, num_edges
     )
@@ -505,8 +525,8 @@ def torque_budget_quality_lp(
     """Reference ``torque_budget_quality`` from linear programs (Drake's ``Solve``).
 
     Same coarse directions and starts; each ray shot is an exact LP whose multipliers give the
-    facet normal, and every support value is an LP. Slow (a few hundred LPs per grasp); meant
-    for tests and spot checks.
+    facet normal, and every support value is an LP: a few hundred LPs, about 50 ms per grasp.
+    The reference in tests, and the engine for fingers with three or more contacts.
 
     Args:
         contacts: The grasp.
@@ -892,6 +912,12 @@ def _torque_budget_polytopes(
                 f"{_structure_key(grasp)}, but contacts[0] has {_structure_key(first)}; a "
                 "batch must share its contact structure"
             )
+    per_finger = np.bincount(first.finger_index).max()
+    if per_finger > _MAX_VERTEX_CONTACTS:
+        raise ValueError(
+            f"a finger has {per_finger} contacts; vertex enumeration handles at most "
+            f"{_MAX_VERTEX_CONTACTS} per finger, use the LP functions (torque_budget_*_lp)"
+        )
     mu = _check_mu(mu)
     k = _check_num_edges(num_edges)
     L = _check_length(characteristic_length)

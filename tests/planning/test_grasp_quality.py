@@ -405,6 +405,11 @@ def test_bad_inputs_name_the_value():
         grasp_matrix_rows(p, [0.0, np.nan, 0.0], 1.0)
     with pytest.raises(ValueError, match=r"num_starts = 0"):
         DirectionSearch(num_starts=0)
+    three_on_one_finger = GraspContacts(
+        p_O=p[:3], n_O=n[:3], finger_index=np.zeros(3, int), J=J[:3], tau_max=tau[:1]
+    )
+    with pytest.raises(ValueError, match=r"a finger has 3 contacts; vertex enumeration"):
+        torque_budget_support(three_on_one_finger, 0.5, 1.0, ORIGIN, np.eye(6))
     grasp = cartesian_fingers(p, n, 1.0)
     fewer = cartesian_fingers(p[:6], n[:6], 1.0)
     with pytest.raises(ValueError, match=r"contacts\[1\] has \(finger_index, joints per finger"):
