@@ -69,3 +69,54 @@ def bench_env(steps: int = 100, workers: int = 2, config_path: str | None = None
         "time_step": config.env.time_step,
         "steps": steps,
     }
+
+
+def bench_scoring(num_grasps: int = 200, num_yaws: int = 90, repeats: int = 5) -> dict:
+    """Critic scoring of `num_grasps` x `num_yaws` combinations (shape encoding included),
+    factored against one forward pass per combination, with the committed cuboid agent's
+    critic when present (else a critic of the shipped config's size)."""
+    import time
+
+    import numpy as np
+    import torch
+    from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+    from drake_dex.assets import models_dir
+    from drake_dex.learning.networks import TwoHeadCritic
+    from drake_dex.learning.train_inhand import load_train_config
+    from drake_dex.objects import get_object
+    from drake_dex.observation import CRITIC_OBS_DIM, ShapeEncoder
+    from drake_dex.planning.grasp import load_grasps
+    from drake_dex.scoring.critic_scoring import default_yaws, naive_values, score_grasps
+
+    torch.set_num_threads(2)
+    agent_dir = models_dir() / "agents" / "cuboid"
+    if (agent_dir / "agent.pt").is_file():
+        from drake_dex.learning.agent import InHandAgent
+
+        critic = InHandAgent.load("cuboid").critic
+    else:
+        config = load_train_config(agent_dir / "config.yaml")
+        critic = TwoHeadCritic(CRITIC_OBS_DIM, config.ppo.critic_hidden_sizes).eval()
+    encoder = ShapeEncoder(get_object("cuboid"))
+    grasps = load_grasps(models_dir() / "grasps" / "cuboid.npz")
+    grasps = (grasps * (num_grasps // len(grasps) + 1))[:num_grasps]
+    yaws = default_yaws(num_yaws)
+    X_WO = RigidTransform(RollPitchYaw(0.0, 0.0, 0.4), [0.5, 0.0, 0.02])
+    R_WG = RotationMatrix(RollPitchYaw(1.2, -0.4, 2.0))
+    score_grasps(critic, encoder, grasps, X_WO, R_WG, yaws)  # warm-up
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        table = score_grasps(critic, encoder, grasps, X_WO, R_WG, yaws)
+        times.append(time.perf_counter() - start)
+    start = time.perf_counter()
+    naive = naive_values(critic, grasps, X_WO, R_WG, yaws, encoder)
+    naive_s = time.perf_counter() - start
+    return {
+        "scoring_ms": 1e3 * float(np.median(times)),
+        "naive_ms": 1e3 * naive_s,
+        "combinations": int(table.values.size),
+        "max_abs_difference": float(np.abs(naive - table.values).max()),
+        "torch_threads": 2,
+    }

@@ -8,6 +8,7 @@ Commands:
   inhand train         train (or resume) the in-hand agent: PPO + ECRL estimator
   inhand export        write a run's checkpoint as models/agents/<name>/ (weights, log, curve)
   inhand eval          success, drop, time to goal vs holding still (--json PATH)
+  bench scoring        200 grasps x 90 yaws scored by the critic, factored vs naive
   bench env            policy steps per second over both cores, policy inference included
   grasps plan          plan, simulate and store a candidate grasp set (.npz, PNG, HTML)
   models generate      rewrite the generated model files under models/
@@ -42,6 +43,8 @@ def _bench(args: argparse.Namespace) -> None:
 
     if args.what == "sim":
         _emit(bench.bench_sim(duration=args.duration), args.json)
+    elif args.what == "scoring":
+        _emit(bench.bench_scoring(), args.json)
     elif args.what == "env":
         _emit(bench.bench_env(steps=args.steps), args.json)
     elif args.what == "grasps":
@@ -108,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_demo)
 
     bench = sub.add_parser("bench", help="benchmarks")
-    bench.add_argument("what", choices=["sim", "grasps", "env"])
+    bench.add_argument("what", choices=["sim", "grasps", "env", "scoring"])
     bench.add_argument("--steps", type=int, default=100, help="policy steps per env (env)")
     bench.add_argument("--duration", type=float, default=10.0, help="simulated seconds (sim)")
     bench.add_argument("--object", default="cuboid", help="object (grasps)")

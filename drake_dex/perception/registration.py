@@ -24,12 +24,14 @@ from dataclasses import dataclass
 import numpy as np
 import open3d as o3d
 import trimesh
-from pydrake.math import RigidTransform
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RigidTransform, RotationMatrix
 from scipy.spatial import cKDTree
 
 from drake_dex.perception.symmetry import (
     candidate_rotations,
     distinct_modulo_symmetry,
+    principal_axes,
     symmetry_group,
 )
 
@@ -50,6 +52,7 @@ class RegistrationConfig:
     ransac_max_iterations: int = 20000
     ransac_confidence: float = 0.999
     ransac_restarts: int = 3  # independent RANSAC runs (seeds seed, seed + 1, ...)
+    turn_step_deg: float = 30.0  # finer turns about the main axes (360: octahedral turns only)
     turns_polished: int = 3  # best-scoring octahedral turns of the hypotheses given an ICP
     coarse_icp_distance: float = 0.01  # [m] ICP on the feature clouds, per hypothesis
     coarse_icp_iterations: int = 15
@@ -117,7 +120,15 @@ class ModelCloud:
             o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32)),
             o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.uint32)),
         )
-        self.turns = distinct_modulo_symmetry(candidate_rotations(mesh), symmetry_group(mesh))[1:]
+        self.turns = distinct_modulo_symmetry(_turn_candidates(mesh, config.turn_step_deg), symmetry_group(mesh))[1:]
+
+
+def _turn_candidates(mesh: trimesh.Trimesh, step_deg: float) -> list[np.ndarray]:
+    """The octahedral group, then turns by multiples of `step_deg` about the main axes."""
+    axes = [*np.eye(3), *principal_axes(mesh).T]
+    angles = np.deg2rad(np.arange(step_deg, 360.0 - 1e-6, step_deg))
+    turns = [RotationMatrix(AngleAxis(a, axis)).matrix() for axis in axes for a in angles]
+    return candidate_rotations(mesh) + turns
 
 
 def _down_sample(cloud: o3d.geometry.PointCloud, voxel_size: float) -> o3d.geometry.PointCloud:

@@ -98,7 +98,9 @@ def goal_inputs(X_WO: RigidTransform, R_WG: RotationMatrix, yaws: np.ndarray) ->
 
 
 @torch.no_grad()
-def factored_values(critic: TwoHeadCritic, static: np.ndarray, goals: np.ndarray) -> np.ndarray:
+def factored_values(
+    critic: TwoHeadCritic, static: np.ndarray, goals: np.ndarray, chunk_rows: int = 2048
+) -> np.ndarray:
     """v_s for every (grasp, yaw) pair, (K, Y), with the input projections factored."""
     normalizer = critic.obs_normalizer
     mean, std = normalizer.mean, torch.sqrt(normalizer.var + normalizer.epsilon)
@@ -110,19 +112,29 @@ def factored_values(critic: TwoHeadCritic, static: np.ndarray, goals: np.ndarray
     xg = ((torch.as_tensor(goals, dtype=torch.float64) - mean[goal_index]) / std[goal_index])
     xg = xg.clamp(-normalizer.clip, normalizer.clip).float()  # (Y, 12)
     net = critic.value_net
-    K, Y = xs.shape[0], xg.shape[0]
-    h = None
+    C = static.shape[1]
+    # Input projections: per grasp (with the bias) and per yaw, for every layer.
+    per_grasp, per_yaw, W_h = [], [], []
     for k, layer in enumerate(net.hidden):
-        width = layer.out_features
-        W_x = layer.weight[:, -static.shape[1]:] if k > 0 else layer.weight
-        per_grasp = xs @ W_x[:, static_mask].T + layer.bias  # (K, width)
-        per_yaw = xg @ W_x[:, goal_index].T  # (Y, width)
-        pre = per_grasp[:, None, :] + per_yaw[None, :, :]
-        if h is not None:
-            W_h = layer.weight[:, : h.shape[-1]]
-            pre = pre + (h @ W_h.T).reshape(K, Y, width)
-        h = torch.nn.functional.elu(pre).reshape(K * Y, width)
-    return net.output(h)[:, 1].reshape(K, Y).numpy()
+        W_x = layer.weight[:, -C:] if k > 0 else layer.weight
+        per_grasp.append(xs @ W_x[:, static_mask].T + layer.bias)
+        per_yaw.append(xg @ W_x[:, goal_index].T)
+        W_h.append(layer.weight[:, : layer.in_features - C].T.contiguous() if k > 0 else None)
+    W_out, b_out = net.output.weight[1].contiguous(), net.output.bias[1]
+    K, Y = xs.shape[0], xg.shape[0]
+    # Blocks of grasps keep the (rows x width) activations in cache.
+    block = max(1, chunk_rows // Y)
+    values = torch.empty(K, Y)
+    for start in range(0, K, block):
+        stop = min(K, start + block)
+        h = None
+        for k in range(len(net.hidden)):
+            pre = per_grasp[k][start:stop, None, :] + per_yaw[k][None, :, :]
+            if h is not None:
+                pre = pre + (h @ W_h[k]).reshape(pre.shape)
+            h = torch.nn.functional.elu(pre).reshape(-1, pre.shape[-1])
+        values[start:stop] = (h @ W_out + b_out).reshape(stop - start, Y)
+    return values.numpy()
 
 
 @torch.no_grad()

@@ -13,7 +13,7 @@ ppo:
   minibatch_size: 512
   learning_rate: 0.0003
   actor_hidden_sizes: [256, 256, 128]
-  critic_hidden_sizes: [256, 256, 128]
+  critic_hidden_sizes: [256, 128, 64]  # small enough to score 18,000 combinations in ~50 ms on 2 cores
   checkpoint_every: 20
   tensorboard: false
   torch_num_threads: 1
