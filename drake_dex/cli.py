@@ -9,6 +9,8 @@ Commands:
   inhand export        write a run's checkpoint as models/agents/<name>/ (weights, log, curve)
   inhand eval          success, drop, time to goal vs holding still (--json PATH)
   bench scoring        200 grasps x 90 yaws scored by the critic, factored vs naive
+  experiment strategies  All / Most Robust / Highest Scoring (+ move base) / Lowest Scoring
+  experiment correlation v_s(0) against success rate, Pearson r
   bench env            policy steps per second over both cores, policy inference included
   grasps plan          plan, simulate and store a candidate grasp set (.npz, PNG, HTML)
   models generate      rewrite the generated model files under models/
@@ -19,11 +21,11 @@ import json
 import sys
 from pathlib import Path
 
-from drake_dex.io import write_json
+from drake_dex.io import jsonable, write_json
 
 
 def _emit(result: dict, json_path: str | None) -> None:
-    print(json.dumps(result, indent=2))
+    print(json.dumps(jsonable(result), indent=2))
     if json_path:
         write_json(json_path, result)
 
@@ -89,6 +91,21 @@ def _inhand(args: argparse.Namespace) -> None:
         _emit(evaluate_agent(args.agent, args.trials, args.seed), args.json)
 
 
+def _experiment(args: argparse.Namespace) -> None:
+    from drake_dex.scoring import experiments
+
+    if args.kind == "strategies":
+        from drake_dex.objects import evaluation_object_names
+
+        objects = evaluation_object_names() if args.objects == "all" else args.objects.split(",")
+        result = experiments.strategies_experiment(args.agent, objects, args.trials, args.seed, Path(args.out))
+        _emit({k: result[k] for k in ("agent", "objects", "trials", "strategies")}, args.json)
+    else:
+        result = experiments.correlation_experiment(args.agent, args.object, args.seed, Path(args.out),
+                                                    pairs=args.pairs, repeats=args.repeats)
+        _emit({k: result[k] for k in ("pearson_r", "pearson_ci95", "pairs", "repeats")}, args.json)
+
+
 def _models(args: argparse.Namespace) -> None:
     from drake_dex.assets import models_dir
     from drake_dex.modelgen.write_all import write_all
@@ -140,6 +157,19 @@ def build_parser() -> argparse.ArgumentParser:
     inhand.add_argument("--overrides", default=None, help="YAML text applied after the file")
     inhand.add_argument("--run-dir", default="runs/cuboid", help="checkpoints, logs, curves")
     inhand.set_defaults(func=_inhand)
+
+    experiment = sub.add_parser("experiment", help="the paper's simulation experiments")
+    experiment.add_argument("kind", choices=["strategies", "correlation"])
+    experiment.add_argument("--agent", default="cuboid")
+    experiment.add_argument("--objects", default="cuboid", help="comma-separated names or 'all' (strategies)")
+    experiment.add_argument("--object", default="cuboid", help="object (correlation)")
+    experiment.add_argument("--trials", type=int, default=1000, help="trials per strategy and object")
+    experiment.add_argument("--pairs", type=int, default=40, help="(R_o(0), R_g) pairs (correlation)")
+    experiment.add_argument("--repeats", type=int, default=10, help="trials per pair (correlation)")
+    experiment.add_argument("--seed", type=int, default=0)
+    experiment.add_argument("--out", default="out/experiments", help="output folder")
+    experiment.add_argument("--json", default=None)
+    experiment.set_defaults(func=_experiment)
 
     models = sub.add_parser("models", help="model files")
     models.add_argument("action", choices=["generate"])

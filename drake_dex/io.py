@@ -29,21 +29,24 @@ def atomic_write(path: Path | str, write: Callable[[IO], None], binary: bool = F
     return path
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
+    """`value` with numpy types converted and NaN/inf as None, for JSON."""
     if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, np.ndarray):
         return value.tolist()
     if isinstance(value, np.generic):
-        return value.item()
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None  # JSON has no NaN or infinity
     return value
 
 
 def write_json(path: Path | str, data: dict) -> Path:
     """Writes `data` (numpy values allowed) as indented JSON, atomically."""
-    return atomic_write(path, lambda f: json.dump(_jsonable(data), f, indent=2, sort_keys=False))
+    return atomic_write(path, lambda f: json.dump(jsonable(data), f, indent=2, sort_keys=False))
 
 
 def write_text(path: Path | str, text: str) -> Path:

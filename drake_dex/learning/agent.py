@@ -84,7 +84,7 @@ def export_agent(run_dir: Path, out_dir: Path) -> Path:
     checkpoint = run_dir / "checkpoint.pt"
     if not checkpoint.is_file():
         raise FileNotFoundError(f"no checkpoint in {run_dir}")
-    config = yaml_load_typed(schema=InHandTrainConfig, data=(run_dir / "config.yaml").read_text(),
+    config = yaml_load_typed(schema=InHandTrainConfig, data=(run_dir / "train_config.yaml").read_text(),
                              defaults=InHandTrainConfig())
     ppo = config.ppo
     actor = Actor(POLICY_OBS_DIM, 12, ppo.actor_hidden_sizes, action_bound=ppo.action_bound,
@@ -97,7 +97,7 @@ def export_agent(run_dir: Path, out_dir: Path) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     save_agent_export(out_dir / "agent.pt", actor=actor, critic=critic, config=ppo)
     atomic_write(out_dir / "estimator.pt", lambda f: torch.save(estimator_state, f), binary=True)
-    shutil.copyfile(run_dir / "config.yaml", out_dir / "config.yaml")
+    shutil.copyfile(run_dir / "train_config.yaml", out_dir / "config.yaml")
     shutil.copyfile(run_dir / "progress.csv", out_dir / "progress.csv")
     plot_learning_curve(out_dir / "progress.csv", out_dir / "learning_curve.png")
     return out_dir

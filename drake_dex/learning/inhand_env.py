@@ -194,6 +194,8 @@ class InHandEnv:
         self._estimator.eval()
         self._rng = np.random.default_rng(config.seed)
         self._reset_seed = 0
+        self._trials: list[tuple[int, np.ndarray]] = []
+        self._next_trial = 0
         self._rho = 1.0
         self._max_goal_angle = config.curriculum.start_angle
         self._recent_success: list[float] = []
@@ -215,6 +217,7 @@ class InHandEnv:
         self._latent = np.zeros((n, self.config.estimator.latent_dim), np.float32)
         self._use_true_pose = np.zeros(n, bool)
         self._episodes = np.zeros(n, int)
+        self._trial_of_copy = np.full(n, -1)
 
     def set_estimator_state(self, state_dict: dict) -> None:
         """Loads new estimator weights (the trainer sends them after each fit)."""
@@ -226,6 +229,21 @@ class InHandEnv:
 
     def curriculum_angle(self) -> float:
         return self._max_goal_angle
+
+    def set_trials(self, trials: list[tuple[int, np.ndarray]]) -> None:
+        """Queues scripted trials (grasp index, R_HG): the next episode starts take them in
+        order (across copies), instead of a random grasp and goal; `info["info/trial"]`
+        reports the trial index of an ended episode (-1 for unscripted episodes)."""
+        for g, R_HG in trials:
+            if not 0 <= g < len(self._grasp_q):
+                raise ValueError(f"trial grasp index {g} out of range 0..{len(self._grasp_q) - 1}")
+            if np.asarray(R_HG).shape != (3, 3):
+                raise ValueError(f"trial goal must be a 3x3 rotation; got shape {np.shape(R_HG)}")
+        self._trials = list(trials)
+        self._next_trial = 0
+
+    def num_grasps(self) -> int:
+        return len(self._grasp_q)
 
     def set_goal_max_angle(self, angle: float) -> None:
         """Goals within `angle` of the current orientation (pi: uniform on SO(3))."""
@@ -269,6 +287,9 @@ class InHandEnv:
             rng = np.random.default_rng([c.seed, self._reset_seed, int(i), int(self._episodes[i])])
             self._episodes[i] += 1
             g = int(rng.integers(len(self._grasp_q)))
+            scripted = self._next_trial < len(self._trials)
+            if scripted:
+                g = int(self._trials[self._next_trial][0])
             X_HO = self._grasp_X_HO[g]
             plant.SetFreeBodyPose(context, self._object_bodies[i], RigidTransform(self._X_WH[i] @ X_HO))
             plant.SetFreeBodySpatialVelocity(context, self._object_bodies[i], _zero_velocity())
@@ -282,6 +303,11 @@ class InHandEnv:
             self._z[i] = np.concatenate([q, self._q_d[i]])[None, :]
             self._p_HO_start[i] = X_HO[:3, 3]
             self._R_HG[i] = rotations_within(rng, X_HO[None, :3, :3], self._max_goal_angle)[0]
+            self._trial_of_copy[i] = -1
+            if scripted:
+                self._R_HG[i] = self._trials[self._next_trial][1]
+                self._trial_of_copy[i] = self._next_trial
+                self._next_trial += 1
             self._goal_time[i] = 0.0
             self._prev_angle[i] = rotation_distance(X_HO[:3, :3], self._R_HG[i])
             self._goals_done[i] = 0
@@ -325,7 +351,7 @@ class InHandEnv:
         n = self.num_envs
         return {k: np.zeros(n) for k in ("success", "drop", "reward/rotation", "reward/position",
                                           "reward/joint", "reward/action", "reward/drop", "info/goal_angle",
-                                          "info/goal_time", "info/estimator_rotation_error",
+                                          "info/goal_time", "info/estimator_rotation_error", "info/trial",
                                           "info/goal_distance")} | {
             "success_evaluated": np.zeros(n, bool),
             "final_critic_obs": np.zeros((n, CRITIC_OBS_DIM), np.float32),
@@ -390,6 +416,7 @@ class InHandEnv:
         info["drop"] = dropped.astype(float)
         info["info/goal_angle"] = np.full(self.num_envs, self._max_goal_angle)
         info["info/goal_time"] = self._goal_time.copy()
+        info["info/trial"] = self._trial_of_copy.astype(float)
         info["info/goal_distance"] = angle
         info["info/estimator_rotation_error"] = rotation_distance(from_6d(self._pose_hat[:, 3:]), X_HO[:, :3, :3])
         self._update_curriculum(success[info["success_evaluated"]])

@@ -99,7 +99,8 @@ def train_inhand(config: InHandTrainConfig, run_dir: Path, progress_bar: bool = 
     """Runs (or resumes) a training run in `run_dir`; returns the trained modules."""
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    write_text(run_dir / "config.yaml", yaml_dump_typed(config))
+    # ppo.train writes its own PPOConfig as config.yaml; the full config goes beside it.
+    write_text(run_dir / "train_config.yaml", yaml_dump_typed(config))
     with SubprocessBatchedEnv(_EnvFactory(config.env), config.workers, seed=config.ppo.seed) as env:
         coupling = EstimatorCoupling(env, config.env, config.ppo.seed)
         result = train(config.ppo, env, run_dir, callbacks=[coupling], progress_bar=progress_bar)

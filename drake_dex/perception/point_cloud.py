@@ -29,7 +29,7 @@ class CropConfig:
     cluster_min_points: int = 5  # DBSCAN core point neighbours
     # Clusters this large relative to the largest are kept too: one object can appear in
     # pieces (a handle cut off by the dropout along its silhouette, disjoint parts).
-    min_cluster_fraction: float = 0.2
+    min_cluster_fraction: float = 0.05
     normal_radius: float = 0.008  # [m] neighbourhood of the normal estimate
     normal_max_neighbors: int = 30
 

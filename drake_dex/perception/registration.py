@@ -211,7 +211,8 @@ class _Scorer:
         return _Score(T_OW, fitness, rmse, coverage, penetration)
 
     def recenter(self, T_OW: np.ndarray) -> np.ndarray:
-        """Shifts the model so that its visible points' centroid is the observed centroid.
+        """Shifts the model so that its visible points' centroid is the observed centroid,
+        then lifts it out of the table.
 
         A hypothesis with the right orientation can sit centimetres off along a face, out of
         ICP's reach; the centroid of what the camera would see fixes that.
@@ -224,6 +225,8 @@ class _Scorer:
         if not visible.any():
             return T_OW
         shift_W = self._p_WQ.mean(axis=0) - p_WP[visible].mean(axis=0)
+        if self._table_height is not None:
+            shift_W[2] = max(shift_W[2], self._table_height - p_WP[:, 2].min())
         T = T_OW.copy()
         T[:3, 3] -= R_OW @ shift_W
         return T

@@ -1,0 +1,73 @@
+"""Experiments and evaluation run end to end on a tiny untrained agent (smoke tests), and
+their statistics are the textbook ones."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from pydrake.common.yaml import yaml_dump_typed
+
+from drake_dex.cli import main
+from drake_dex.io import write_text
+from drake_dex.learning.checkpoints import save_agent_export
+from drake_dex.learning.estimator import PoseEstimator
+from drake_dex.learning.evaluation import wilson_interval
+from drake_dex.learning.networks import Actor, TwoHeadCritic
+from drake_dex.learning.train_inhand import InHandTrainConfig
+from drake_dex.observation import CRITIC_OBS_DIM, POLICY_OBS_DIM
+from drake_dex.scoring.experiments import pearson_with_ci
+
+
+@pytest.fixture(scope="module")
+def tiny_agent(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("agents") / "tiny"
+    folder.mkdir()
+    config = InHandTrainConfig()
+    config.env.num_copies = 2
+    config.env.goal_timeout = 0.5  # short trials keep the smoke test fast
+    config.ppo.actor_hidden_sizes = [16]
+    config.ppo.critic_hidden_sizes = [16, 8]
+    generator = torch.Generator().manual_seed(0)
+    actor = Actor(POLICY_OBS_DIM, 12, [16], init_log_std=-3.0, generator=generator)
+    critic = TwoHeadCritic(CRITIC_OBS_DIM, [16, 8], generator=generator)
+    save_agent_export(folder / "agent.pt", actor=actor, critic=critic, config=config.ppo)
+    torch.save(PoseEstimator(config.env.estimator).state_dict(), folder / "estimator.pt")
+    write_text(folder / "config.yaml", yaml_dump_typed(config))
+    return folder
+
+
+def test_strategies_and_correlation_commands_write_their_outputs(tiny_agent, tmp_path):
+    out = tmp_path / "exp"
+    assert main(["experiment", "strategies", "--agent", str(tiny_agent), "--objects", "cuboid",
+                 "--trials", "2", "--out", str(out), "--json", str(tmp_path / "s.json")]) == 0
+    result = json.loads((tmp_path / "s.json").read_text())
+    assert set(result["strategies"]) == {"all", "most_robust", "highest_scoring",
+                                         "highest_scoring_move_base", "lowest_scoring"}
+    assert result["strategies"]["all"]["trials"] == 2
+    for name in ("strategies.md", "strategies.csv", "strategies.png"):
+        assert (out / name).stat().st_size > 0
+    assert main(["experiment", "correlation", "--agent", str(tiny_agent), "--pairs", "4", "--repeats", "1",
+                 "--out", str(out), "--json", str(tmp_path / "c.json")]) == 0
+    assert json.loads((tmp_path / "c.json").read_text())["pairs"] == 4
+
+
+def test_inhand_eval_command(tiny_agent, tmp_path):
+    assert main(["inhand", "eval", "--agent", str(tiny_agent), "--trials", "2",
+                 "--json", str(tmp_path / "e.json")]) == 0
+    result = json.loads((tmp_path / "e.json").read_text())
+    assert {"success_rate", "drop_rate", "time_to_goal_s", "hold_still_success_rate",
+            "estimator_rot_err_median_rad"} <= set(result)
+
+
+def test_unknown_agent_lists_the_known_ones():
+    assert main(["inhand", "eval", "--agent", "nonexistent", "--trials", "1"]) == 2
+
+
+def test_wilson_and_pearson_intervals():
+    # Wilson interval for 0 of 10: [0, 0.2775] (z = 1.96).
+    lo, hi = wilson_interval(0, 10)
+    assert lo == pytest.approx(0.0, abs=1e-12) and hi == pytest.approx(0.2775, abs=1e-3)
+    x = np.arange(20.0)
+    r, (lo, hi) = pearson_with_ci(x, 2 * x + 1)
+    assert r == pytest.approx(1.0) and lo > 0.99
