@@ -53,9 +53,9 @@ class RegistrationConfig:
     ransac_confidence: float = 0.999
     ransac_restarts: int = 3  # independent RANSAC runs (seeds seed, seed + 1, ...)
     turn_step_deg: float = 30.0  # finer turns about the main axes (360: octahedral turns only)
-    turns_polished: int = 3  # best-scoring octahedral turns of the hypotheses given an ICP
-    coarse_icp_distance: float = 0.01  # [m] ICP on the feature clouds, per hypothesis
-    coarse_icp_iterations: int = 15
+    search_voxel_size: float = 0.007  # [m] resolution of the ICP and scoring of hypotheses
+    search_icp_distance: float = 0.01  # [m] ICP correspondence distance, per hypothesis
+    search_icp_iterations: int = 15
     icp_distance: float = 0.005  # [m] final ICP correspondence distance; fitness radius
     icp_voxel_size: float = 0.002  # [m] resolution of both clouds in the final ICP
     icp_iterations: int = 30
@@ -72,7 +72,7 @@ class RegistrationConfig:
     def __post_init__(self) -> None:
         positive = (
             "voxel_size", "normal_radius", "feature_radius", "ransac_distance",
-            "coarse_icp_distance", "icp_distance", "icp_voxel_size", "coverage_distance",
+            "search_voxel_size", "search_icp_distance", "icp_distance", "icp_voxel_size", "coverage_distance",
             "max_rmse", "max_penetration",
         )
         for name in positive:
@@ -114,6 +114,7 @@ class ModelCloud:
         cloud.normals = o3d.utility.Vector3dVector(np.asarray(mesh.face_normals)[faces])
         self.dense = _down_sample(cloud, config.icp_voxel_size)
         self.coarse = _down_sample(cloud, config.voxel_size)
+        self.sparse = _down_sample(cloud, config.search_voxel_size)
         self.features = _fpfh(self.coarse, config)
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(
@@ -295,16 +296,17 @@ def register(
     if len(points_W) < config.min_points:
         return _failed(f"too few points: {len(points_W)} < min_points={config.min_points}", start)
     coarse = observed_cloud(points_W, normals_W, config.voxel_size, config)
+    sparse = observed_cloud(points_W, normals_W, config.search_voxel_size, config)
     dense = observed_cloud(points_W, normals_W, config.icp_voxel_size, config)
     features = _fpfh(coarse, config)
-    search = _Scorer(model, model.coarse, coarse, config, p_WC, table_height)
+    search = _Scorer(model, model.sparse, sparse, config, p_WC, table_height)
     rank = functools.partial(_Score.rank, config=config)
 
     def polish(T_OW: np.ndarray) -> _Score:
         fit = reg.registration_icp(
-            coarse, model.coarse, config.coarse_icp_distance, search.recenter(T_OW),
+            sparse, model.sparse, config.search_icp_distance, search.recenter(T_OW),
             reg.TransformationEstimationPointToPlane(),
-            reg.ICPConvergenceCriteria(max_iteration=config.coarse_icp_iterations),
+            reg.ICPConvergenceCriteria(max_iteration=config.search_icp_iterations),
         )
         return search(fit.transformation)
 
@@ -321,15 +323,10 @@ def register(
             reg.TransformationEstimationPointToPoint(False), 3, checkers, criteria,
         )
         hypotheses.append(polish(ransac.transformation))
-    p_WQ_mean = np.asarray(coarse.points).mean(axis=0)
-    turned = []
-    for h in hypotheses:
-        p_OQ_mean = h.T_OW[:3, :3] @ p_WQ_mean + h.T_OW[:3, 3]
-        for R in model.turns:
-            turned.append(search(search.recenter(_turned(h.T_OW, R, p_OQ_mean))))
-    turned.sort(key=rank, reverse=True)
-    polished = [polish(t.T_OW) for t in turned[: config.turns_polished]]
-    best = max(hypotheses + polished, key=rank)
+    best = max(hypotheses, key=rank)
+    p_OQ_mean = best.T_OW[:3, :3] @ np.asarray(sparse.points).mean(axis=0) + best.T_OW[:3, 3]
+    turned = [polish(_turned(best.T_OW, R, p_OQ_mean)) for R in model.turns]
+    best = max([best, *turned], key=rank)
     fine = reg.registration_icp(
         dense, model.dense, config.icp_distance, best.T_OW,
         reg.TransformationEstimationPointToPlane(),

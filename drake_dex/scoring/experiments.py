@@ -193,6 +193,8 @@ def _write_strategy_outputs(result: dict, out_dir: Path) -> None:
 
 def pearson_with_ci(x: np.ndarray, y: np.ndarray) -> tuple[float, tuple[float, float]]:
     """Pearson r and its 95 % interval (Fisher z)."""
+    if np.std(x) == 0 or np.std(y) == 0:
+        return float("nan"), (float("nan"), float("nan"))  # undefined for a constant
     r = float(np.corrcoef(x, y)[0, 1])
     n = len(x)
     if n < 4:

@@ -1,0 +1,50 @@
+"""The deployed agent systems run inside a Diagram with the HandStation."""
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from drake_dex.learning.agent import InHandAgent
+from drake_dex.objects import get_object
+from drake_dex.observation import ShapeEncoder
+from drake_dex.planning.closing import set_hand_positions, set_object_pose
+from drake_dex.planning.grasp import load_grasps
+from drake_dex.assets import models_dir
+from drake_dex.systems.hand_station import HandStationConfig, MakeHandStation
+from drake_dex.systems.policy import PolicySystem, TactilePoseEstimator
+
+
+def test_estimator_and_policy_close_the_loop_on_the_station(tiny_agent):
+    agent = InHandAgent.load(tiny_agent)
+    encoder = ShapeEncoder(get_object("cuboid"), num_surface_points=2000)
+    station, h = MakeHandStation(HandStationConfig())
+    builder = DiagramBuilder()
+    builder.AddNamedSystem("station", station)
+    estimator = builder.AddNamedSystem("tactile_estimator", TactilePoseEstimator(agent, encoder))
+    policy = builder.AddNamedSystem("policy", PolicySystem(agent, encoder))
+    builder.Connect(station.GetOutputPort("hand_history"), estimator.hand_history_input)
+    builder.Connect(station.GetOutputPort("hand_history"), policy.hand_history_input)
+    builder.Connect(estimator.X_HO_estimate_output, policy.X_HO_estimate_input)
+    builder.Connect(estimator.sigma_output, policy.sigma_input)
+    builder.Connect(policy.q_desired_output, station.GetInputPort("hand_q_desired"))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    grasp = load_grasps(models_dir() / "grasps" / "cuboid.npz", stable_only=True)[0]
+    plant_context = h.plant.GetMyMutableContextFromRoot(context)
+    X_WH = h.plant.EvalBodyPoseInWorld(plant_context, h.plant.GetBodyByName("hand_base", h.hand))
+    set_object_pose(h.plant, plant_context, h.object_bodies[0], X_WH @ grasp.X_HO)
+    set_hand_positions(h.plant, plant_context, h.hand, grasp.q)
+    h.sensor.initialize(h.sensor.GetMyMutableContextFromRoot(context), grasp.q, grasp.q_desired)
+    estimator.initialize(estimator.GetMyMutableContextFromRoot(context), grasp.X_HO)
+    policy_context = policy.GetMyMutableContextFromRoot(context)
+    policy.initialize(policy_context, grasp.q_desired)
+    policy.R_HG_input.FixValue(policy_context, RotationMatrix.MakeXRotation(1.0))
+    simulator.AdvanceTo(0.3)
+    q_d = policy.q_desired_output.Eval(policy_context)
+    assert np.all(np.isfinite(q_d)) and not np.allclose(q_d, grasp.q_desired)  # the policy acted
+    X_hat = estimator.X_HO_estimate_output.Eval(estimator.GetMyContextFromRoot(context))
+    assert np.all(np.isfinite(X_hat.GetAsMatrix4()))
+    assert policy.observation(policy_context).shape == (1, 353)
+    assert isinstance(X_hat, RigidTransform)
