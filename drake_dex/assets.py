@@ -6,7 +6,7 @@ from pathlib import Path
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.tree import ModelInstanceIndex
 
-from drake_dex.objects import ObjectSpec, get_object, OBJECTS
+from drake_dex.objects import OBJECTS, ObjectSpec, get_object
 
 HAND_URL = "package://drake_dex/hand/dlr_hand_ii.urdf"
 ARM_URL = "package://drake_dex/arm/iiwa14.urdf"
@@ -34,7 +34,9 @@ def object_url(name: str) -> str:
     return f"package://drake_dex/objects/{name}.sdf"
 
 
-def add_object(parser: Parser, spec: ObjectSpec, model_name: str | None = None) -> ModelInstanceIndex:
+def add_object(
+    parser: Parser, spec: ObjectSpec, model_name: str | None = None
+) -> ModelInstanceIndex:
     """Adds an object: the shipped file for a registered, unmodified object, else its SDF text.
 
     Args:

@@ -18,7 +18,9 @@ def bench_sim(duration: float = 10.0) -> dict:
     }
 
 
-def bench_grasps(object_name: str = "cuboid", num_stable: int = 200, seed: int = 0, workers: int = 2) -> dict:
+def bench_grasps(
+    object_name: str = "cuboid", num_stable: int = 200, seed: int = 0, workers: int = 2
+) -> dict:
     """Stable grasps found by the planner and simulation (2 workers), and quality evals/s."""
     from drake_dex.planning.candidates import plan_candidate_set
     from drake_dex.planning.grasp_quality import measure_quality_throughput

@@ -66,7 +66,9 @@ def _grasps(args: argparse.Namespace) -> None:
     out = Path(args.out)
     save_grasps(out, grasps, metadata={"seed": args.seed, "command": " ".join(sys.argv)})
     stable = [g for g in grasps if g.stable]
-    shown = sorted(stable or grasps, key=lambda g: -g.quality)[:: max(1, len(stable or grasps) // 8)][:8]
+    shown = sorted(stable or grasps, key=lambda g: -g.quality)[
+        :: max(1, len(stable or grasps) // 8)
+    ][:8]
     plot_grasps(spec, shown, out.with_suffix(".png"))
     grasps_meshcat_html(spec, shown, out.with_suffix(".html"))
     _emit(stats, args.json)
@@ -79,7 +81,9 @@ def _inhand(args: argparse.Namespace) -> None:
     if args.action == "train":
         config = load_train_config(Path(args.config) if args.config else None, args.overrides)
         result, _ = train_inhand(config, Path(args.run_dir))
-        print(f"trained to iteration {result.iteration}, {result.env_steps} env steps in {args.run_dir}")
+        print(
+            f"trained to iteration {result.iteration}, {result.env_steps} env steps in {args.run_dir}"
+        )
     elif args.action == "export":
         from drake_dex.assets import models_dir
         from drake_dex.learning.agent import export_agent
@@ -98,11 +102,19 @@ def _experiment(args: argparse.Namespace) -> None:
         from drake_dex.objects import evaluation_object_names
 
         objects = evaluation_object_names() if args.objects == "all" else args.objects.split(",")
-        result = experiments.strategies_experiment(args.agent, objects, args.trials, args.seed, Path(args.out))
+        result = experiments.strategies_experiment(
+            args.agent, objects, args.trials, args.seed, Path(args.out)
+        )
         _emit({k: result[k] for k in ("agent", "objects", "trials", "strategies")}, args.json)
     else:
-        result = experiments.correlation_experiment(args.agent, args.object, args.seed, Path(args.out),
-                                                    pairs=args.pairs, repeats=args.repeats)
+        result = experiments.correlation_experiment(
+            args.agent,
+            args.object,
+            args.seed,
+            Path(args.out),
+            pairs=args.pairs,
+            repeats=args.repeats,
+        )
         _emit({k: result[k] for k in ("pearson_r", "pearson_ci95", "pairs", "repeats")}, args.json)
 
 
@@ -115,13 +127,17 @@ def _models(args: argparse.Namespace) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="drake-dex", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="drake-dex", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser("demo", help="grasp and hold the cuboid palm-down")
-    demo.add_argument("--scenario", default="sims/hold_cuboid.yaml" if Path("sims/hold_cuboid.yaml").is_file() else None,
-                      help="HoldScenario YAML (default: sims/hold_cuboid.yaml when present)")
+    demo.add_argument(
+        "--scenario",
+        default="sims/hold_cuboid.yaml" if Path("sims/hold_cuboid.yaml").is_file() else None,
+        help="HoldScenario YAML (default: sims/hold_cuboid.yaml when present)",
+    )
     demo.add_argument("--overrides", default=None, help="YAML text applied after the file")
     demo.add_argument("--out", default="out/demo", help="output folder")
     demo.add_argument("--json", default=None, help="also write the summary here")
@@ -143,17 +159,23 @@ def build_parser() -> argparse.ArgumentParser:
     grasps.add_argument("--num", type=int, default=200, help="stable grasps wanted")
     grasps.add_argument("--seed", type=int, default=0)
     grasps.add_argument("--workers", type=int, default=2, help="worker processes")
-    grasps.add_argument("--out", default="out/grasps/cuboid.npz", help=".npz path (PNG/HTML beside it)")
+    grasps.add_argument(
+        "--out", default="out/grasps/cuboid.npz", help=".npz path (PNG/HTML beside it)"
+    )
     grasps.add_argument("--json", default=None, help="also write the statistics here")
     grasps.set_defaults(func=_grasps)
 
     inhand = sub.add_parser("inhand", help="the tactile in-hand agent")
     inhand.add_argument("action", choices=["train", "export", "eval"])
-    inhand.add_argument("--agent", default="cuboid", help="agent name under models/agents (export, eval)")
+    inhand.add_argument(
+        "--agent", default="cuboid", help="agent name under models/agents (export, eval)"
+    )
     inhand.add_argument("--trials", type=int, default=200, help="evaluation trials (eval)")
     inhand.add_argument("--seed", type=int, default=0)
     inhand.add_argument("--json", default=None, help="write the figures here (eval)")
-    inhand.add_argument("--config", default="models/agents/cuboid/config.yaml", help="InHandTrainConfig YAML")
+    inhand.add_argument(
+        "--config", default="models/agents/cuboid/config.yaml", help="InHandTrainConfig YAML"
+    )
     inhand.add_argument("--overrides", default=None, help="YAML text applied after the file")
     inhand.add_argument("--run-dir", default="runs/cuboid", help="checkpoints, logs, curves")
     inhand.set_defaults(func=_inhand)
@@ -161,10 +183,16 @@ def build_parser() -> argparse.ArgumentParser:
     experiment = sub.add_parser("experiment", help="the paper's simulation experiments")
     experiment.add_argument("kind", choices=["strategies", "correlation"])
     experiment.add_argument("--agent", default="cuboid")
-    experiment.add_argument("--objects", default="cuboid", help="comma-separated names or 'all' (strategies)")
+    experiment.add_argument(
+        "--objects", default="cuboid", help="comma-separated names or 'all' (strategies)"
+    )
     experiment.add_argument("--object", default="cuboid", help="object (correlation)")
-    experiment.add_argument("--trials", type=int, default=1000, help="trials per strategy and object")
-    experiment.add_argument("--pairs", type=int, default=40, help="(R_o(0), R_g) pairs (correlation)")
+    experiment.add_argument(
+        "--trials", type=int, default=1000, help="trials per strategy and object"
+    )
+    experiment.add_argument(
+        "--pairs", type=int, default=40, help="(R_o(0), R_g) pairs (correlation)"
+    )
     experiment.add_argument("--repeats", type=int, default=10, help="trials per pair (correlation)")
     experiment.add_argument("--seed", type=int, default=0)
     experiment.add_argument("--out", default="out/experiments", help="output folder")

@@ -30,7 +30,9 @@ def force_balance(result, settle_s: float = 1.0) -> dict:
         "net_contact_force_N": f_mean.tolist(),
         "weight_N": weight,
         "vertical_balance_rel_err": float(abs(f_mean[2] - weight) / weight),
-        "max_cone_use": max((c.cone_use for c in result.contacts if c.time >= settle_s), default=0.0),
+        "max_cone_use": max(
+            (c.cone_use for c in result.contacts if c.time >= settle_s), default=0.0
+        ),
     }
 
 
@@ -42,9 +44,15 @@ def run_demo(out_dir: Path, scenario: HoldScenario, meshcat: Meshcat | None = No
     write_text(out_dir / "replay.html", meshcat.StaticHtml())
     write_csv(result.contacts, out_dir / "contact_forces.csv")
     plot_contact_forces(
-        result.contacts, result.net_wrenches, out_dir / "contact_forces.png",
+        result.contacts,
+        result.net_wrenches,
+        out_dir / "contact_forces.png",
         weight=result.object_mass * GRAVITY,
     )
-    summary = {"object": scenario.station.objects[0].name, **result.summary(), **force_balance(result)}
+    summary = {
+        "object": scenario.station.objects[0].name,
+        **result.summary(),
+        **force_balance(result),
+    }
     write_json(out_dir / "summary.json", summary)
     return summary

@@ -120,7 +120,9 @@ def run_hold(scenario: HoldScenario, meshcat: Meshcat | None = None) -> HoldResu
     X_WH = plant.EvalBodyPoseInWorld(plant_context, plant.GetBodyByName("hand_base", h.hand))
     X_HO = RigidTransform(RollPitchYaw(obj.X_HO[3:]), obj.X_HO[:3])
     set_object_pose(plant, plant_context, h.object_bodies[0], X_WH @ X_HO)
-    closure = FingerCloser(plant, h.scene_graph, h.hand, h.object_bodies).close(root, Q_OPEN, Q_CLOSED)
+    closure = FingerCloser(plant, h.scene_graph, h.hand, h.object_bodies).close(
+        root, Q_OPEN, Q_CLOSED
+    )
     squeeze = np.tile([0.0, scenario.squeeze, scenario.squeeze], 4)
     q_desired = closure.q + squeeze * closure.in_contact.repeat(3)
     station.GetInputPort("hand_q_desired").FixValue(station_context, q_desired)

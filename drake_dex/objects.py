@@ -32,7 +32,9 @@ class Primitive:
     def __post_init__(self) -> None:
         expected = {"box": 3, "cylinder": 2, "capsule": 2, "sphere": 1, "ellipsoid": 3}
         if self.kind not in expected:
-            raise ValueError(f"primitive kind {self.kind!r} unknown; known kinds: {', '.join(PRIMITIVE_KINDS)}")
+            raise ValueError(
+                f"primitive kind {self.kind!r} unknown; known kinds: {', '.join(PRIMITIVE_KINDS)}"
+            )
         if len(self.size) != expected[self.kind]:
             raise ValueError(f"{self.kind} size {self.size} must have {expected[self.kind]} values")
         if not all(np.isfinite(s) and s > 0 for s in self.size):
@@ -151,15 +153,25 @@ def _evaluation_objects() -> dict[str, ObjectSpec]:
         ObjectSpec("ellipsoid_flat", [_p("ellipsoid", [0.022, 0.045, 0.06])]),
         ObjectSpec(
             "l_shape",
-            [_p("box", [0.03, 0.03, 0.11], xyz=(0, 0, 0)), _p("box", [0.07, 0.03, 0.03], xyz=(0.05, 0, -0.04))],
+            [
+                _p("box", [0.03, 0.03, 0.11], xyz=(0, 0, 0)),
+                _p("box", [0.07, 0.03, 0.03], xyz=(0.05, 0, -0.04)),
+            ],
         ),
         ObjectSpec(
             "t_shape",
-            [_p("box", [0.03, 0.03, 0.09], xyz=(0, 0, -0.015)), _p("box", [0.11, 0.03, 0.03], xyz=(0, 0, 0.045))],
+            [
+                _p("box", [0.03, 0.03, 0.09], xyz=(0, 0, -0.015)),
+                _p("box", [0.11, 0.03, 0.03], xyz=(0, 0, 0.045)),
+            ],
         ),
         ObjectSpec(
             "cross",
-            [_p("box", [0.03, 0.03, 0.12]), _p("box", [0.12, 0.03, 0.03]), _p("box", [0.03, 0.10, 0.03])],
+            [
+                _p("box", [0.03, 0.03, 0.12]),
+                _p("box", [0.12, 0.03, 0.03]),
+                _p("box", [0.03, 0.10, 0.03]),
+            ],
         ),
         ObjectSpec(
             "mug",

@@ -43,7 +43,6 @@ class SLICES:
     sigma = slice(POLICY_OBS_DIM - SIGMA_DIM, POLICY_OBS_DIM)
 
 
-
 def shape_grid_H() -> np.ndarray:
     """The 64 points fixed in H: a 4 x 4 x 4 grid over the grasp region below the palm."""
     x = np.linspace(-0.06, 0.06, 4)

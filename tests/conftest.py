@@ -29,5 +29,3 @@ def tiny_agent(tmp_path_factory):
     torch.save(PoseEstimator(config.env.estimator).state_dict(), folder / "estimator.pt")
     write_text(folder / "config.yaml", yaml_dump_typed(config))
     return folder
-
-

@@ -7,7 +7,20 @@ from drake_dex.cli import main
 
 def test_demo_writes_replay_plot_csv_and_summary(tmp_path):
     out = tmp_path / "demo"
-    assert main(["demo", "--out", str(out), "--overrides", "duration: 0.3", "--json", str(tmp_path / "s.json")]) == 0
+    assert (
+        main(
+            [
+                "demo",
+                "--out",
+                str(out),
+                "--overrides",
+                "duration: 0.3",
+                "--json",
+                str(tmp_path / "s.json"),
+            ]
+        )
+        == 0
+    )
     for name in ("replay.html", "contact_forces.png", "contact_forces.csv", "summary.json"):
         assert (out / name).stat().st_size > 0, name
     summary = json.loads((tmp_path / "s.json").read_text())

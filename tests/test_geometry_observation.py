@@ -59,7 +59,9 @@ def test_shape_encoding_of_a_box_is_exact_and_moves_with_the_object():
     outside = np.any(np.abs(grid - [0, 0, 0.2]) > 0.03, axis=1)
     # Distances to a sampled surface are accurate to second order in the sample spacing.
     np.testing.assert_allclose(
-        np.linalg.norm(v[outside], axis=1), np.linalg.norm((closest - grid)[outside], axis=1), atol=1e-3
+        np.linalg.norm(v[outside], axis=1),
+        np.linalg.norm((closest - grid)[outside], axis=1),
+        atol=1e-3,
     )
     # Moving the object moves the surface points with it: same vectors from moved points.
     X2 = X.copy()

@@ -38,7 +38,9 @@ def test_hand_has_12_actuated_joints_4_couplers_and_nonzero_inertias():
     plant.Finalize()
     assert plant.num_actuated_dofs() == 12
     assert plant.num_constraints() == 4  # the distal-middle couplers
-    names = [plant.get_joint_actuator(i).joint().name() for i in plant.GetJointActuatorIndices(hand)]
+    names = [
+        plant.get_joint_actuator(i).joint().name() for i in plant.GetJointActuatorIndices(hand)
+    ]
     assert names == actuated_joint_names()
     context = plant.CreateDefaultContext()
     # The listed masses: palm 1.0 kg, 4 x (0.1 + 0.1 + 0.075 + 0.025) kg.

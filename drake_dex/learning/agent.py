@@ -51,12 +51,22 @@ class InHandAgent:
         if not folder.is_dir():
             folder = models_dir() / "agents" / str(name_or_dir)
         if not (folder / "agent.pt").is_file():
-            known = sorted(p.name for p in (models_dir() / "agents").iterdir() if (p / "agent.pt").is_file())
-            raise ValueError(f"agent {str(name_or_dir)!r} not found (no agent.pt); known agents: {', '.join(known) or 'none'}")
+            known = sorted(
+                p.name for p in (models_dir() / "agents").iterdir() if (p / "agent.pt").is_file()
+            )
+            raise ValueError(
+                f"agent {str(name_or_dir)!r} not found (no agent.pt); known agents: {', '.join(known) or 'none'}"
+            )
         export = load_agent_export(folder / "agent.pt")
-        config = yaml_load_typed(schema=InHandTrainConfig, data=(folder / "config.yaml").read_text(),
-                                 defaults=InHandTrainConfig())
-        if export.actor.spec["obs_dim"] != POLICY_OBS_DIM or export.critic.spec["obs_dim"] != CRITIC_OBS_DIM:
+        config = yaml_load_typed(
+            schema=InHandTrainConfig,
+            data=(folder / "config.yaml").read_text(),
+            defaults=InHandTrainConfig(),
+        )
+        if (
+            export.actor.spec["obs_dim"] != POLICY_OBS_DIM
+            or export.critic.spec["obs_dim"] != CRITIC_OBS_DIM
+        ):
             raise ValueError(
                 f"agent {folder} expects observations of sizes {export.actor.spec['obs_dim']} / "
                 f"{export.critic.spec['obs_dim']}; this code builds {POLICY_OBS_DIM} / {CRITIC_OBS_DIM}"
@@ -69,7 +79,9 @@ class InHandAgent:
     @torch.no_grad()
     def act(self, policy_obs: np.ndarray) -> np.ndarray:
         """Deterministic actions (the clipped mean) for (N, 353) observations."""
-        return self.actor.deterministic_action(torch.as_tensor(policy_obs, dtype=torch.float32)).numpy()
+        return self.actor.deterministic_action(
+            torch.as_tensor(policy_obs, dtype=torch.float32)
+        ).numpy()
 
     @torch.no_grad()
     def values(self, critic_obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -84,15 +96,29 @@ def export_agent(run_dir: Path, out_dir: Path) -> Path:
     checkpoint = run_dir / "checkpoint.pt"
     if not checkpoint.is_file():
         raise FileNotFoundError(f"no checkpoint in {run_dir}")
-    config = yaml_load_typed(schema=InHandTrainConfig, data=(run_dir / "train_config.yaml").read_text(),
-                             defaults=InHandTrainConfig())
+    config = yaml_load_typed(
+        schema=InHandTrainConfig,
+        data=(run_dir / "train_config.yaml").read_text(),
+        defaults=InHandTrainConfig(),
+    )
     ppo = config.ppo
-    actor = Actor(POLICY_OBS_DIM, 12, ppo.actor_hidden_sizes, action_bound=ppo.action_bound,
-                  init_log_std=ppo.init_log_std, obs_clip=ppo.obs_clip)
+    actor = Actor(
+        POLICY_OBS_DIM,
+        12,
+        ppo.actor_hidden_sizes,
+        action_bound=ppo.action_bound,
+        init_log_std=ppo.init_log_std,
+        obs_clip=ppo.obs_clip,
+    )
     critic = TwoHeadCritic(CRITIC_OBS_DIM, ppo.critic_hidden_sizes, obs_clip=ppo.obs_clip)
     optimizer = torch.optim.Adam([*actor.parameters(), *critic.parameters()])
-    progress = load_checkpoint(checkpoint, actor=actor, critic=critic, optimizer=optimizer,
-                               torch_generator=torch.Generator())
+    progress = load_checkpoint(
+        checkpoint,
+        actor=actor,
+        critic=critic,
+        optimizer=optimizer,
+        torch_generator=torch.Generator(),
+    )
     estimator_state = progress.callback_states[0]["estimator"]
     out_dir.mkdir(parents=True, exist_ok=True)
     save_agent_export(out_dir / "agent.pt", actor=actor, critic=critic, config=ppo)
@@ -117,12 +143,15 @@ def plot_learning_curve(progress_csv: Path, path: Path) -> Path:
 
     steps = column("charts/env_steps")
     fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
-    for ax, (name, label) in zip(axes.ravel(), [
-        ("charts/success_rate", "success rate per judged goal"),
-        ("charts/reward_dense", "mean dense reward per step"),
-        ("charts/goal_max_angle", "curriculum: max goal angle [rad]"),
-        ("estimator/rotation_error", "estimator rotation error [rad]"),
-    ]):
+    for ax, (name, label) in zip(
+        axes.ravel(),
+        [
+            ("charts/success_rate", "success rate per judged goal"),
+            ("charts/reward_dense", "mean dense reward per step"),
+            ("charts/goal_max_angle", "curriculum: max goal angle [rad]"),
+            ("estimator/rotation_error", "estimator rotation error [rad]"),
+        ], strict=False,
+    ):
         values = column(name)
         ax.plot(steps, values, ".", ms=2, alpha=0.4)
         if len(values) >= 10:

@@ -59,8 +59,9 @@ class TrialOutcomes:
 
 
 def evaluation_env_config(agent: InHandAgent, num_copies: int, seed: int) -> InHandEnvConfig:
-    config = yaml_load_typed(schema=InHandEnvConfig, data=yaml_dump_typed(agent.config.env),
-                             defaults=InHandEnvConfig())
+    config = yaml_load_typed(
+        schema=InHandEnvConfig, data=yaml_dump_typed(agent.config.env), defaults=InHandEnvConfig()
+    )
     config.num_copies = num_copies
     config.seed = seed
     config.max_goals = 1
@@ -68,7 +69,9 @@ def evaluation_env_config(agent: InHandAgent, num_copies: int, seed: int) -> InH
     return config
 
 
-def run_trials(env: InHandEnv, policy, trials: int, seed: int, progress: bool = True) -> TrialOutcomes:
+def run_trials(
+    env: InHandEnv, policy, trials: int, seed: int, progress: bool = True
+) -> TrialOutcomes:
     """Runs `trials` single-goal episodes; `policy(policy_obs) -> actions` (or None: hold)."""
     env.set_coupling(0.0)
     env.set_goal_max_angle(np.pi)
@@ -81,16 +84,23 @@ def run_trials(env: InHandEnv, policy, trials: int, seed: int, progress: bool = 
         for i in np.flatnonzero(batch.terminated | batch.truncated):
             if len(outcomes) < trials:
                 success = bool(batch.info["success"][i])
-                outcomes.append((success, bool(batch.info["drop"][i]),
-                                 float(batch.info["info/goal_time"][i]) if success else np.nan,
-                                 float(batch.info["info/estimator_rotation_error"][i])))
+                outcomes.append(
+                    (
+                        success,
+                        bool(batch.info["drop"][i]),
+                        float(batch.info["info/goal_time"][i]) if success else np.nan,
+                        float(batch.info["info/estimator_rotation_error"][i]),
+                    )
+                )
                 bar.update(1)
     bar.close()
-    success, drop, time_to_goal, error = (np.array(v) for v in zip(*outcomes))
+    success, drop, time_to_goal, error = (np.array(v) for v in zip(*outcomes, strict=False))
     return TrialOutcomes(success.astype(bool), drop.astype(bool), time_to_goal, error)
 
 
-def evaluate_agent(agent_name: str, trials: int, seed: int, num_copies: int = 8, progress: bool = True) -> dict:
+def evaluate_agent(
+    agent_name: str, trials: int, seed: int, num_copies: int = 8, progress: bool = True
+) -> dict:
     """The issue's metrics for an agent and for holding still on the same trials."""
     agent = InHandAgent.load(agent_name)
     env = InHandEnv(evaluation_env_config(agent, num_copies, seed))

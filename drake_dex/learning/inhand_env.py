@@ -21,8 +21,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-
-torch.set_num_threads(1)  # the small networks run ~15x slower with 2 threads here
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
@@ -30,7 +28,11 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_dex.assets import HAND_URL, ConfigureParser, add_object, models_dir
-from drake_dex.geometry import from_6d, rotation_distance, rotations_within, to_6d, uniform_rotations
+from drake_dex.geometry import (
+    from_6d,
+    rotation_distance,
+    rotations_within,
+)
 from drake_dex.learning.batched_env import StepBatch
 from drake_dex.learning.estimator import EstimatorConfig, PoseEstimator
 from drake_dex.modelgen.hand import FINGER_NAMES
@@ -42,12 +44,14 @@ from drake_dex.observation import (
     POLICY_OBS_DIM,
     ShapeEncoder,
     critic_observation,
-    pose_features,
     policy_observation,
+    pose_features,
 )
 from drake_dex.planning.grasp import load_grasps
 from drake_dex.systems.hand_station import _set_contact_properties, palm_down_X_WH
 from drake_dex.systems.impedance import ImpedanceController, configure_pd_actuators
+
+torch.set_num_threads(1)  # the small networks run ~15x slower with 2 threads here
 
 COPY_SPACING = 1.0  # [m] between copies along world x
 
@@ -72,7 +76,9 @@ class RandomizationConfig:
     # friction in the model, not in the Context, so they cannot differ per episode here.
     mass_scale: list[float] = field(default_factory=lambda: [0.8, 1.2])
     q_noise_std: float = 0.004  # [rad] joint angle measurement noise
-    initial_pose_noise: list[float] = field(default_factory=lambda: [0.003, 0.03])  # vision error [m], [rad]
+    initial_pose_noise: list[float] = field(
+        default_factory=lambda: [0.003, 0.03]
+    )  # vision error [m], [rad]
 
 
 @dataclass
@@ -113,7 +119,9 @@ class InHandEnvConfig:
             raise ValueError(f"num_copies={self.num_copies} must be >= 1")
         steps = self.policy_period / self.sensor_period
         if abs(steps - round(steps)) > 1e-9:
-            raise ValueError(f"policy_period={self.policy_period} must be a multiple of sensor_period")
+            raise ValueError(
+                f"policy_period={self.policy_period} must be a multiple of sensor_period"
+            )
 
     def grasp_path(self) -> Path:
         return Path(self.grasps) if self.grasps else models_dir() / "grasps" / f"{self.object}.npz"
@@ -142,8 +150,11 @@ class InHandEnv:
 
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlant(
-            MultibodyPlantConfig(time_step=config.time_step, discrete_contact_approximation="sap",
-                                 sap_near_rigid_threshold=0.01),
+            MultibodyPlantConfig(
+                time_step=config.time_step,
+                discrete_contact_approximation="sap",
+                sap_near_rigid_threshold=0.01,
+            ),
             builder,
         )
         parser = Parser(plant)
@@ -165,12 +176,26 @@ class InHandEnv:
         self._plant = plant
         self._desired_ports = []
         for hand in self._hands:
-            impedance = builder.AddSystem(ImpedanceController(
-                plant, hand, True, coupled_joints={f"{f}_distal": f"{f}_middle" for f in FINGER_NAMES}))
+            impedance = builder.AddSystem(
+                ImpedanceController(
+                    plant,
+                    hand,
+                    True,
+                    coupled_joints={f"{f}_distal": f"{f}_middle" for f in FINGER_NAMES},
+                )
+            )
             builder.Connect(plant.get_state_output_port(), impedance.plant_state_input)
-            builder.Connect(impedance.desired_state_output, plant.get_desired_state_input_port(hand))
-            builder.Connect(impedance.feedforward_torque_output, plant.get_actuation_input_port(hand))
-            self._desired_ports.append(builder.ExportInput(impedance.q_desired_input, f"q_desired_{len(self._desired_ports)}"))
+            builder.Connect(
+                impedance.desired_state_output, plant.get_desired_state_input_port(hand)
+            )
+            builder.Connect(
+                impedance.feedforward_torque_output, plant.get_actuation_input_port(hand)
+            )
+            self._desired_ports.append(
+                builder.ExportInput(
+                    impedance.q_desired_input, f"q_desired_{len(self._desired_ports)}"
+                )
+            )
         self._diagram = builder.Build()
         self._desired_ports = [self._diagram.get_input_port(i) for i in self._desired_ports]
         self._simulator = Simulator(self._diagram)
@@ -178,15 +203,27 @@ class InHandEnv:
         self._plant_context = plant.GetMyMutableContextFromRoot(self._root)
 
         # Index maps into the plant's position and velocity vectors.
-        self._q_index = np.array([[plant.GetJointByName(f"{f}_{j}", h).position_start()
-                                   for f in FINGER_NAMES for j in ("proximal", "knuckle", "middle")]
-                                  for h in self._hands])
+        self._q_index = np.array(
+            [
+                [
+                    plant.GetJointByName(f"{f}_{j}", h).position_start()
+                    for f in FINGER_NAMES
+                    for j in ("proximal", "knuckle", "middle")
+                ]
+                for h in self._hands
+            ]
+        )
         self._object_bodies = [plant.GetBodyByName("object", o) for o in self._objects]
         self._object_q_start = np.array([b.floating_positions_start() for b in self._object_bodies])
-        self._object_v_start = np.array([b.floating_velocities_start_in_v() for b in self._object_bodies])
+        self._object_v_start = np.array(
+            [b.floating_velocities_start_in_v() for b in self._object_bodies]
+        )
         self._masses = np.array([b.default_mass() for b in self._object_bodies])
         self._X_WH = np.stack(self._X_WH)
-        joints = [plant.GetJointByName(f"f1_{j}", self._hands[0]) for j in ("proximal", "knuckle", "middle")]
+        joints = [
+            plant.GetJointByName(f"f1_{j}", self._hands[0])
+            for j in ("proximal", "knuckle", "middle")
+        ]
         self._q_lower = np.tile([j.position_lower_limits()[0] for j in joints], 4)
         self._q_upper = np.tile([j.position_upper_limits()[0] for j in joints], 4)
 
@@ -262,8 +299,10 @@ class InHandEnv:
         X_HO = np.linalg.inv(self._X_WH) @ X_WO
         vs = v[self._object_v_start[:, None] + np.arange(6)]
         R_HW = np.swapaxes(self._X_WH[:, :3, :3], 1, 2)
-        V_HO = np.concatenate([np.einsum("nij,nj->ni", R_HW, vs[:, :3]),
-                               np.einsum("nij,nj->ni", R_HW, vs[:, 3:])], axis=1)
+        V_HO = np.concatenate(
+            [np.einsum("nij,nj->ni", R_HW, vs[:, :3]), np.einsum("nij,nj->ni", R_HW, vs[:, 3:])],
+            axis=1,
+        )
         return q, X_HO, V_HO
 
     def _apply_targets(self) -> None:
@@ -271,7 +310,9 @@ class InHandEnv:
             port.FixValue(self._root, self._q_d[k])
 
     def _sample(self, k: np.ndarray, q: np.ndarray) -> None:
-        noise = self.config.randomization.q_noise_std * self._rng.standard_normal((len(k), NUM_JOINTS))
+        noise = self.config.randomization.q_noise_std * self._rng.standard_normal(
+            (len(k), NUM_JOINTS)
+        )
         self._z[k] = np.roll(self._z[k], -1, axis=1)
         self._z[k, -1] = np.concatenate([q[k] + noise, self._q_d[k]], axis=1)
 
@@ -291,10 +332,14 @@ class InHandEnv:
             if scripted:
                 g = int(self._trials[self._next_trial][0])
             X_HO = self._grasp_X_HO[g]
-            plant.SetFreeBodyPose(context, self._object_bodies[i], RigidTransform(self._X_WH[i] @ X_HO))
+            plant.SetFreeBodyPose(
+                context, self._object_bodies[i], RigidTransform(self._X_WH[i] @ X_HO)
+            )
             plant.SetFreeBodySpatialVelocity(context, self._object_bodies[i], _zero_velocity())
             q = self._grasp_q[g]
-            hand_q = np.concatenate([[q[3 * f], q[3 * f + 1], q[3 * f + 2], q[3 * f + 2]] for f in range(4)])
+            hand_q = np.concatenate(
+                [[q[3 * f], q[3 * f + 1], q[3 * f + 2], q[3 * f + 2]] for f in range(4)]
+            )
             plant.SetPositions(context, self._hands[i], hand_q)
             plant.SetVelocities(context, self._hands[i], np.zeros(16))
             self._object_bodies[i].SetMass(context, self._masses[i] * rng.uniform(*r.mass_scale))
@@ -314,7 +359,9 @@ class InHandEnv:
             # The vision estimate that initialises the tactile estimator.
             noisy = X_HO.copy()
             noisy[:3, 3] += rng.normal(0, r.initial_pose_noise[0], 3)
-            noisy[:3, :3] = rotations_within(rng, X_HO[None, :3, :3], abs(rng.normal(0, r.initial_pose_noise[1])))[0]
+            noisy[:3, :3] = rotations_within(
+                rng, X_HO[None, :3, :3], abs(rng.normal(0, r.initial_pose_noise[1]))
+            )[0]
             self._pose_hat[i] = pose_features(noisy[None])[0]
             self._sigma[i] = 0.0
             self._latent[i] = 0.0
@@ -331,7 +378,9 @@ class InHandEnv:
         X_hat[:, :3, :3] = from_6d(self._pose_hat[:, 3:])
         X_seen = np.where(self._use_true_pose[:, None, None], X_HO, X_hat)
         sigma = np.where(self._use_true_pose[:, None], 0.0, self._sigma)
-        policy = policy_observation(self._z, X_seen, self._R_HG, sigma, self._encoder.encode(X_seen))
+        policy = policy_observation(
+            self._z, X_seen, self._R_HG, sigma, self._encoder.encode(X_seen)
+        )
         return policy, critic_observation(policy, X_HO, self._R_HG, V_HO)
 
     # --- BatchedEnv -----------------------------------------------------------------
@@ -344,15 +393,35 @@ class InHandEnv:
         q, X_HO, V_HO = self._read()
         policy, critic = self._observe(X_HO, V_HO)
         zeros = np.zeros(self.num_envs)
-        return StepBatch(policy, critic, zeros, zeros.copy(), zeros.astype(bool), zeros.astype(bool),
-                         self._info_template())
+        return StepBatch(
+            policy,
+            critic,
+            zeros,
+            zeros.copy(),
+            zeros.astype(bool),
+            zeros.astype(bool),
+            self._info_template(),
+        )
 
     def _info_template(self) -> dict[str, np.ndarray]:
         n = self.num_envs
-        return {k: np.zeros(n) for k in ("success", "drop", "reward/rotation", "reward/position",
-                                          "reward/joint", "reward/action", "reward/drop", "info/goal_angle",
-                                          "info/goal_time", "info/estimator_rotation_error", "info/trial",
-                                          "info/goal_distance")} | {
+        return {
+            k: np.zeros(n)
+            for k in (
+                "success",
+                "drop",
+                "reward/rotation",
+                "reward/position",
+                "reward/joint",
+                "reward/action",
+                "reward/drop",
+                "info/goal_angle",
+                "info/goal_time",
+                "info/estimator_rotation_error",
+                "info/trial",
+                "info/goal_distance",
+            )
+        } | {
             "success_evaluated": np.zeros(n, bool),
             "final_critic_obs": np.zeros((n, CRITIC_OBS_DIM), np.float32),
             "estimator/z": np.zeros((n, 6 * 24), np.float32),
@@ -366,7 +435,9 @@ class InHandEnv:
         c, w = self.config, self.config.reward
         actions = np.asarray(actions, float)
         if actions.shape != (self.num_envs, NUM_JOINTS) or not np.all(np.isfinite(actions)):
-            raise ValueError(f"actions must be finite with shape {(self.num_envs, NUM_JOINTS)}; got {actions.shape}")
+            raise ValueError(
+                f"actions must be finite with shape {(self.num_envs, NUM_JOINTS)}; got {actions.shape}"
+            )
         a = np.clip(actions, -1.0, 1.0)
         self._q_d = np.clip(self._q_d + c.action_scale * a, self._q_lower, self._q_upper)
         self._apply_targets()
@@ -390,7 +461,9 @@ class InHandEnv:
         info["estimator/state_before"] = self._latent.copy()
         info["estimator/true_pose"] = pose_features(X_HO).astype(np.float32)
         with torch.no_grad():
-            self._latent, pose, sigma = self._estimator.step_numpy(self._latent, z_flat, shape_hat, self._pose_hat)
+            self._latent, pose, sigma = self._estimator.step_numpy(
+                self._latent, z_flat, shape_hat, self._pose_hat
+            )
         self._pose_hat, self._sigma = pose.astype(float), sigma.astype(float)
 
         # Rewards (true state).
@@ -418,7 +491,9 @@ class InHandEnv:
         info["info/goal_time"] = self._goal_time.copy()
         info["info/trial"] = self._trial_of_copy.astype(float)
         info["info/goal_distance"] = angle
-        info["info/estimator_rotation_error"] = rotation_distance(from_6d(self._pose_hat[:, 3:]), X_HO[:, :3, :3])
+        info["info/estimator_rotation_error"] = rotation_distance(
+            from_6d(self._pose_hat[:, 3:]), X_HO[:, :3, :3]
+        )
         self._update_curriculum(success[info["success_evaluated"]])
 
         # New goals after success; episode ends on a drop, a timeout or the last goal.
@@ -437,13 +512,15 @@ class InHandEnv:
             self._apply_targets()
             q, X_HO, V_HO = self._read()
             policy, critic = self._observe(X_HO, V_HO)
-        return StepBatch(policy, critic, reward_dense, reward_sparse.astype(float), terminated, truncated, info)
+        return StepBatch(
+            policy, critic, reward_dense, reward_sparse.astype(float), terminated, truncated, info
+        )
 
     def _update_curriculum(self, outcomes: np.ndarray) -> None:
         cc = self.config.curriculum
         self._recent_success.extend(outcomes.astype(float).tolist())
         if len(self._recent_success) >= cc.window:
-            if np.mean(self._recent_success[-cc.window:]) > cc.threshold:
+            if np.mean(self._recent_success[-cc.window :]) > cc.threshold:
                 self._max_goal_angle = min(np.pi, self._max_goal_angle + cc.step)
             self._recent_success = []
 
@@ -459,8 +536,11 @@ def _zero_velocity():
 
 def _quaternion_to_matrix(wxyz: np.ndarray) -> np.ndarray:
     w, x, y, z = (wxyz / np.linalg.norm(wxyz, axis=1, keepdims=True)).T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], axis=1)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=1,
+    )

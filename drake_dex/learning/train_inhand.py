@@ -75,8 +75,12 @@ class EstimatorCoupling(TrainCallback):
     def on_rollout_end(self, rollout: RolloutInfo, iteration: int) -> dict[str, float]:
         sequences = PoseSequences.from_rollout(rollout.info, rollout.terminated | rollout.truncated)
         stats = fit_sequences(self.estimator, self._optimizer, sequences, self._rng)
-        rho = coupling_rho(iteration, self._config.estimator.rho_0, self._config.estimator.delta_rho)
-        self._env.call("set_estimator_state", {k: v.clone() for k, v in self.estimator.state_dict().items()})
+        rho = coupling_rho(
+            iteration, self._config.estimator.rho_0, self._config.estimator.delta_rho
+        )
+        self._env.call(
+            "set_estimator_state", {k: v.clone() for k, v in self.estimator.state_dict().items()}
+        )
         self._env.call("set_coupling", rho)
         angles = self._env.call("curriculum_angle")
         return {**stats, "charts/rho": rho, "charts/goal_max_angle": float(np.mean(angles))}

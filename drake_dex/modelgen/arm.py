@@ -29,7 +29,9 @@ def arm_urdf() -> str:
     w = UrdfWriter("iiwa14")
     w.link(
         "iiwa_link_0",
-        inertial_xml(SpatialInertia.SolidCylinderWithMass(5.0, 0.1, 0.15, [0, 0, 1]).Shift([0, 0, -0.075])),
+        inertial_xml(
+            SpatialInertia.SolidCylinderWithMass(5.0, 0.1, 0.15, [0, 0, 1]).Shift([0, 0, -0.075])
+        ),
         capsules=[capsule_geometry(np.array([0, 0, 0.05]), np.array([0, 0, 0.1]), 0.1)],
         color=(0.3, 0.3, 0.3, 1.0),
     )
@@ -43,7 +45,9 @@ def arm_urdf() -> str:
         w.link(
             f"iiwa_link_{i + 1}",
             inertial_xml(M.Shift(-(start + end) / 2)),
-            capsules=[capsule_geometry(start + 0.25 * (end - start), end - 0.1 * (end - start), radius)]
+            capsules=[
+                capsule_geometry(start + 0.25 * (end - start), end - 0.1 * (end - start), radius)
+            ]
             if i + 1 < 7
             else [],
             color=(0.95, 0.5, 0.1, 1.0) if i % 2 == 0 else (0.9, 0.9, 0.9, 1.0),
@@ -58,8 +62,12 @@ def arm_urdf() -> str:
             velocity=1.5,
             damping=0.5,
         )
-    w.link("iiwa_flange", inertial_xml(SpatialInertia.SolidSphereWithMass(0.01, 0.01)), collision=False)
-    w.fixed("iiwa_flange_joint", "iiwa_link_7", "iiwa_flange", RigidTransform([0, 0, FLANGE_OFFSET]))
+    w.link(
+        "iiwa_flange", inertial_xml(SpatialInertia.SolidSphereWithMass(0.01, 0.01)), collision=False
+    )
+    w.fixed(
+        "iiwa_flange_joint", "iiwa_link_7", "iiwa_flange", RigidTransform([0, 0, FLANGE_OFFSET])
+    )
     # Neighbouring capsules overlap at the joints by construction.
     w.collision_filter_group("arm_links", [f"iiwa_link_{i}" for i in range(8)])
     return w.text()

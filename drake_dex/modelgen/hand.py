@@ -90,7 +90,14 @@ def hand_urdf(geometry: HandGeometry = HandGeometry()) -> str:
             sphere=(RigidTransform(), g.base_radius),
             color=(0.5, 0.5, 0.55, 1.0),
         )
-        w.revolute(f"{f}_proximal", "hand_base", f"{f}_base", X_HFb, JOINT_LIMITS["proximal"], g.effort_limit)
+        w.revolute(
+            f"{f}_proximal",
+            "hand_base",
+            f"{f}_base",
+            X_HFb,
+            JOINT_LIMITS["proximal"],
+            g.effort_limit,
+        )
         # Knuckle link: along its x axis; the flexion axis is z of a frame rolled by pi/2.
         start, end = np.array([0.008, 0, 0]), np.array([g.knuckle_length - 0.008, 0, 0])
         w.link(
@@ -100,7 +107,14 @@ def hand_urdf(geometry: HandGeometry = HandGeometry()) -> str:
             color=(0.75, 0.75, 0.78, 1.0),
         )
         X_FbK = RigidTransform(RollPitchYaw(np.pi / 2, 0, 0), [0, 0, 0])
-        w.revolute(f"{f}_knuckle", f"{f}_base", f"{f}_knuckle", X_FbK, JOINT_LIMITS["knuckle"], g.effort_limit)
+        w.revolute(
+            f"{f}_knuckle",
+            f"{f}_base",
+            f"{f}_knuckle",
+            X_FbK,
+            JOINT_LIMITS["knuckle"],
+            g.effort_limit,
+        )
         start, end = np.array([0.006, 0, 0]), np.array([g.middle_length - 0.006, 0, 0])
         w.link(
             f"{f}_middle",
@@ -109,7 +123,14 @@ def hand_urdf(geometry: HandGeometry = HandGeometry()) -> str:
             color=(0.75, 0.75, 0.78, 1.0),
         )
         X_KM = RigidTransform([g.knuckle_length, 0, 0])
-        w.revolute(f"{f}_middle", f"{f}_knuckle", f"{f}_middle", X_KM, JOINT_LIMITS["middle"], g.effort_limit)
+        w.revolute(
+            f"{f}_middle",
+            f"{f}_knuckle",
+            f"{f}_middle",
+            X_KM,
+            JOINT_LIMITS["middle"],
+            g.effort_limit,
+        )
         # Distal link: its frame is yawed by -pi/2, so the finger continues along its +y.
         start, end = np.array([0, 0.005, 0]), np.array([0, g.distal_length, 0])
         w.link(
@@ -118,7 +139,9 @@ def hand_urdf(geometry: HandGeometry = HandGeometry()) -> str:
             capsule=capsule_geometry(start, end, g.distal_radius),
             color=(0.85, 0.55, 0.2, 1.0),
         )
-        X_MD = RigidTransform(RotationMatrix(RollPitchYaw(0, 0, -np.pi / 2)), [g.middle_length, 0, 0])
+        X_MD = RigidTransform(
+            RotationMatrix(RollPitchYaw(0, 0, -np.pi / 2)), [g.middle_length, 0, 0]
+        )
         w.revolute(
             f"{f}_distal",
             f"{f}_middle",
@@ -133,7 +156,8 @@ def hand_urdf(geometry: HandGeometry = HandGeometry()) -> str:
     # their abduction limits.
     w.collision_filter_group(
         "hand_internal",
-        ["hand_base"] + [f"{f}_{link}" for f in FINGER_NAMES for link in ("base", "knuckle", "middle", "distal")],
+        ["hand_base"]
+        + [f"{f}_{link}" for f in FINGER_NAMES for link in ("base", "knuckle", "middle", "distal")],
     )
     return w.text()
 

@@ -41,14 +41,19 @@ def capsule_geometry(start: np.ndarray, end: np.ndarray, radius: float) -> Capsu
     axis = np.asarray(end, float) - np.asarray(start, float)
     length = float(np.linalg.norm(axis))
     R = RotationMatrix.MakeFromOneVector(axis / length, 2)
-    return CapsuleGeometry(RigidTransform(R, (np.asarray(start) + np.asarray(end)) / 2), radius, length)
+    return CapsuleGeometry(
+        RigidTransform(R, (np.asarray(start) + np.asarray(end)) / 2), radius, length
+    )
 
 
 class UrdfWriter:
     """Accumulates links and joints and returns the URDF text."""
 
     def __init__(self, robot_name: str):
-        self._lines = [f'<?xml version="1.0"?>', f'<robot name="{robot_name}" xmlns:drake="http://drake.mit.edu">']
+        self._lines = [
+            '<?xml version="1.0"?>',
+            f'<robot name="{robot_name}" xmlns:drake="http://drake.mit.edu">',
+        ]
 
     def link(
         self,

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.geometry import (
     ClippingRange,
     DepthRange,
@@ -24,7 +25,6 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import RigidBody
 from pydrake.perception import BaseField, DepthImageToPointCloud
-from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.sensors import CameraInfo, ImageDepth32F, PixelType, RgbdSensor
 
@@ -114,7 +114,11 @@ def grazing_angles(depth: np.ndarray, info: CameraInfo) -> np.ndarray:
     h, w = depth.shape
     u, v = np.meshgrid(np.arange(w), np.arange(h))
     p_C = np.stack(
-        [(u - info.center_x()) / info.focal_x() * depth, (v - info.center_y()) / info.focal_y() * depth, depth],
+        [
+            (u - info.center_x()) / info.focal_x() * depth,
+            (v - info.center_y()) / info.focal_y() * depth,
+            depth,
+        ],
         axis=-1,
     )
     d_u = np.full_like(p_C, np.nan)
@@ -159,7 +163,9 @@ class DepthNoise(LeafSystem):
     def _calc_noisy_depth(self, context: Context, output: AbstractValue) -> None:
         depth = self.depth_image_input.Eval(context).data[:, :, 0]
         rng = np.random.default_rng(context.get_abstract_parameter(self._seed_index).get_value())
-        noisy = depth + self._config.std(np.where(np.isfinite(depth), depth, 0.0)) * rng.standard_normal(depth.shape)
+        noisy = depth + self._config.std(
+            np.where(np.isfinite(depth), depth, 0.0)
+        ) * rng.standard_normal(depth.shape)
         angles = grazing_angles(depth, self._info)
         grazing = ~(angles <= np.deg2rad(self._config.grazing_angle_deg))
         noisy[np.isfinite(depth) & grazing] = np.nan
@@ -240,4 +246,3 @@ def MakePerceptionScene(
     diagram = builder.Build()
     diagram.set_name(f"perception_scene_{object_name}")
     return PerceptionScene(diagram, plant, object_body, depth_noise)
-

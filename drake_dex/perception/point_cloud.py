@@ -58,7 +58,9 @@ def crop_object_points(cloud_W: np.ndarray, config: CropConfig = CropConfig()) -
         clusters at least `min_cluster_fraction` of its size.
     """
     points = np.asarray(cloud_W, dtype=float).reshape(-1, 3)
-    lower = np.maximum(config.workspace_min_W, [-np.inf, -np.inf, config.table_height + config.table_margin])
+    lower = np.maximum(
+        config.workspace_min_W, [-np.inf, -np.inf, config.table_height + config.table_margin]
+    )
     keep = np.all(np.isfinite(points), axis=1)
     keep[keep] = np.all((points[keep] > lower) & (points[keep] < config.workspace_max_W), axis=1)
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[keep]))
@@ -74,7 +76,9 @@ def crop_object_points(cloud_W: np.ndarray, config: CropConfig = CropConfig()) -
     return np.asarray(cloud.points)[np.isin(labels, kept)]
 
 
-def normals_toward(points: np.ndarray, viewpoint: np.ndarray, config: CropConfig = CropConfig()) -> np.ndarray:
+def normals_toward(
+    points: np.ndarray, viewpoint: np.ndarray, config: CropConfig = CropConfig()
+) -> np.ndarray:
     """Unit surface normals (N x 3) of a cloud, each turned to face `viewpoint`."""
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     cloud.estimate_normals(
@@ -109,8 +113,12 @@ class ObjectCloudCropper(LeafSystem):
     def __init__(self, config: CropConfig = CropConfig()):
         super().__init__()
         self._config = config
-        self.cloud_W_input = self.DeclareAbstractInputPort("cloud_W", AbstractValue.Make(PointCloud()))
-        self.X_WC_input = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
+        self.cloud_W_input = self.DeclareAbstractInputPort(
+            "cloud_W", AbstractValue.Make(PointCloud())
+        )
+        self.X_WC_input = self.DeclareAbstractInputPort(
+            "X_WC", AbstractValue.Make(RigidTransform())
+        )
         self.object_cloud_W_output = self.DeclareAbstractOutputPort(
             "object_cloud_W",
             lambda: AbstractValue.Make(PointCloud(0, BaseField.kXYZs | BaseField.kNormals)),

@@ -59,6 +59,7 @@ class RegistrationConfig:
     icp_distance: float = 0.005  # [m] final ICP correspondence distance; fitness radius
     icp_voxel_size: float = 0.002  # [m] resolution of both clouds in the final ICP
     icp_iterations: int = 30
+    normal_agreement_deg: float = 60.0  # an inlier's normal is this close to the surface's
     visible_angle_deg: float = 60.0  # model points seen more obliquely may be missing
     table_margin: float = 0.008  # [m] model points this close to the table may be cropped
     coverage_distance: float = 0.005  # [m] a visible model point needs an observation this close
@@ -71,9 +72,17 @@ class RegistrationConfig:
 
     def __post_init__(self) -> None:
         positive = (
-            "voxel_size", "normal_radius", "feature_radius", "ransac_distance",
-            "search_voxel_size", "search_icp_distance", "icp_distance", "icp_voxel_size", "coverage_distance",
-            "max_rmse", "max_penetration",
+            "voxel_size",
+            "normal_radius",
+            "feature_radius",
+            "ransac_distance",
+            "search_voxel_size",
+            "search_icp_distance",
+            "icp_distance",
+            "icp_voxel_size",
+            "coverage_distance",
+            "max_rmse",
+            "max_penetration",
         )
         for name in positive:
             if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
@@ -90,7 +99,7 @@ class RegistrationResult:
     """An estimate X_WO_hat with its quality; `status` False means do not use the pose."""
 
     X_WO_hat: RigidTransform
-    fitness: float  # fraction of observed points within icp_distance of the model surface
+    fitness: float  # fraction of observed points near the model surface, normals agreeing
     inlier_rmse: float  # [m] RMS surface distance of those points
     coverage: float  # fraction of the visible model points with an observation nearby
     penetration: float  # [m] depth of the deepest model point below the table
@@ -121,7 +130,9 @@ class ModelCloud:
             o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32)),
             o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.uint32)),
         )
-        self.turns = distinct_modulo_symmetry(_turn_candidates(mesh, config.turn_step_deg), symmetry_group(mesh))[1:]
+        self.turns = distinct_modulo_symmetry(
+            _turn_candidates(mesh, config.turn_step_deg), symmetry_group(mesh)
+        )[1:]
 
 
 def _turn_candidates(mesh: trimesh.Trimesh, step_deg: float) -> list[np.ndarray]:
@@ -187,6 +198,8 @@ class _Scorer:
         self._p_OP = np.asarray(model_cloud.points)  # model points P
         self._n_OP = np.asarray(model_cloud.normals)
         self._p_WQ = np.asarray(observed.points)  # observed points Q
+        self._n_WQ = np.asarray(observed.normals)
+        self._cos_normal = np.cos(np.deg2rad(config.normal_agreement_deg))
         self._tree_W = cKDTree(self._p_WQ)
         self._config = config
         self._p_WC = p_WC
@@ -195,9 +208,11 @@ class _Scorer:
     def __call__(self, T_OW: np.ndarray) -> _Score:
         config = self._config
         R_OW, p_OW = T_OW[:3, :3], T_OW[:3, 3]
-        p_OQ = (self._p_WQ @ R_OW.T + p_OW).astype(np.float32)
-        distance = self._scene.compute_distance(o3d.core.Tensor(p_OQ)).numpy()
-        inliers = distance <= config.icp_distance
+        p_OQ = self._p_WQ @ R_OW.T + p_OW
+        closest = self._scene.compute_closest_points(o3d.core.Tensor(p_OQ.astype(np.float32)))
+        distance = np.linalg.norm(closest["points"].numpy() - p_OQ, axis=1)
+        agree = np.sum((self._n_WQ @ R_OW.T) * closest["primitive_normals"].numpy(), axis=1)
+        inliers = (distance <= config.icp_distance) & (agree >= self._cos_normal)
         fitness = float(np.mean(inliers))
         rmse = float(np.sqrt(np.mean(distance[inliers] ** 2))) if inliers.any() else np.inf
         p_WP = (self._p_OP - p_OW) @ R_OW  # R_WO = R_OW^T
@@ -207,7 +222,9 @@ class _Scorer:
         coverage = 1.0
         if self._p_WC is not None:
             visible = self._visible(R_OW, p_OW, p_WP)
-            near, _ = self._tree_W.query(p_WP[visible], distance_upper_bound=config.coverage_distance)
+            near, _ = self._tree_W.query(
+                p_WP[visible], distance_upper_bound=config.coverage_distance
+            )
             coverage = float(np.mean(np.isfinite(near))) if visible.any() else 0.0
         return _Score(T_OW, fitness, rmse, coverage, penetration)
 
@@ -264,7 +281,14 @@ def _failed(reason: str, start: float, score: _Score | None = None) -> Registrat
         return RegistrationResult(RigidTransform(), 0.0, np.inf, 0.0, 0.0, False, reason, wall_s)
     X_WO_hat = RigidTransform(np.linalg.inv(score.T_OW))
     return RegistrationResult(
-        X_WO_hat, score.fitness, score.rmse, score.coverage, score.penetration, False, reason, wall_s
+        X_WO_hat,
+        score.fitness,
+        score.rmse,
+        score.coverage,
+        score.penetration,
+        False,
+        reason,
+        wall_s,
     )
 
 
@@ -303,12 +327,18 @@ def register(
     rank = functools.partial(_Score.rank, config=config)
 
     def polish(T_OW: np.ndarray) -> _Score:
-        fit = reg.registration_icp(
-            sparse, model.sparse, config.search_icp_distance, search.recenter(T_OW),
-            reg.TransformationEstimationPointToPlane(),
-            reg.ICPConvergenceCriteria(max_iteration=config.search_icp_iterations),
-        )
-        return search(fit.transformation)
+        # Twice: ICP alone can settle with the observed top face on the model's bottom face,
+        # and the second recentering drops the model back into the observation.
+        for _ in range(2):
+            T_OW = reg.registration_icp(
+                sparse,
+                model.sparse,
+                config.search_icp_distance,
+                search.recenter(T_OW),
+                reg.TransformationEstimationPointToPlane(),
+                reg.ICPConvergenceCriteria(max_iteration=config.search_icp_iterations),
+            ).transformation
+        return search(T_OW)
 
     checkers = [
         reg.CorrespondenceCheckerBasedOnEdgeLength(config.ransac_edge_ratio),
@@ -319,31 +349,68 @@ def register(
     for restart in range(config.ransac_restarts):
         o3d.utility.random.seed(config.seed + restart)
         ransac = reg.registration_ransac_based_on_feature_matching(
-            coarse, model.coarse, features, model.features, True, config.ransac_distance,
-            reg.TransformationEstimationPointToPoint(False), 3, checkers, criteria,
+            coarse,
+            model.coarse,
+            features,
+            model.features,
+            True,
+            config.ransac_distance,
+            reg.TransformationEstimationPointToPoint(False),
+            3,
+            checkers,
+            criteria,
         )
         hypotheses.append(polish(ransac.transformation))
     best = max(hypotheses, key=rank)
     p_OQ_mean = best.T_OW[:3, :3] @ np.asarray(sparse.points).mean(axis=0) + best.T_OW[:3, 3]
     turned = [polish(_turned(best.T_OW, R, p_OQ_mean)) for R in model.turns]
     best = max([best, *turned], key=rank)
+    coarse_fit = reg.registration_icp(
+        coarse,
+        model.coarse,
+        config.search_icp_distance,
+        best.T_OW,
+        reg.TransformationEstimationPointToPlane(),
+        reg.ICPConvergenceCriteria(max_iteration=config.icp_iterations),
+    )
     fine = reg.registration_icp(
-        dense, model.dense, config.icp_distance, best.T_OW,
+        dense,
+        model.dense,
+        config.icp_distance,
+        coarse_fit.transformation,
         reg.TransformationEstimationPointToPlane(),
         reg.ICPConvergenceCriteria(max_iteration=config.icp_iterations),
     )
     final = _Scorer(model, model.dense, dense, config, p_WC, table_height)(fine.transformation)
     checks = [
-        (final.fitness >= config.min_fitness, f"fitness {final.fitness:.3f} < min_fitness={config.min_fitness}"),
-        (final.rmse <= config.max_rmse, f"inlier_rmse {final.rmse * 1e3:.2f} mm > max_rmse={config.max_rmse * 1e3:.2f} mm"),
-        (final.coverage >= config.min_coverage, f"coverage {final.coverage:.3f} < min_coverage={config.min_coverage}"),
-        (final.penetration <= config.max_penetration, f"table penetration {final.penetration * 1e3:.1f} mm > max_penetration={config.max_penetration * 1e3:.1f} mm"),
+        (
+            final.fitness >= config.min_fitness,
+            f"fitness {final.fitness:.3f} < min_fitness={config.min_fitness}",
+        ),
+        (
+            final.rmse <= config.max_rmse,
+            f"inlier_rmse {final.rmse * 1e3:.2f} mm > max_rmse={config.max_rmse * 1e3:.2f} mm",
+        ),
+        (
+            final.coverage >= config.min_coverage,
+            f"coverage {final.coverage:.3f} < min_coverage={config.min_coverage}",
+        ),
+        (
+            final.penetration <= config.max_penetration,
+            f"table penetration {final.penetration * 1e3:.1f} mm > max_penetration={config.max_penetration * 1e3:.1f} mm",
+        ),
     ]
     for ok, reason in checks:
         if not ok:
             return _failed(reason, start, final)
     X_WO_hat = RigidTransform(np.linalg.inv(final.T_OW))
     return RegistrationResult(
-        X_WO_hat, final.fitness, final.rmse, final.coverage, final.penetration, True, "",
+        X_WO_hat,
+        final.fitness,
+        final.rmse,
+        final.coverage,
+        final.penetration,
+        True,
+        "",
         time.perf_counter() - start,
     )

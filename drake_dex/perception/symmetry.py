@@ -9,7 +9,7 @@ of inertia) and continuous rotations about those axes.
 """
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import open3d as o3d
@@ -106,7 +106,9 @@ def distinct_modulo_symmetry(rotations: list[np.ndarray], group: SymmetryGroup) 
     return kept
 
 
-def symmetry_group(mesh: trimesh.Trimesh, config: SymmetryConfig = SymmetryConfig()) -> SymmetryGroup:
+def symmetry_group(
+    mesh: trimesh.Trimesh, config: SymmetryConfig = SymmetryConfig()
+) -> SymmetryGroup:
     """Detects the rotational symmetry group of a closed surface about the origin of O.
 
     A candidate rotation R is a symmetry when every rotated surface sample R p lies within
@@ -153,7 +155,7 @@ def symmetry_group(mesh: trimesh.Trimesh, config: SymmetryConfig = SymmetryConfi
     return SymmetryGroup(rotations=discrete)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _registered_object_group(name: str) -> SymmetryGroup:
     return symmetry_group(get_object(name).mesh())
 

@@ -49,8 +49,11 @@ def _run_batch(args: tuple[int, int]) -> tuple[int, list[Grasp], dict]:
     for g in grasps:
         result = tester.test(g)
         g.stable = result.stable
-        g.extras.update(max_translation=result.max_translation, max_rotation=result.max_rotation,
-                        failed_phase=result.failed_phase)
+        g.extras.update(
+            max_translation=result.max_translation,
+            max_rotation=result.max_rotation,
+            failed_phase=result.failed_phase,
+        )
     return batch, grasps, stats
 
 
@@ -58,7 +61,7 @@ def plan_candidate_set(
     object_name: str,
     num_stable: int,
     seed: int,
-    config: CandidateSetConfig = CandidateSetConfig(),
+    config: CandidateSetConfig | None = None,
     workers: int = 2,
     progress: bool = True,
 ) -> tuple[list[Grasp], dict]:
@@ -68,6 +71,7 @@ def plan_candidate_set(
         (grasps, stats): every tested, diverse candidate (stable flag set; the stable ones
         number `num_stable` unless the batch budget ran out) and counts and timings.
     """
+    config = config or CandidateSetConfig()
     if num_stable < 1:
         raise ValueError(f"num_stable={num_stable} must be >= 1")
     get_object(object_name)

@@ -8,7 +8,6 @@
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.geometry import SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.parsing import Parser
@@ -32,8 +31,13 @@ class FilterResult:
 class TableCollisionFilter:
     """Rejects grasps whose hand touches the table, or hits the object on the way in."""
 
-    def __init__(self, spec: ObjectSpec, approach_height: float = 0.1, margin: float = 0.0,
-                 approach_steps: int = 6):
+    def __init__(
+        self,
+        spec: ObjectSpec,
+        approach_height: float = 0.1,
+        margin: float = 0.0,
+        approach_steps: int = 6,
+    ):
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
         parser = Parser(plant)
@@ -53,14 +57,18 @@ class TableCollisionFilter:
         for b in plant.GetBodyIndices(self._hand):
             hand_geometries.update(plant.GetCollisionGeometriesForBody(plant.get_body(b)))
         self._hand_geometries = hand_geometries
-        self._table_geometries = set(plant.GetCollisionGeometriesForBody(plant.GetBodyByName("table_top", table)))
+        self._table_geometries = set(
+            plant.GetCollisionGeometriesForBody(plant.GetBodyByName("table_top", table))
+        )
         self._object_geometries = set(plant.GetCollisionGeometriesForBody(self._object_body))
         self._approach_height = approach_height
         self._margin = margin
         self._approach_steps = approach_steps
 
     def _min_distance(self, obstacles: set) -> float:
-        query = self._scene_graph.get_query_output_port().Eval(self._scene_graph.GetMyContextFromRoot(self._context))
+        query = self._scene_graph.get_query_output_port().Eval(
+            self._scene_graph.GetMyContextFromRoot(self._context)
+        )
         d = np.inf
         for pair in query.ComputeSignedDistancePairwiseClosestPoints(0.05):
             ids = {pair.id_A, pair.id_B}
@@ -81,7 +89,9 @@ class TableCollisionFilter:
         q_open = Q_OPEN.copy()
         q_open[0::3] = grasp.q[0::3]
         for s in np.linspace(1.0, 0.0, self._approach_steps)[:-1]:
-            X = RigidTransform(X_WH.rotation(), X_WH.translation() + [0, 0, s * self._approach_height])
+            X = RigidTransform(
+                X_WH.rotation(), X_WH.translation() + [0, 0, s * self._approach_height]
+            )
             plant.SetFreeBodyPose(ctx, self._hand_base, X)
             set_hand_positions(plant, ctx, self._hand, q_open)
             d = self._min_distance(self._table_geometries | self._object_geometries)
@@ -103,8 +113,13 @@ class TableCollisionFilter:
 class ReachabilityFilter:
     """Rejects grasps whose hand pose the arm (base at `X_WArm`) cannot reach."""
 
-    def __init__(self, X_WArm: RigidTransform = RigidTransform([-0.55, 0.0, 0.0]),
-                 position_tolerance: float = 1e-3, angle_tolerance: float = 0.01):
+    def __init__(
+        self,
+        X_WArm: RigidTransform | None = None,
+        position_tolerance: float = 1e-3,
+        angle_tolerance: float = 0.01,
+    ):
+        X_WArm = X_WArm if X_WArm is not None else RigidTransform([-0.55, 0.0, 0.0])
         builder = DiagramBuilder()
         plant, _ = AddMultibodyPlantSceneGraph(builder, 0.0)
         parser = Parser(plant)
@@ -112,7 +127,9 @@ class ReachabilityFilter:
         (arm,) = parser.AddModels(url=ARM_URL)
         (hand,) = parser.AddModels(url=HAND_URL)
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("iiwa_link_0", arm), X_WArm)
-        plant.WeldFrames(plant.GetFrameByName("iiwa_flange", arm), plant.GetFrameByName("hand_base", hand))
+        plant.WeldFrames(
+            plant.GetFrameByName("iiwa_flange", arm), plant.GetFrameByName("hand_base", hand)
+        )
         plant.Finalize()
         self._diagram = builder.Build()
         self._plant = plant
@@ -120,7 +137,7 @@ class ReachabilityFilter:
         self._hand_frame = plant.GetFrameByName("hand_base", hand)
         self._context = self._diagram.CreateDefaultContext()
         self._q_nominal = np.zeros(plant.num_positions())
-        for name, value in zip(arm_joint_names(), [0.0, 0.6, 0.0, -1.4, 0.0, -0.4, 0.0]):
+        for name, value in zip(arm_joint_names(), [0.0, 0.6, 0.0, -1.4, 0.0, -0.4, 0.0], strict=False):
             self._q_nominal[plant.GetJointByName(name, arm).position_start()] = value
         self._position_tolerance = position_tolerance
         self._angle_tolerance = angle_tolerance
@@ -130,10 +147,20 @@ class ReachabilityFilter:
         plant_context = self._plant.GetMyMutableContextFromRoot(self._context)
         ik = InverseKinematics(self._plant, plant_context, with_joint_limits=True)
         tol = self._position_tolerance
-        ik.AddPositionConstraint(self._hand_frame, [0, 0, 0], self._plant.world_frame(),
-                                 X_WH.translation() - tol, X_WH.translation() + tol)
-        ik.AddOrientationConstraint(self._plant.world_frame(), X_WH.rotation(), self._hand_frame,
-                                    RigidTransform().rotation(), self._angle_tolerance)
+        ik.AddPositionConstraint(
+            self._hand_frame,
+            [0, 0, 0],
+            self._plant.world_frame(),
+            X_WH.translation() - tol,
+            X_WH.translation() + tol,
+        )
+        ik.AddOrientationConstraint(
+            self._plant.world_frame(),
+            X_WH.rotation(),
+            self._hand_frame,
+            RigidTransform().rotation(),
+            self._angle_tolerance,
+        )
         prog = ik.get_mutable_prog()
         prog.AddQuadraticErrorCost(np.eye(len(self._q_nominal)), self._q_nominal, ik.q())
         result = Solve(prog, self._q_nominal)

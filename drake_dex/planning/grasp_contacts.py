@@ -43,8 +43,10 @@ class GraspContactExtractor:
         # Velocity indices of each finger's (proximal, knuckle, middle + distal).
         self._finger_dofs = []
         for f in FINGER_NAMES:
-            v = {s: plant.GetJointByName(f"{f}_{s}", hand).velocity_start()
-                 for s in ("proximal", "knuckle", "middle", "distal")}
+            v = {
+                s: plant.GetJointByName(f"{f}_{s}", hand).velocity_start()
+                for s in ("proximal", "knuckle", "middle", "distal")
+            }
             self._finger_dofs.append(v)
         self._tau_max = tuple(np.full(3, torque_limit) for _ in FINGER_NAMES)
 
@@ -69,9 +71,21 @@ class GraspContactExtractor:
         best: dict[tuple[int, str], tuple[float, object]] = {}
         for pair in query.ComputeSignedDistancePairwiseClosestPoints(threshold):
             if pair.id_A in self._object_geometries and pair.id_B in self._geometry_to_link:
-                finger_id, object_id, p_FC, p_OgC, sign = pair.id_B, pair.id_A, pair.p_BCb, pair.p_ACa, 1.0
+                finger_id, object_id, p_FC, p_OgC, sign = (
+                    pair.id_B,
+                    pair.id_A,
+                    pair.p_BCb,
+                    pair.p_ACa,
+                    1.0,
+                )
             elif pair.id_B in self._object_geometries and pair.id_A in self._geometry_to_link:
-                finger_id, object_id, p_FC, p_OgC, sign = pair.id_A, pair.id_B, pair.p_ACa, pair.p_BCb, -1.0
+                finger_id, object_id, p_FC, p_OgC, sign = (
+                    pair.id_A,
+                    pair.id_B,
+                    pair.p_ACa,
+                    pair.p_BCb,
+                    -1.0,
+                )
             else:
                 continue
             k, body = self._geometry_to_link[finger_id]
@@ -79,18 +93,27 @@ class GraspContactExtractor:
             if key not in best or pair.distance < best[key][0]:
                 # nhat_BA_W points from B into A; `sign` turns it into "into the object".
                 n_W = sign * np.asarray(pair.nhat_BA_W)
+                n_W = n_W / np.linalg.norm(n_W)  # unit to machine precision for the metrics
                 p_WC_object = query.GetPoseInWorld(object_id) @ p_OgC
                 p_BC = inspector.GetPoseInFrame(finger_id) @ p_FC
                 best[key] = (pair.distance, (k, body, p_BC, p_WC_object, n_W))
         fingers = np.zeros(len(FINGER_NAMES), bool)
         for _, (k, body, p_BC, p_WC, n_W) in sorted(best.values(), key=lambda item: item[1][0]):
             J_W = plant.CalcJacobianTranslationalVelocity(
-                plant_context, JacobianWrtVariable.kV, body.body_frame(), p_BC,
-                plant.world_frame(), plant.world_frame(),
+                plant_context,
+                JacobianWrtVariable.kV,
+                body.body_frame(),
+                p_BC,
+                plant.world_frame(),
+                plant.world_frame(),
             )
             dofs = self._finger_dofs[k]
             J_finger_W = np.stack(
-                [J_W[:, dofs["proximal"]], J_W[:, dofs["knuckle"]], J_W[:, dofs["middle"]] + J_W[:, dofs["distal"]]],
+                [
+                    J_W[:, dofs["proximal"]],
+                    J_W[:, dofs["knuckle"]],
+                    J_W[:, dofs["middle"]] + J_W[:, dofs["distal"]],
+                ],
                 axis=1,
             )
             R_OW = X_OW.rotation().matrix()
@@ -102,7 +125,10 @@ class GraspContactExtractor:
         if not p_O:
             return None, fingers
         contacts = GraspContacts(
-            p_O=np.array(p_O), n_O=np.array(n_O), finger_index=np.array(finger_index, dtype=int),
-            J=tuple(jacobians), tau_max=self._tau_max,
+            p_O=np.array(p_O),
+            n_O=np.array(n_O),
+            finger_index=np.array(finger_index, dtype=int),
+            J=tuple(jacobians),
+            tau_max=self._tau_max,
         )
         return contacts, fingers

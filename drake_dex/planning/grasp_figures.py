@@ -47,7 +47,9 @@ def plot_grasps(spec: ObjectSpec, grasps: list[Grasp], path: Path, columns: int 
     for i, grasp in enumerate(grasps):
         set_object_pose(h.plant, plant_context, h.object_bodies[0], X_WH @ grasp.X_HO)
         set_hand_positions(h.plant, plant_context, h.hand, grasp.q)
-        query = h.scene_graph.get_query_output_port().Eval(h.scene_graph.GetMyContextFromRoot(context))
+        query = h.scene_graph.get_query_output_port().Eval(
+            h.scene_graph.GetMyContextFromRoot(context)
+        )
         inspector = query.inspector()
         ax = fig.add_subplot(rows, columns, i + 1, projection="3d")
         for body_index in h.plant.GetBodyIndices(h.hand):
@@ -56,7 +58,9 @@ def plot_grasps(spec: ObjectSpec, grasps: list[Grasp], path: Path, columns: int 
                 if mesh is None:
                     continue
                 mesh.apply_transform(query.GetPoseInWorld(gid).GetAsMatrix4())
-                ax.add_collection3d(Poly3DCollection(mesh.triangles, color=(0.6, 0.6, 0.65, 0.35), lw=0))
+                ax.add_collection3d(
+                    Poly3DCollection(mesh.triangles, color=(0.6, 0.6, 0.65, 0.35), lw=0)
+                )
         mesh = object_mesh.copy()
         mesh.apply_transform((X_WH @ grasp.X_HO).GetAsMatrix4())
         ax.add_collection3d(Poly3DCollection(mesh.triangles, color=(0.85, 0.65, 0.3, 0.9), lw=0))
@@ -76,7 +80,9 @@ def plot_grasps(spec: ObjectSpec, grasps: list[Grasp], path: Path, columns: int 
     return Path(path)
 
 
-def grasps_meshcat_html(spec: ObjectSpec, grasps: list[Grasp], path: Path, seconds_each: float = 1.0) -> Path:
+def grasps_meshcat_html(
+    spec: ObjectSpec, grasps: list[Grasp], path: Path, seconds_each: float = 1.0
+) -> Path:
     """A standalone Meshcat replay stepping through the grasps, one per `seconds_each`."""
     from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
 
@@ -84,7 +90,9 @@ def grasps_meshcat_html(spec: ObjectSpec, grasps: list[Grasp], path: Path, secon
     builder = DiagramBuilder()
     from drake_dex.systems.hand_station import add_hand_station_to_builder
 
-    h = add_hand_station_to_builder(builder, HandStationConfig(objects=[ObjectConfig(name=spec.name)]))
+    h = add_hand_station_to_builder(
+        builder, HandStationConfig(objects=[ObjectConfig(name=spec.name)])
+    )
     visualizer = MeshcatVisualizer.AddToBuilder(
         builder, h.scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
     )

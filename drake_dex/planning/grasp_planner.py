@@ -17,10 +17,17 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import Solve
 
+from drake_dex.geometry import uniform_rotations
 from drake_dex.hold import combined_friction
 from drake_dex.modelgen.hand import FINGER_NAMES
 from drake_dex.objects import ObjectSpec
-from drake_dex.planning.closing import Q_CLOSED, Q_OPEN, FingerCloser, set_hand_positions, set_object_pose
+from drake_dex.planning.closing import (
+    Q_CLOSED,
+    Q_OPEN,
+    FingerCloser,
+    set_hand_positions,
+    set_object_pose,
+)
 from drake_dex.planning.grasp import Grasp
 from drake_dex.planning.grasp_contacts import GraspContactExtractor
 from drake_dex.planning.grasp_quality import (
@@ -41,7 +48,9 @@ class GraspPlannerConfig:
 
     seed: int = 0
     squeeze: float = 0.2  # [rad] beyond contact: Kp * 0.2 = 1 Nm, the full torque budget
-    palm_gap: list[float] = field(default_factory=lambda: [0.005, 0.08])  # object to palm distance range [m]
+    palm_gap: list[float] = field(
+        default_factory=lambda: [0.005, 0.08]
+    )  # object to palm distance range [m]
     # Object centre range in the palm plane [m]: the thumb opposes fingers 2 and 3 along
     # H x; finger 1 closes the -y side, so long objects reach out toward +y.
     x_range: list[float] = field(default_factory=lambda: [-0.015, 0.015])
@@ -71,7 +80,9 @@ class GraspPlannerConfig:
         if not (0 < self.palm_gap[0] < self.palm_gap[1]):
             raise ValueError(f"palm_gap={self.palm_gap} must be an increasing positive range")
         if not (self.friction > 0 and self.torque_limit > 0):
-            raise ValueError(f"friction={self.friction} and torque_limit={self.torque_limit} must be > 0")
+            raise ValueError(
+                f"friction={self.friction} and torque_limit={self.torque_limit} must be > 0"
+            )
 
 
 class ObjectTooLargeError(ValueError):
@@ -88,15 +99,20 @@ def check_object_fits_hand(spec: ObjectSpec) -> None:
     extents = np.sort(mesh.extents)
     # The thumb and the fingers open to about 0.16 m apart; fingertips meet below 0.01 m.
     if extents[0] > 0.12:
-        raise ObjectTooLargeError(f"object {spec.name!r} is too large for the hand: its smallest extent is {extents[0]:.3f} m > 0.12 m")
+        raise ObjectTooLargeError(
+            f"object {spec.name!r} is too large for the hand: its smallest extent is {extents[0]:.3f} m > 0.12 m"
+        )
     if extents[-1] < 0.015:
-        raise ObjectTooLargeError(f"object {spec.name!r} is too small for the hand: its largest extent is {extents[-1]:.3f} m < 0.015 m")
+        raise ObjectTooLargeError(
+            f"object {spec.name!r} is too small for the hand: its largest extent is {extents[-1]:.3f} m < 0.015 m"
+        )
 
 
 class AnalyticalGraspPlanner:
     """Plans candidate grasps `(X_OH, q)` of one object with the hand pointing down."""
 
-    def __init__(self, spec: ObjectSpec, config: GraspPlannerConfig = GraspPlannerConfig()):
+    def __init__(self, spec: ObjectSpec, config: GraspPlannerConfig | None = None):
+        config = config or GraspPlannerConfig()
         config.validate()
         check_object_fits_hand(spec)
         self.spec = spec
@@ -124,9 +140,13 @@ class AnalyticalGraspPlanner:
         self._length = float(np.max(np.linalg.norm(self._vertices_O - self._center_O, axis=1)))
         self._mu = combined_friction(config.friction, config.friction)
         self._search = DirectionSearch(num_directions=config.directions)
-        poses, probabilities = trimesh.poses.compute_stable_poses(mesh, n_samples=200, threshold=0.01)
+        poses, probabilities = trimesh.poses.compute_stable_poses(
+            mesh, n_samples=200, threshold=0.01
+        )
         if len(poses) == 0:
-            raise ValueError(f"object {spec.name!r} has no stable resting pose")
+            # A sphere-like object rests in any orientation: sample them uniformly.
+            rotations = uniform_rotations(np.random.default_rng(0), 64)
+            poses, probabilities = [np.pad(R, ((0, 1), (0, 1))) for R in rotations], np.ones(64)
         self._rest_poses = [RotationMatrix(np.asarray(T)[:3, :3]) for T in poses]
         self._rest_probabilities = np.asarray(probabilities) / np.sum(probabilities)
         # Per resting pose, the yaw that puts the object's narrowest horizontal width
@@ -167,26 +187,40 @@ class AnalyticalGraspPlanner:
 
     # --- evaluation -----------------------------------------------------------------
     def _set(self, X_HO: RigidTransform, q: np.ndarray) -> None:
-        set_object_pose(self._plant, self._plant_context, self._handles.object_bodies[0], self.X_WH @ X_HO)
+        set_object_pose(
+            self._plant, self._plant_context, self._handles.object_bodies[0], self.X_WH @ X_HO
+        )
         set_hand_positions(self._plant, self._plant_context, self._handles.hand, q)
 
     def quality(self, contacts: GraspContacts | None) -> float:
         if contacts is None or contacts.num_contacts < 2:
             return 0.0
-        return float(torque_budget_quality(contacts, self._mu, self._length, self._center_O, search=self._search))
+        return float(
+            torque_budget_quality(
+                contacts, self._mu, self._length, self._center_O, search=self._search
+            )
+        )
 
     def _robust(self, contacts: GraspContacts, rng: np.random.Generator) -> float:
         c = self.config
         return float(
             robust_quality(
-                contacts, mu=self._mu, characteristic_length=self._length, center_O=self._center_O,
-                sigma_position=c.sigma_position, sigma_rotation=c.sigma_rotation,
-                num_samples=c.robust_samples, quantile=c.robust_quantile, rng=rng,
+                contacts,
+                mu=self._mu,
+                characteristic_length=self._length,
+                center_O=self._center_O,
+                sigma_position=c.sigma_position,
+                sigma_rotation=c.sigma_rotation,
+                num_samples=c.robust_samples,
+                quantile=c.robust_quantile,
+                rng=rng,
                 search=self._search,
             )
         )
 
-    def _refine(self, X_HO: RigidTransform, q: np.ndarray, fingers: np.ndarray) -> tuple[RigidTransform, np.ndarray] | None:
+    def _refine(
+        self, X_HO: RigidTransform, q: np.ndarray, fingers: np.ndarray
+    ) -> tuple[RigidTransform, np.ndarray] | None:
         """IK: keep touching fingers on the surface, no penetration, coupling; pull the object
         toward the grasp centre (shorter moment arms raise the torque-budget quality)."""
         plant, h = self._plant, self._handles
@@ -198,7 +232,9 @@ class AnalyticalGraspPlanner:
         object_geometry = plant.GetCollisionGeometriesForBody(object_body)
         for k, f in enumerate(FINGER_NAMES):
             if fingers[k]:
-                distal = plant.GetCollisionGeometriesForBody(plant.GetBodyByName(f"{f}_distal", h.hand))[0]
+                distal = plant.GetCollisionGeometriesForBody(
+                    plant.GetBodyByName(f"{f}_distal", h.hand)
+                )[0]
                 for g in object_geometry[:1]:
                     ik.AddDistanceConstraint((distal, g), 0.0, 5e-4)
             middle = plant.GetJointByName(f"{f}_middle", h.hand).position_start()
@@ -206,13 +242,20 @@ class AnalyticalGraspPlanner:
             prog.AddLinearEqualityConstraint(q_var[distal_q] - q_var[middle] == 0)
         ik.AddMinimumDistanceLowerBoundConstraint(0.0, 0.01)
         X_WO = self.X_WH @ X_HO
-        ik.AddOrientationConstraint(plant.world_frame(), X_WO.rotation(), object_body.body_frame(), RotationMatrix(), 0.05)
-        ik.AddPositionConstraint(object_body.body_frame(), [0, 0, 0], plant.world_frame(),
-                                 X_WO.translation() - 0.006, X_WO.translation() + 0.006)
+        ik.AddOrientationConstraint(
+            plant.world_frame(), X_WO.rotation(), object_body.body_frame(), RotationMatrix(), 0.05
+        )
+        ik.AddPositionConstraint(
+            object_body.body_frame(),
+            [0, 0, 0],
+            plant.world_frame(),
+            X_WO.translation() - 0.006,
+            X_WO.translation() + 0.006,
+        )
         q0 = plant.GetPositions(self._plant_context)
         p_WC = self.X_WH @ (GRASP_CENTER_H + np.array([0, 0, PALM_TOP_Z_H + 0.04]))
         start = object_body.floating_positions_start()
-        prog.AddQuadraticErrorCost(100.0 * np.eye(3), p_WC, q_var[start + 4:start + 7])
+        prog.AddQuadraticErrorCost(100.0 * np.eye(3), p_WC, q_var[start + 4 : start + 7])
         prog.AddQuadraticErrorCost(0.01 * np.eye(len(q0)), q0, q_var)
         result = Solve(prog, q0)
         if not result.is_success():
@@ -220,13 +263,19 @@ class AnalyticalGraspPlanner:
         plant.SetPositions(self._plant_context, result.GetSolution(q_var))
         X_WO_new = plant.EvalBodyPoseInWorld(self._plant_context, object_body)
         q_full = result.GetSolution(q_var)
-        q12 = np.array([q_full[plant.GetJointByName(n, h.hand).position_start()] for n in h.hand_joint_names])
+        q12 = np.array(
+            [q_full[plant.GetJointByName(n, h.hand).position_start()] for n in h.hand_joint_names]
+        )
         return self.X_WH.inverse() @ X_WO_new, q12
 
-    def evaluate(self, X_HO: RigidTransform, q_open: np.ndarray, q_closed: np.ndarray, rng) -> Grasp | None:
+    def evaluate(
+        self, X_HO: RigidTransform, q_open: np.ndarray, q_closed: np.ndarray, rng
+    ) -> Grasp | None:
         """Closes, refines and scores one sampled pose; None when rejected."""
         c = self.config
-        set_object_pose(self._plant, self._plant_context, self._handles.object_bodies[0], self.X_WH @ X_HO)
+        set_object_pose(
+            self._plant, self._plant_context, self._handles.object_bodies[0], self.X_WH @ X_HO
+        )
         closure = self._closer.close(self._root, q_open, q_closed)
         fingers = closure.in_contact
         if fingers.sum() < c.min_fingers or not fingers[3]:
@@ -250,13 +299,23 @@ class AnalyticalGraspPlanner:
         robust = self._robust(contacts, rng)
         squeeze = np.tile([0.0, c.squeeze, c.squeeze], 4) * fingers.repeat(3)
         return Grasp(
-            object_name=self.spec.name, X_OH=X_HO.inverse(), q=q, q_desired=q + squeeze,
-            quality=quality, robust_quality=robust, fingers_in_contact=int(fingers.sum()),
+            object_name=self.spec.name,
+            X_OH=X_HO.inverse(),
+            q=q,
+            q_desired=q + squeeze,
+            quality=quality,
+            robust_quality=robust,
+            fingers_in_contact=int(fingers.sum()),
             extras={"refined": refined},
         )
 
-    def plan(self, num_grasps: int, rng: np.random.Generator, max_samples: int | None = None,
-             progress=None) -> tuple[list[Grasp], dict]:
+    def plan(
+        self,
+        num_grasps: int,
+        rng: np.random.Generator,
+        max_samples: int | None = None,
+        progress=None,
+    ) -> tuple[list[Grasp], dict]:
         """Samples until `num_grasps` diverse candidates are kept (or `max_samples` tried)."""
         max_samples = max_samples or 20 * num_grasps
         kept: list[Grasp] = []

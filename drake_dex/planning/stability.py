@@ -52,7 +52,8 @@ class StabilityResult:
 class StabilityTester:
     """Simulates grasps of one object and reports whether they hold."""
 
-    def __init__(self, spec: ObjectSpec, config: StabilityConfig = StabilityConfig()):
+    def __init__(self, spec: ObjectSpec, config: StabilityConfig | None = None):
+        config = config or StabilityConfig()
         self.config = config
         station_config = HandStationConfig(
             time_step=config.time_step,
@@ -66,7 +67,9 @@ class StabilityTester:
         self._default_state = self._root.Clone()
         plant = self._h.plant
         self._object_body = plant.get_body(self._h.object_bodies[0])
-        self.X_WH = plant.EvalBodyPoseInWorld(self._plant_context, plant.GetBodyByName("hand_base", self._h.hand))
+        self.X_WH = plant.EvalBodyPoseInWorld(
+            self._plant_context, plant.GetBodyByName("hand_base", self._h.hand)
+        )
         self._weight = self._object_body.default_mass() * 9.81
 
     def _disturbance(self, direction: np.ndarray | None) -> AbstractValue:
@@ -97,7 +100,9 @@ class StabilityTester:
         self._simulator.AdvanceTo(c.settle_s)
         X_WO_settled = plant.EvalBodyPoseInWorld(self._plant_context, self._object_body)
         settle_p = float(np.linalg.norm(X_WO_settled.translation() - X_WO0.translation()))
-        settle_r = float((X_WO0.rotation().inverse() @ X_WO_settled.rotation()).ToAngleAxis().angle())
+        settle_r = float(
+            (X_WO0.rotation().inverse() @ X_WO_settled.rotation()).ToAngleAxis().angle()
+        )
         if settle_p > c.max_settle_translation or settle_r > c.max_settle_rotation:
             return StabilityResult(False, settle_p, settle_r, "settle")
         X_WO0 = RigidTransform(X_WO_settled)

@@ -36,8 +36,10 @@ from drake_dex.observation import (
 from drake_dex.planning.grasp import Grasp
 
 # Critic input indices that hold the goal (policy goal term and privileged true goal).
-GOAL_INDICES = np.r_[np.arange(SLICES.goal.start, SLICES.goal.stop),
-                     np.arange(POLICY_OBS_DIM + POSE_DIM, POLICY_OBS_DIM + POSE_DIM + GOAL_DIM)]
+GOAL_INDICES = np.r_[
+    np.arange(SLICES.goal.start, SLICES.goal.stop),
+    np.arange(POLICY_OBS_DIM + POSE_DIM, POLICY_OBS_DIM + POSE_DIM + GOAL_DIM),
+]
 
 
 @dataclass
@@ -63,12 +65,16 @@ def default_yaws(num: int = 90, max_yaw: float = np.pi / 2) -> np.ndarray:
     return np.zeros(1) if num == 1 else np.linspace(-max_yaw, max_yaw, num)
 
 
-def _check_inputs(grasps: list[Grasp], X_WO: RigidTransform, R_WG: RotationMatrix, object_name: str) -> None:
+def _check_inputs(
+    grasps: list[Grasp], X_WO: RigidTransform, R_WG: RotationMatrix, object_name: str
+) -> None:
     if not grasps:
         raise ValueError("no candidate grasps to score")
     others = {g.object_name for g in grasps} - {object_name}
     if others:
-        raise ValueError(f"grasps of {sorted(others)} cannot be scored by an agent trained for {object_name!r}")
+        raise ValueError(
+            f"grasps of {sorted(others)} cannot be scored by an agent trained for {object_name!r}"
+        )
     if not np.all(np.isfinite(X_WO.GetAsMatrix4())):
         raise ValueError(f"object pose estimate X_WO is not finite: {X_WO.GetAsMatrix4().tolist()}")
     if not np.all(np.isfinite(R_WG.matrix())):
@@ -107,9 +113,11 @@ def factored_values(
     goal_index = torch.as_tensor(GOAL_INDICES)
     static_mask = torch.ones(static.shape[1], dtype=torch.bool)
     static_mask[goal_index] = False
-    xs = ((torch.as_tensor(static, dtype=torch.float64) - mean) / std).clamp(-normalizer.clip, normalizer.clip)
+    xs = ((torch.as_tensor(static, dtype=torch.float64) - mean) / std).clamp(
+        -normalizer.clip, normalizer.clip
+    )
     xs = xs[:, static_mask].float()  # (K, S)
-    xg = ((torch.as_tensor(goals, dtype=torch.float64) - mean[goal_index]) / std[goal_index])
+    xg = (torch.as_tensor(goals, dtype=torch.float64) - mean[goal_index]) / std[goal_index]
     xg = xg.clamp(-normalizer.clip, normalizer.clip).float()  # (Y, 12)
     net = critic.value_net
     C = static.shape[1]
@@ -138,8 +146,14 @@ def factored_values(
 
 
 @torch.no_grad()
-def naive_values(critic: TwoHeadCritic, grasps: list[Grasp], X_WO: RigidTransform, R_WG: RotationMatrix,
-                 yaws: np.ndarray, encoder: ShapeEncoder) -> np.ndarray:
+def naive_values(
+    critic: TwoHeadCritic,
+    grasps: list[Grasp],
+    X_WO: RigidTransform,
+    R_WG: RotationMatrix,
+    yaws: np.ndarray,
+    encoder: ShapeEncoder,
+) -> np.ndarray:
     """Reference: the full observation and one forward pass per combination, (K, Y)."""
     K, Y = len(grasps), len(yaws)
     X_HO = np.stack([g.X_HO.GetAsMatrix4() for g in grasps])
@@ -174,7 +188,9 @@ def score_grasps(
     """Scores all (grasp, yaw) combinations; `reachable` (K, Y) masks out final hand poses
     the arm cannot reach. Returns the table and the argmax."""
     _check_inputs(grasps, X_WO, R_WG, encoder.name)
-    values = factored_values(critic, static_critic_inputs(grasps, encoder), goal_inputs(X_WO, R_WG, yaws))
+    values = factored_values(
+        critic, static_critic_inputs(grasps, encoder), goal_inputs(X_WO, R_WG, yaws)
+    )
     masked = values if reachable is None else np.where(reachable, values, -np.inf)
     if not np.any(np.isfinite(masked)):
         raise ValueError("no reachable (grasp, yaw) combination to choose from")
@@ -182,7 +198,9 @@ def score_grasps(
     return ScoreTable(values=values, yaws=np.asarray(yaws), best_grasp=int(i), best_yaw=int(j))
 
 
-def hand_poses(grasp: Grasp, X_WO: RigidTransform, yaw: float) -> tuple[RigidTransform, RigidTransform]:
+def hand_poses(
+    grasp: Grasp, X_WO: RigidTransform, yaw: float
+) -> tuple[RigidTransform, RigidTransform]:
     """(X_WH(0), X_WH(tau)): the grasp pose and the same pose turned by `yaw` about the world
     vertical axis through the hand base."""
     X_WH0 = X_WO @ grasp.X_OH

@@ -30,7 +30,13 @@ from drake_dex.observation import ShapeEncoder  # noqa: E402
 from drake_dex.planning.grasp import Grasp, load_grasps  # noqa: E402
 from drake_dex.scoring.critic_scoring import default_yaws, goal_in_hand, hand_poses, score_grasps  # noqa: E402
 
-STRATEGIES = ("all", "most_robust", "highest_scoring", "highest_scoring_move_base", "lowest_scoring")
+STRATEGIES = (
+    "all",
+    "most_robust",
+    "highest_scoring",
+    "highest_scoring_move_base",
+    "lowest_scoring",
+)
 
 
 @dataclass
@@ -40,11 +46,19 @@ class TrialSetup:
     candidates: list[int]  # indices into the grasp list
 
 
-def sample_trials(grasps: list[Grasp], object_name: str, num: int, rng: np.random.Generator,
-                  max_tilt: float = 0.35) -> list[TrialSetup]:
+def sample_trials(
+    grasps: list[Grasp],
+    object_name: str,
+    num: int,
+    rng: np.random.Generator,
+    max_tilt: float = 0.35,
+) -> list[TrialSetup]:
     """Object resting poses (with yaw) and uniform goals that leave at least one candidate."""
     mesh = get_object(object_name).mesh()
     poses, probabilities = trimesh.poses.compute_stable_poses(mesh, n_samples=200, threshold=0.01)
+    if len(poses) == 0:  # rests in any orientation (a sphere)
+        poses = [np.pad(R, ((0, 1), (0, 1))) for R in uniform_rotations(rng, 64)]
+        probabilities = np.ones(64)
     probabilities = np.asarray(probabilities) / np.sum(probabilities)
     X_OH = np.stack([g.X_OH.GetAsMatrix4() for g in grasps])
     trials = []
@@ -56,12 +70,21 @@ def sample_trials(grasps: list[Grasp], object_name: str, num: int, rng: np.rando
         candidates = np.flatnonzero(tilt < max_tilt).tolist()
         if candidates:
             R_WG = RotationMatrix(uniform_rotations(rng, 1)[0])
-            trials.append(TrialSetup(RigidTransform(RotationMatrix(R_WO), [0, 0, 0.1]), R_WG, candidates))
+            trials.append(
+                TrialSetup(RigidTransform(RotationMatrix(R_WO), [0, 0, 0.1]), R_WG, candidates)
+            )
     return trials
 
 
-def choose(strategy: str, agent: InHandAgent, encoder: ShapeEncoder, grasps: list[Grasp],
-           trial: TrialSetup, yaws: np.ndarray, rng: np.random.Generator) -> tuple[int, float, float]:
+def choose(
+    strategy: str,
+    agent: InHandAgent,
+    encoder: ShapeEncoder,
+    grasps: list[Grasp],
+    trial: TrialSetup,
+    yaws: np.ndarray,
+    rng: np.random.Generator,
+) -> tuple[int, float, float]:
     """(grasp index, final yaw, v_s(0) of the choice) for one trial."""
     candidates = [grasps[i] for i in trial.candidates]
     if strategy == "highest_scoring_move_base":
@@ -81,8 +104,13 @@ def choose(strategy: str, agent: InHandAgent, encoder: ShapeEncoder, grasps: lis
     return trial.candidates[k], 0.0, float(table.values[k, 0])
 
 
-def run_scripted(env: InHandEnv, agent: InHandAgent, scripted: list[tuple[int, np.ndarray]],
-                 seed: int, progress: bool = True) -> dict[str, np.ndarray]:
+def run_scripted(
+    env: InHandEnv,
+    agent: InHandAgent,
+    scripted: list[tuple[int, np.ndarray]],
+    seed: int,
+    progress: bool = True,
+) -> dict[str, np.ndarray]:
     """Runs scripted (grasp, R_HG) trials with the agent; per-trial outcomes."""
     env.set_coupling(0.0)
     env.set_trials(scripted)
@@ -122,22 +150,36 @@ def _stats(outcomes: dict[str, np.ndarray]) -> dict:
     }
 
 
-def strategies_experiment(agent_name: str, objects: list[str], trials: int, seed: int, out_dir: Path,
-                          num_copies: int = 8, progress: bool = True) -> dict:
+def strategies_experiment(
+    agent_name: str,
+    objects: list[str],
+    trials: int,
+    seed: int,
+    out_dir: Path,
+    num_copies: int = 8,
+    progress: bool = True,
+) -> dict:
     """Runs every strategy on the same trials per object; writes Markdown, CSV, PNG, JSON."""
     agent = InHandAgent.load(agent_name)
     rng = np.random.default_rng(seed)
     yaws = default_yaws(90)
     per_object: dict[str, dict] = {}
-    pooled: dict[str, dict[str, list]] = {s: {"success": [], "drop": [], "time_to_goal": []} for s in STRATEGIES}
+    pooled: dict[str, dict[str, list]] = {
+        s: {"success": [], "drop": [], "time_to_goal": []} for s in STRATEGIES
+    }
     for name in objects:
         if name != agent.object_name and agent.object_name != "shapes":
-            raise ValueError(f"agent {agent.name!r} is trained for {agent.object_name!r}, not {name!r}")
+            raise ValueError(
+                f"agent {agent.name!r} is trained for {agent.object_name!r}, not {name!r}"
+            )
         grasps = load_grasps(agent.config.env.grasp_path().parent / f"{name}.npz", stable_only=True)
         encoder = ShapeEncoder(get_object(name))
         setups = sample_trials(grasps, name, trials, rng)
         env_config = evaluation_env_config(agent, num_copies, seed)
-        env_config.object, env_config.grasps = name, str(agent.config.env.grasp_path().parent / f"{name}.npz")
+        env_config.object, env_config.grasps = (
+            name,
+            str(agent.config.env.grasp_path().parent / f"{name}.npz"),
+        )
         env = InHandEnv(env_config)
         env.set_estimator_state(agent.estimator.state_dict())
         per_object[name] = {}
@@ -156,25 +198,40 @@ def strategies_experiment(agent_name: str, objects: list[str], trials: int, seed
     base = aggregate["all"]["success_rate"]
     for s in STRATEGIES:
         aggregate[s]["improvement_vs_all_pts"] = 100.0 * (aggregate[s]["success_rate"] - base)
-    result = {"agent": agent.name, "objects": objects, "seed": seed, "trials": trials,
-              "strategies": aggregate, "per_object": per_object}
+    result = {
+        "agent": agent.name,
+        "objects": objects,
+        "seed": seed,
+        "trials": trials,
+        "strategies": aggregate,
+        "per_object": per_object,
+    }
     _write_strategy_outputs(result, Path(out_dir))
     return result
 
 
 def _write_strategy_outputs(result: dict, out_dir: Path) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
-    lines = ["| strategy | success vs All [pts] | success rate (95 % CI) | dropped [%] | time to goal [s] |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "| strategy | success vs All [pts] | success rate (95 % CI) | dropped [%] | time to goal [s] |",
+        "|---|---|---|---|---|",
+    ]
     for s, r in result["strategies"].items():
         lo, hi = r["ci95"]["success_rate"]
-        lines.append(f"| {s} | {r['improvement_vs_all_pts']:+.1f} | {r['success_rate']:.3f} ({lo:.3f}-{hi:.3f}) "
-                     f"| {100 * r['drop_rate']:.1f} | {r['time_to_goal_s']:.2f} |")
-    write_text(out_dir / "strategies.md", "\n".join(lines) + f"\n\n{result['trials']} trials per strategy and object.\n")
+        lines.append(
+            f"| {s} | {r['improvement_vs_all_pts']:+.1f} | {r['success_rate']:.3f} ({lo:.3f}-{hi:.3f}) "
+            f"| {100 * r['drop_rate']:.1f} | {r['time_to_goal_s']:.2f} |"
+        )
+    write_text(
+        out_dir / "strategies.md",
+        "\n".join(lines) + f"\n\n{result['trials']} trials per strategy and object.\n",
+    )
     rows = ["object,strategy,success_rate,drop_rate,time_to_goal_s,trials"]
     for name, strategies in result["per_object"].items():
         for s, r in strategies.items():
-            rows.append(f"{name},{s},{r['success_rate']:.4f},{r['drop_rate']:.4f},{r['time_to_goal_s']:.3f},{r['trials']}")
+            rows.append(
+                f"{name},{s},{r['success_rate']:.4f},{r['drop_rate']:.4f},{r['time_to_goal_s']:.3f},{r['trials']}"
+            )
     write_text(out_dir / "strategies.csv", "\n".join(rows) + "\n")
     write_json(out_dir / "strategies.json", result)
     fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(result["per_object"])), 4))
@@ -187,7 +244,9 @@ def _write_strategy_outputs(result: dict, out_dir: Path) -> None:
     ax.set_ylabel("success rate")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    atomic_write(out_dir / "strategies.png", lambda f: fig.savefig(f, format="png", dpi=100), binary=True)
+    atomic_write(
+        out_dir / "strategies.png", lambda f: fig.savefig(f, format="png", dpi=100), binary=True
+    )
     plt.close(fig)
 
 
@@ -203,13 +262,23 @@ def pearson_with_ci(x: np.ndarray, y: np.ndarray) -> tuple[float, tuple[float, f
     return r, (float(np.tanh(z - 1.96 * se)), float(np.tanh(z + 1.96 * se)))
 
 
-def correlation_experiment(agent_name: str, object_name: str, seed: int, out_dir: Path, pairs: int = 40,
-                           repeats: int = 10, num_copies: int = 8, progress: bool = True) -> dict:
+def correlation_experiment(
+    agent_name: str,
+    object_name: str,
+    seed: int,
+    out_dir: Path,
+    pairs: int = 40,
+    repeats: int = 10,
+    num_copies: int = 8,
+    progress: bool = True,
+) -> dict:
     """v_s(0) against success rate over (R_o(0), R_g) pairs, each repeated `repeats` times
     under domain randomisation (repeats share R_o(0) exactly, inside the paper's 0.3 rad bins)."""
     agent = InHandAgent.load(agent_name)
     rng = np.random.default_rng(seed)
-    grasps = load_grasps(agent.config.env.grasp_path().parent / f"{object_name}.npz", stable_only=True)
+    grasps = load_grasps(
+        agent.config.env.grasp_path().parent / f"{object_name}.npz", stable_only=True
+    )
     encoder = ShapeEncoder(get_object(object_name))
     env = InHandEnv(evaluation_env_config(agent, num_copies, seed))
     env.set_estimator_state(agent.estimator.state_dict())
@@ -217,28 +286,48 @@ def correlation_experiment(agent_name: str, object_name: str, seed: int, out_dir
     goals = uniform_rotations(rng, pairs)
     scores = []
     scripted = []
-    for g, R_WG in zip(chosen, goals):
+    for g, R_WG in zip(chosen, goals, strict=False):
         X_WO = RigidTransform(grasps[g].X_HO.rotation(), [0, 0, 0])  # hand frame = world frame
-        table = score_grasps(agent.critic, encoder, [grasps[g]], X_WO, RotationMatrix(R_WG), np.zeros(1))
+        table = score_grasps(
+            agent.critic, encoder, [grasps[g]], X_WO, RotationMatrix(R_WG), np.zeros(1)
+        )
         scores.append(table.best_value)
         scripted += [(int(g), R_WG)] * repeats
     outcomes = run_scripted(env, agent, scripted, seed, progress)
     success_rate = outcomes["success"].reshape(pairs, repeats).mean(axis=1)
     r, ci = pearson_with_ci(np.array(scores), success_rate)
-    result = {"agent": agent.name, "object": object_name, "seed": seed, "pearson_r": r, "pearson_ci95": ci,
-              "pairs": pairs, "repeats": repeats, "scores": scores, "success_rates": success_rate.tolist()}
+    result = {
+        "agent": agent.name,
+        "object": object_name,
+        "seed": seed,
+        "pearson_r": r,
+        "pearson_ci95": ci,
+        "pairs": pairs,
+        "repeats": repeats,
+        "scores": scores,
+        "success_rates": success_rate.tolist(),
+    }
     out_dir = Path(out_dir)
     write_json(out_dir / "correlation.json", result)
-    write_text(out_dir / "correlation.csv", "v_s0,success_rate\n" + "\n".join(
-        f"{s:.6f},{p:.4f}" for s, p in zip(scores, success_rate)) + "\n")
-    write_text(out_dir / "correlation.md", f"| pairs | repeats | Pearson r | 95 % CI |\n|---|---|---|---|\n"
-               f"| {pairs} | {repeats} | {r:.3f} | {ci[0]:.3f}-{ci[1]:.3f} |\n")
+    write_text(
+        out_dir / "correlation.csv",
+        "v_s0,success_rate\n"
+        + "\n".join(f"{s:.6f},{p:.4f}" for s, p in zip(scores, success_rate, strict=False))
+        + "\n",
+    )
+    write_text(
+        out_dir / "correlation.md",
+        f"| pairs | repeats | Pearson r | 95 % CI |\n|---|---|---|---|\n"
+        f"| {pairs} | {repeats} | {r:.3f} | {ci[0]:.3f}-{ci[1]:.3f} |\n",
+    )
     fig, ax = plt.subplots(figsize=(5, 4))
     ax.scatter(scores, success_rate, s=12)
     ax.set_xlabel("critic score v_s(0)")
     ax.set_ylabel("success rate")
     ax.set_title(f"{object_name}: Pearson r = {r:.2f}")
     fig.tight_layout()
-    atomic_write(out_dir / "correlation.png", lambda f: fig.savefig(f, format="png", dpi=100), binary=True)
+    atomic_write(
+        out_dir / "correlation.png", lambda f: fig.savefig(f, format="png", dpi=100), binary=True
+    )
     plt.close(fig)
     return result

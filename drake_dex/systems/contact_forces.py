@@ -135,7 +135,9 @@ class ContactForceLogger(LeafSystem):
         self.DeclarePeriodicPublishEvent(period, 0.0, self._record)
 
     def _record(self, context: Context) -> EventStatus:
-        self._plant.SetPositionsAndVelocities(self._plant_context, self.plant_state_input.Eval(context))
+        self._plant.SetPositionsAndVelocities(
+            self._plant_context, self.plant_state_input.Eval(context)
+        )
         self._plant_context.SetTime(context.get_time())
         results = self.contact_results_input.Eval(context)
         records = analyze_contacts(
@@ -161,8 +163,12 @@ def write_csv(records: list[LinkContact], path: Path) -> None:
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
         for r in records:
-            w.writerow({k: (" ".join(f"{x:.6g}" for x in v) if isinstance(v, tuple) else v)
-                        for k, v in asdict(r).items()})
+            w.writerow(
+                {
+                    k: (" ".join(f"{x:.6g}" for x in v) if isinstance(v, tuple) else v)
+                    for k, v in asdict(r).items()
+                }
+            )
 
     atomic_write(path, write)
 

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.common.schema import Transform
-from pydrake.common.yaml import yaml_load_typed
 from pydrake.common.value import AbstractValue
+from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import (
     Meshcat,
     MeshcatVisualizer,
@@ -27,7 +27,7 @@ from pydrake.geometry import (
     RoleAssign,
     SceneGraph,
 )
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
@@ -126,14 +126,18 @@ class HandStationConfig:
         if self.base not in ("welded", "floating", "arm"):
             raise ValueError(f"base {self.base!r} unknown; use welded, floating or arm")
         if not (np.isfinite(self.point_contact_stiffness) and self.point_contact_stiffness > 0):
-            raise ValueError(f"point_contact_stiffness={self.point_contact_stiffness} must be positive")
+            raise ValueError(
+                f"point_contact_stiffness={self.point_contact_stiffness} must be positive"
+            )
         if len(self.arm_q0) != 7:
             raise ValueError(f"arm_q0 has {len(self.arm_q0)} values; the arm has 7 joints")
         for obj in self.objects:
             obj.spec()
 
 
-def load_station_config(path: Path | None = None, overrides: str | None = None) -> HandStationConfig:
+def load_station_config(
+    path: Path | None = None, overrides: str | None = None
+) -> HandStationConfig:
     """Loads a HandStationConfig from a YAML file then YAML overrides; unknown keys are errors."""
     config = HandStationConfig()
     if path is not None:
@@ -196,7 +200,10 @@ def _set_contact_properties(
         for geometry_id in plant.GetCollisionGeometriesForBody(plant.get_body(body_index)):
             props = ProximityProperties(inspector.GetProximityProperties(geometry_id))
             friction = CoulombFriction(mu, mu)
-            for name, value in (("coulomb_friction", friction), ("point_contact_stiffness", stiffness)):
+            for name, value in (
+                ("coulomb_friction", friction),
+                ("point_contact_stiffness", stiffness),
+            ):
                 if props.HasProperty("material", name):
                     props.UpdateProperty("material", name, value)
                 else:
@@ -213,7 +220,9 @@ def add_hand_station_to_builder(
         MultibodyPlantConfig(
             time_step=config.time_step,
             contact_model=config.contact_model,
-            discrete_contact_approximation=_contact_approximation(config.discrete_contact_approximation),
+            discrete_contact_approximation=_contact_approximation(
+                config.discrete_contact_approximation
+            ),
             sap_near_rigid_threshold=config.sap_near_rigid_threshold,
         ),
         builder,
@@ -227,15 +236,29 @@ def add_hand_station_to_builder(
     X_WH = config.X_WH.GetDeterministicValue()
     if config.base == "arm":
         (arm,) = parser.AddModels(url=ARM_URL)
-        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("iiwa_link_0", arm),
-                         config.X_WArm.GetDeterministicValue())
-        plant.WeldFrames(plant.GetFrameByName("iiwa_flange", arm), plant.GetFrameByName("hand_base", hand))
-        configure_pd_actuators(plant, arm, config.arm_impedance.kp, config.arm_impedance.kd,
-                               config.arm_impedance.torque_limit)
+        plant.WeldFrames(
+            plant.world_frame(),
+            plant.GetFrameByName("iiwa_link_0", arm),
+            config.X_WArm.GetDeterministicValue(),
+        )
+        plant.WeldFrames(
+            plant.GetFrameByName("iiwa_flange", arm), plant.GetFrameByName("hand_base", hand)
+        )
+        configure_pd_actuators(
+            plant,
+            arm,
+            config.arm_impedance.kp,
+            config.arm_impedance.kd,
+            config.arm_impedance.torque_limit,
+        )
     elif config.base == "welded":
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("hand_base", hand), X_WH)
     configure_pd_actuators(
-        plant, hand, config.impedance.kp, config.impedance.kd, config.impedance.torque_limit,
+        plant,
+        hand,
+        config.impedance.kp,
+        config.impedance.kd,
+        config.impedance.torque_limit,
         config.impedance.reflected_inertia,
     )
     if config.table:
@@ -249,20 +272,28 @@ def add_hand_station_to_builder(
         object_bodies.append(plant.GetBodyByName("object", instance).index())
         specs.append(spec)
     # Contact properties are read by the plant at Finalize: assign them before.
-    _set_contact_properties(plant, scene_graph, hand, config.hand_friction, config.point_contact_stiffness)
-    for obj, instance in zip(config.objects, objects):
-        _set_contact_properties(plant, scene_graph, instance, obj.friction, config.point_contact_stiffness)
+    _set_contact_properties(
+        plant, scene_graph, hand, config.hand_friction, config.point_contact_stiffness
+    )
+    for obj, instance in zip(config.objects, objects, strict=False):
+        _set_contact_properties(
+            plant, scene_graph, instance, obj.friction, config.point_contact_stiffness
+        )
     plant.Finalize()
 
     joint_names = actuator_joint_names(plant, hand)
     if joint_names != actuated_joint_names():
-        raise RuntimeError(f"hand actuator order {joint_names} differs from {actuated_joint_names()}")
+        raise RuntimeError(
+            f"hand actuator order {joint_names} differs from {actuated_joint_names()}"
+        )
     hand_bodies = set(plant.GetBodyIndices(hand))
 
     impedance = builder.AddNamedSystem(
         f"{prefix}hand_impedance",
         ImpedanceController(
-            plant, hand, config.impedance.gravity_compensation,
+            plant,
+            hand,
+            config.impedance.gravity_compensation,
             coupled_joints={f"{f}_distal": f"{f}_middle" for f in FINGER_NAMES},
         ),
     )
@@ -282,7 +313,9 @@ def add_hand_station_to_builder(
     hand_q = builder.AddNamedSystem(f"{prefix}hand_q_selector", MatrixGain(S[:NUM_HAND_JOINTS]))
     builder.Connect(plant.get_state_output_port(), hand_q.get_input_port())
 
-    sensor = builder.AddNamedSystem(f"{prefix}hand_sensor", JointSensor(NUM_HAND_JOINTS, config.sensors))
+    sensor = builder.AddNamedSystem(
+        f"{prefix}hand_sensor", JointSensor(NUM_HAND_JOINTS, config.sensors)
+    )
     builder.Connect(hand_q.get_output_port(), sensor.q_input)
     builder.Connect(plant.get_net_actuation_output_port(hand), sensor.tau_input)
 
@@ -293,11 +326,21 @@ def add_hand_station_to_builder(
         )
         builder.Connect(plant.get_state_output_port(), arm_impedance.plant_state_input)
         builder.Connect(arm_impedance.desired_state_output, plant.get_desired_state_input_port(arm))
-        builder.Connect(arm_impedance.feedforward_torque_output, plant.get_actuation_input_port(arm))
+        builder.Connect(
+            arm_impedance.feedforward_torque_output, plant.get_actuation_input_port(arm)
+        )
     return StationHandles(
-        plant=plant, scene_graph=scene_graph, hand=hand, objects=objects, object_bodies=object_bodies,
-        object_specs=specs, hand_bodies=hand_bodies, hand_joint_names=joint_names,
-        impedance=impedance, sensor=sensor, arm=arm,
+        plant=plant,
+        scene_graph=scene_graph,
+        hand=hand,
+        objects=objects,
+        object_bodies=object_bodies,
+        object_specs=specs,
+        hand_bodies=hand_bodies,
+        hand_joint_names=joint_names,
+        impedance=impedance,
+        sensor=sensor,
+        arm=arm,
     )
 
 
@@ -308,7 +351,9 @@ def MakeHandStation(
     builder = DiagramBuilder()
     h = add_hand_station_to_builder(builder, config)
     plant = h.plant
-    hand_q_desired = builder.AddNamedSystem("hand_q_desired_passthrough", PassThrough(NUM_HAND_JOINTS))
+    hand_q_desired = builder.AddNamedSystem(
+        "hand_q_desired_passthrough", PassThrough(NUM_HAND_JOINTS)
+    )
     builder.Connect(hand_q_desired.get_output_port(), h.impedance.q_desired_input)
     builder.Connect(hand_q_desired.get_output_port(), h.sensor.q_desired_input)
     builder.ExportInput(hand_q_desired.get_input_port(), "hand_q_desired")
@@ -317,10 +362,14 @@ def MakeHandStation(
     builder.ExportOutput(h.sensor.q_desired_measured_output, "hand_q_desired_measured")
     builder.ExportOutput(h.sensor.tau_measured_output, "hand_tau_measured")
     builder.ExportOutput(h.sensor.history_output, "hand_history")
-    builder.ExportOutput(builder.GetSubsystemByName("hand_state_selector").get_output_port(), "hand_state")
+    builder.ExportOutput(
+        builder.GetSubsystemByName("hand_state_selector").get_output_port(), "hand_state"
+    )
     builder.ExportOutput(plant.get_net_actuation_output_port(h.hand), "hand_tau_applied")
     if h.objects:
-        selector = builder.AddNamedSystem("object_pose_selector", BodyPoseSelector(h.object_bodies[0], "object_pose"))
+        selector = builder.AddNamedSystem(
+            "object_pose_selector", BodyPoseSelector(h.object_bodies[0], "object_pose")
+        )
         builder.Connect(plant.get_body_poses_output_port(), selector.body_poses_input)
         builder.ExportOutput(selector.pose_output, "object_pose")
     builder.ExportOutput(plant.get_state_output_port(), "plant_state")

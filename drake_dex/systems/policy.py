@@ -13,7 +13,13 @@ from pydrake.systems.framework import BasicVector, Context, DiscreteValues, Leaf
 
 from drake_dex.geometry import from_6d
 from drake_dex.learning.agent import InHandAgent
-from drake_dex.observation import HISTORY_LENGTH, NUM_JOINTS, ShapeEncoder, policy_observation, pose_features
+from drake_dex.observation import (
+    HISTORY_LENGTH,
+    NUM_JOINTS,
+    ShapeEncoder,
+    policy_observation,
+    pose_features,
+)
 
 POLICY_PERIOD = 0.05  # [s], 20 Hz
 # The joint sensor samples at multiples of 1/60 s; the estimator updates just after (so it
@@ -46,16 +52,24 @@ class TactilePoseEstimator(LeafSystem):
         self._estimator = agent.estimator
         self._encoder = encoder
         self._latent_dim = agent.config.env.estimator.latent_dim
-        self.hand_history_input = self.DeclareVectorInputPort("hand_history", HISTORY_LENGTH * 2 * NUM_JOINTS)
+        self.hand_history_input = self.DeclareVectorInputPort(
+            "hand_history", HISTORY_LENGTH * 2 * NUM_JOINTS
+        )
         self._state = self.DeclareDiscreteState(self._latent_dim + 9 + 2)
         self.DeclarePeriodicDiscreteUpdateEvent(period, period + ESTIMATOR_OFFSET, self._update)
         ticket = {self.discrete_state_ticket(self._state)}
         self.X_HO_estimate_output = self.DeclareAbstractOutputPort(
-            "X_HO_estimate", lambda: AbstractValue.Make(RigidTransform()),
+            "X_HO_estimate",
+            lambda: AbstractValue.Make(RigidTransform()),
             lambda c, o: o.set_value(RigidTransform(_pose_matrix(self._split(c)[1]))),
-            prerequisites_of_calc=ticket)
+            prerequisites_of_calc=ticket,
+        )
         self.sigma_output = self.DeclareVectorOutputPort(
-            "sigma", 2, lambda c, o: o.SetFromVector(self._split(c)[2]), prerequisites_of_calc=ticket)
+            "sigma",
+            2,
+            lambda c, o: o.SetFromVector(self._split(c)[2]),
+            prerequisites_of_calc=ticket,
+        )
 
     def _split(self, context: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         x = context.get_discrete_state(self._state).get_value()
@@ -64,14 +78,18 @@ class TactilePoseEstimator(LeafSystem):
     def initialize(self, context: Context, X_HO: RigidTransform) -> None:
         """Starts the recurrence from a known pose (zero latent and uncertainty)."""
         pose = pose_features(X_HO.GetAsMatrix4()[None])[0]
-        context.SetDiscreteState(self._state, np.concatenate([np.zeros(self._latent_dim), pose, np.zeros(2)]))
+        context.SetDiscreteState(
+            self._state, np.concatenate([np.zeros(self._latent_dim), pose, np.zeros(2)])
+        )
 
     def _update(self, context: Context, state: DiscreteValues) -> None:
         latent, pose, _ = self._split(context)
         z = self.hand_history_input.Eval(context)[None].astype(np.float32)
         shape = self._encoder.encode(_pose_matrix(pose)[None]).astype(np.float32)
         new_latent, new_pose, sigma = self._estimator.step_numpy(latent[None], z, shape, pose[None])
-        state.set_value(self._state, np.concatenate([new_latent[0], new_pose[0], sigma[0]]).astype(float))
+        state.set_value(
+            self._state, np.concatenate([new_latent[0], new_pose[0], sigma[0]]).astype(float)
+        )
 
 
 class PolicySystem(LeafSystem):
@@ -88,23 +106,36 @@ class PolicySystem(LeafSystem):
             policy when it falls below the success threshold.
     """
 
-    def __init__(self, agent: InHandAgent, encoder: ShapeEncoder, period: float = POLICY_PERIOD,
-                 q_lower: np.ndarray | None = None, q_upper: np.ndarray | None = None):
+    def __init__(
+        self,
+        agent: InHandAgent,
+        encoder: ShapeEncoder,
+        period: float = POLICY_PERIOD,
+        q_lower: np.ndarray | None = None,
+        q_upper: np.ndarray | None = None,
+    ):
         super().__init__()
         self._agent = agent
         self._encoder = encoder
         self._action_scale = agent.config.env.action_scale
         self._q_lower = np.full(NUM_JOINTS, -np.inf) if q_lower is None else q_lower
         self._q_upper = np.full(NUM_JOINTS, np.inf) if q_upper is None else q_upper
-        self.hand_history_input = self.DeclareVectorInputPort("hand_history", HISTORY_LENGTH * 2 * NUM_JOINTS)
-        self.X_HO_estimate_input = self.DeclareAbstractInputPort("X_HO_estimate", AbstractValue.Make(RigidTransform()))
+        self.hand_history_input = self.DeclareVectorInputPort(
+            "hand_history", HISTORY_LENGTH * 2 * NUM_JOINTS
+        )
+        self.X_HO_estimate_input = self.DeclareAbstractInputPort(
+            "X_HO_estimate", AbstractValue.Make(RigidTransform())
+        )
         self.sigma_input = self.DeclareVectorInputPort("sigma", 2)
-        self.R_HG_input = self.DeclareAbstractInputPort("R_HG", AbstractValue.Make(RotationMatrix()))
+        self.R_HG_input = self.DeclareAbstractInputPort(
+            "R_HG", AbstractValue.Make(RotationMatrix())
+        )
         self._q_desired = self.DeclareDiscreteState(NUM_JOINTS)
         self.DeclarePeriodicDiscreteUpdateEvent(period, period + POLICY_OFFSET, self._update)
         self.q_desired_output = self.DeclareStateOutputPort("q_desired", self._q_desired)
         self.goal_distance_output = self.DeclareVectorOutputPort(
-            "goal_distance_estimate", 1, self._calc_goal_distance)
+            "goal_distance_estimate", 1, self._calc_goal_distance
+        )
 
     def initialize(self, context: Context, q_desired: np.ndarray) -> None:
         """Holds the grasp's targets until the first policy step."""
@@ -115,7 +146,9 @@ class PolicySystem(LeafSystem):
         X_HO = self.X_HO_estimate_input.Eval(context).GetAsMatrix4()[None]
         z = self.hand_history_input.Eval(context).reshape(1, HISTORY_LENGTH, 2 * NUM_JOINTS)
         R_HG = self.R_HG_input.Eval(context).matrix()[None]
-        return policy_observation(z, X_HO, R_HG, self.sigma_input.Eval(context)[None], self._encoder.encode(X_HO))
+        return policy_observation(
+            z, X_HO, R_HG, self.sigma_input.Eval(context)[None], self._encoder.encode(X_HO)
+        )
 
     def _update(self, context: Context, state: DiscreteValues) -> None:
         action = np.clip(self._agent.act(self.observation(context))[0], -1.0, 1.0)

@@ -3,7 +3,7 @@
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 
 @dataclass
@@ -43,8 +43,9 @@ class JointSensor(LeafSystem):
             (history_length x 2n, flattened row-major).
     """
 
-    def __init__(self, num_joints: int, config: SensorConfig = SensorConfig()):
+    def __init__(self, num_joints: int, config: SensorConfig | None = None):
         super().__init__()
+        config = config or SensorConfig()
         self._n = num_joints
         self._config = config
         self._period = 1.0 / config.rate_hz
@@ -56,19 +57,27 @@ class JointSensor(LeafSystem):
         self._state = self.DeclareDiscreteState(h * 2 * n + n)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._sample)
         self.q_measured_output = self.DeclareVectorOutputPort(
-            "q_measured", n, lambda c, o: o.SetFromVector(self._history(c)[-1, :n]),
+            "q_measured",
+            n,
+            lambda c, o: o.SetFromVector(self._history(c)[-1, :n]),
             prerequisites_of_calc={self.discrete_state_ticket(self._state)},
         )
         self.q_desired_measured_output = self.DeclareVectorOutputPort(
-            "q_desired_measured", n, lambda c, o: o.SetFromVector(self._history(c)[-1, n:]),
+            "q_desired_measured",
+            n,
+            lambda c, o: o.SetFromVector(self._history(c)[-1, n:]),
             prerequisites_of_calc={self.discrete_state_ticket(self._state)},
         )
         self.tau_measured_output = self.DeclareVectorOutputPort(
-            "tau_measured", n, lambda c, o: o.SetFromVector(self._raw(c)[-n:]),
+            "tau_measured",
+            n,
+            lambda c, o: o.SetFromVector(self._raw(c)[-n:]),
             prerequisites_of_calc={self.discrete_state_ticket(self._state)},
         )
         self.history_output = self.DeclareVectorOutputPort(
-            "history", h * 2 * n, lambda c, o: o.SetFromVector(self._raw(c)[: h * 2 * n]),
+            "history",
+            h * 2 * n,
+            lambda c, o: o.SetFromVector(self._raw(c)[: h * 2 * n]),
             prerequisites_of_calc={self.discrete_state_ticket(self._state)},
         )
 

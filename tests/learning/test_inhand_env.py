@@ -54,7 +54,9 @@ def test_drop_is_detected_and_ends_the_episode(env):
     X = env._plant.EvalBodyPoseInWorld(env._plant_context, body)
     from pydrake.math import RigidTransform
 
-    env._plant.SetFreeBodyPose(env._plant_context, body, RigidTransform(X.rotation(), X.translation() + [0, 0, -0.2]))
+    env._plant.SetFreeBodyPose(
+        env._plant_context, body, RigidTransform(X.rotation(), X.translation() + [0, 0, -0.2])
+    )
     batch = env.step(np.zeros((2, 12)))
     assert batch.terminated[0] and batch.info["drop"][0] == 1.0
     assert batch.info["reward/drop"][0] < 0

@@ -73,7 +73,7 @@ def test_grasps_round_trip_through_npz(tmp_path, cuboid_grasps):
     path = save_grasps(tmp_path / "g.npz", grasps, metadata={"seed": 0})
     loaded = load_grasps(path)
     assert len(loaded) == len(grasps)
-    for a, b in zip(grasps, loaded):
+    for a, b in zip(grasps, loaded, strict=False):
         np.testing.assert_allclose(a.X_OH.GetAsMatrix4(), b.X_OH.GetAsMatrix4())
         np.testing.assert_allclose(a.q, b.q)
         assert a.quality == b.quality

@@ -5,6 +5,7 @@ import pytest
 import torch
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
+from drake_dex.assets import models_dir
 from drake_dex.learning.networks import TwoHeadCritic
 from drake_dex.objects import get_object
 from drake_dex.observation import CRITIC_OBS_DIM, ShapeEncoder
@@ -20,7 +21,6 @@ from drake_dex.scoring.critic_scoring import (
     static_critic_inputs,
 )
 from drake_dex.systems.critic_scorer import CriticScorer
-from drake_dex.assets import models_dir
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +39,9 @@ def setup():
 def test_factored_scores_equal_naive_forward_passes(setup):
     critic, encoder, grasps, X_WO, R_WG = setup
     yaws = default_yaws(9)
-    factored = factored_values(critic, static_critic_inputs(grasps, encoder), goal_inputs(X_WO, R_WG, yaws))
+    factored = factored_values(
+        critic, static_critic_inputs(grasps, encoder), goal_inputs(X_WO, R_WG, yaws)
+    )
     naive = naive_values(critic, grasps, X_WO, R_WG, yaws, encoder)
     np.testing.assert_allclose(factored, naive, atol=1e-5)
     assert np.std(naive) > 1e-4  # the grasps and yaws do score differently
@@ -61,7 +63,9 @@ def test_goal_in_hand_after_a_base_yaw(setup):
     np.testing.assert_allclose(X_WH1.translation(), X_WH0.translation())
     # The base turns by 0.5 rad about world z.
     R_delta = X_WH1.rotation() @ X_WH0.rotation().inverse()
-    np.testing.assert_allclose(R_delta.matrix(), RotationMatrix.MakeZRotation(0.5).matrix(), atol=1e-12)
+    np.testing.assert_allclose(
+        R_delta.matrix(), RotationMatrix.MakeZRotation(0.5).matrix(), atol=1e-12
+    )
     R_HG = goal_in_hand(X_WH1, R_WG)
     np.testing.assert_allclose((X_WH1.rotation() @ R_HG).matrix(), R_WG.matrix(), atol=1e-12)
     # And the goal relative to the object the scorer uses is the same rotation.

@@ -13,25 +13,82 @@ from drake_dex.scoring.experiments import pearson_with_ci
 
 def test_strategies_and_correlation_commands_write_their_outputs(tiny_agent, tmp_path):
     out = tmp_path / "exp"
-    assert main(["experiment", "strategies", "--agent", str(tiny_agent), "--objects", "cuboid",
-                 "--trials", "2", "--out", str(out), "--json", str(tmp_path / "s.json")]) == 0
+    assert (
+        main(
+            [
+                "experiment",
+                "strategies",
+                "--agent",
+                str(tiny_agent),
+                "--objects",
+                "cuboid",
+                "--trials",
+                "2",
+                "--out",
+                str(out),
+                "--json",
+                str(tmp_path / "s.json"),
+            ]
+        )
+        == 0
+    )
     result = json.loads((tmp_path / "s.json").read_text())
-    assert set(result["strategies"]) == {"all", "most_robust", "highest_scoring",
-                                         "highest_scoring_move_base", "lowest_scoring"}
+    assert set(result["strategies"]) == {
+        "all",
+        "most_robust",
+        "highest_scoring",
+        "highest_scoring_move_base",
+        "lowest_scoring",
+    }
     assert result["strategies"]["all"]["trials"] == 2
     for name in ("strategies.md", "strategies.csv", "strategies.png"):
         assert (out / name).stat().st_size > 0
-    assert main(["experiment", "correlation", "--agent", str(tiny_agent), "--pairs", "4", "--repeats", "1",
-                 "--out", str(out), "--json", str(tmp_path / "c.json")]) == 0
+    assert (
+        main(
+            [
+                "experiment",
+                "correlation",
+                "--agent",
+                str(tiny_agent),
+                "--pairs",
+                "4",
+                "--repeats",
+                "1",
+                "--out",
+                str(out),
+                "--json",
+                str(tmp_path / "c.json"),
+            ]
+        )
+        == 0
+    )
     assert json.loads((tmp_path / "c.json").read_text())["pairs"] == 4
 
 
 def test_inhand_eval_command(tiny_agent, tmp_path):
-    assert main(["inhand", "eval", "--agent", str(tiny_agent), "--trials", "2",
-                 "--json", str(tmp_path / "e.json")]) == 0
+    assert (
+        main(
+            [
+                "inhand",
+                "eval",
+                "--agent",
+                str(tiny_agent),
+                "--trials",
+                "2",
+                "--json",
+                str(tmp_path / "e.json"),
+            ]
+        )
+        == 0
+    )
     result = json.loads((tmp_path / "e.json").read_text())
-    assert {"success_rate", "drop_rate", "time_to_goal_s", "hold_still_success_rate",
-            "estimator_rot_err_median_rad"} <= set(result)
+    assert {
+        "success_rate",
+        "drop_rate",
+        "time_to_goal_s",
+        "hold_still_success_rate",
+        "estimator_rot_err_median_rad",
+    } <= set(result)
 
 
 def test_unknown_agent_lists_the_known_ones():

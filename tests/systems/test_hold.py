@@ -24,7 +24,9 @@ def test_static_hold_forces_balance_weight_inside_friction_cones(hold):
     balance = force_balance(hold, settle_s=1.0)
     # A static object needs the contact forces to cancel m g exactly (no other force).
     assert balance["vertical_balance_rel_err"] < 0.05
-    np.testing.assert_allclose(balance["net_contact_force_N"][:2], 0.0, atol=0.05 * balance["weight_N"])
+    np.testing.assert_allclose(
+        balance["net_contact_force_N"][:2], 0.0, atol=0.05 * balance["weight_N"]
+    )
     # Coulomb friction: no contact force leaves its cone.
     assert balance["max_cone_use"] <= 1.0 + 1e-6
     assert len({c.link for c in hold.contacts}) >= 4

@@ -5,12 +5,12 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
+from drake_dex.assets import models_dir
 from drake_dex.learning.agent import InHandAgent
 from drake_dex.objects import get_object
 from drake_dex.observation import ShapeEncoder
 from drake_dex.planning.closing import set_hand_positions, set_object_pose
 from drake_dex.planning.grasp import load_grasps
-from drake_dex.assets import models_dir
 from drake_dex.systems.hand_station import HandStationConfig, MakeHandStation
 from drake_dex.systems.policy import PolicySystem, TactilePoseEstimator
 

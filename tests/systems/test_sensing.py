@@ -12,14 +12,24 @@ from drake_dex.systems.sensing import JointSensor, SensorConfig
 def _sensor_on_ramp(config: SensorConfig):
     """A sensor whose true joint angle is q(t) = t (every joint), targets q_d = 2 t."""
 
-
     builder = DiagramBuilder()
     sensor = builder.AddSystem(JointSensor(2, config))
     # A clock: xdot = 1, x(0) = 0, output y = [x, x] and [2x, 2x].
-    clock = builder.AddSystem(AffineSystem(A=[[0.0]], B=np.zeros((1, 0)), f0=[1.0],
-                                           C=[[1.0], [1.0]], D=np.zeros((2, 0)), y0=[0, 0]))
-    double = builder.AddSystem(AffineSystem(A=np.zeros((0, 0)), B=np.zeros((0, 2)), f0=np.zeros(0),
-                                            C=np.zeros((2, 0)), D=2 * np.eye(2), y0=[0, 0]))
+    clock = builder.AddSystem(
+        AffineSystem(
+            A=[[0.0]], B=np.zeros((1, 0)), f0=[1.0], C=[[1.0], [1.0]], D=np.zeros((2, 0)), y0=[0, 0]
+        )
+    )
+    double = builder.AddSystem(
+        AffineSystem(
+            A=np.zeros((0, 0)),
+            B=np.zeros((0, 2)),
+            f0=np.zeros(0),
+            C=np.zeros((2, 0)),
+            D=2 * np.eye(2),
+            y0=[0, 0],
+        )
+    )
     builder.Connect(clock.get_output_port(), sensor.q_input)
     builder.Connect(clock.get_output_port(), double.get_input_port())
     builder.Connect(double.get_output_port(), sensor.q_desired_input)
@@ -45,7 +55,9 @@ def test_history_stacks_six_samples_oldest_first():
     diagram, sensor = _sensor_on_ramp(SensorConfig())
     simulator = Simulator(diagram)
     simulator.AdvanceTo(0.51)
-    z = sensor.history_output.Eval(sensor.GetMyContextFromRoot(simulator.get_context())).reshape(6, 4)
+    z = sensor.history_output.Eval(sensor.GetMyContextFromRoot(simulator.get_context())).reshape(
+        6, 4
+    )
     last = np.floor(0.51 * 60) / 60
     sample_times = last - (5 - np.arange(6)) / 60  # 0.1 s window at 60 Hz
     np.testing.assert_allclose(z[:, 0], sample_times, atol=1e-9)  # q

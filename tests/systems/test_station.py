@@ -17,8 +17,14 @@ def test_ports_are_named_for_users():
     inputs = {station.get_input_port(i).get_name() for i in range(station.num_input_ports())}
     outputs = {station.get_output_port(i).get_name() for i in range(station.num_output_ports())}
     assert inputs == {"hand_q_desired", "applied_spatial_force"}
-    assert {"hand_q_measured", "hand_tau_measured", "object_pose", "contact_results",
-            "hand_history", "hand_state"} <= outputs
+    assert {
+        "hand_q_measured",
+        "hand_tau_measured",
+        "object_pose",
+        "contact_results",
+        "hand_history",
+        "hand_state",
+    } <= outputs
     assert station.GetOutputPort("hand_history").size() == 6 * 24
 
 
@@ -33,7 +39,9 @@ def test_arm_station_holds_its_configuration():
     station.GetInputPort("hand_q_desired").FixValue(context, np.zeros(12))
     simulator.AdvanceTo(0.5)
     # Gravity compensation plus stiff PD: the arm stays where it is told.
-    np.testing.assert_allclose(station.GetOutputPort("arm_q_measured").Eval(context), q_arm, atol=5e-3)
+    np.testing.assert_allclose(
+        station.GetOutputPort("arm_q_measured").Eval(context), q_arm, atol=5e-3
+    )
 
 
 def test_yaml_config_round_trip(tmp_path):
