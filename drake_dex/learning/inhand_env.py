@@ -387,9 +387,11 @@ class InHandEnv:
     def reset(self, seed: int) -> StepBatch:
         self._rng = np.random.default_rng([self.config.seed, seed])
         self._reset_seed = int(seed)
+        self._root.SetTime(0.0)  # the same seed replays exactly: same time grid
         self._allocate()
         self._reset_copies(np.arange(self.num_envs))
         self._apply_targets()
+        self._simulator.Initialize()
         q, X_HO, V_HO = self._read()
         policy, critic = self._observe(X_HO, V_HO)
         zeros = np.zeros(self.num_envs)
@@ -424,6 +426,7 @@ class InHandEnv:
         } | {
             "success_evaluated": np.zeros(n, bool),
             "final_critic_obs": np.zeros((n, CRITIC_OBS_DIM), np.float32),
+            "final_policy_obs": np.zeros((n, POLICY_OBS_DIM), np.float32),
             "estimator/z": np.zeros((n, 6 * 24), np.float32),
             "estimator/shape": np.zeros((n, 192), np.float32),
             "estimator/pose_before": np.zeros((n, 9), np.float32),
@@ -506,6 +509,7 @@ class InHandEnv:
             self._new_goal(continuing, X_HO[continuing, :3, :3])
         policy, critic = self._observe(X_HO, V_HO)
         info["final_critic_obs"] = critic.copy()
+        info["final_policy_obs"] = policy.copy()
         done = np.flatnonzero(terminated | truncated)
         if len(done):
             self._reset_copies(done)

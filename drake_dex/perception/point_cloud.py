@@ -12,7 +12,7 @@ import numpy as np
 import open3d as o3d
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
-from pydrake.perception import BaseField, PointCloud
+from pydrake.perception import BaseField, Fields, PointCloud
 from pydrake.systems.framework import Context, LeafSystem
 
 
@@ -92,8 +92,8 @@ def normals_toward(
 
 def to_drake_cloud(points: np.ndarray, normals: np.ndarray | None = None) -> PointCloud:
     """A Drake PointCloud with xyzs (and normals, when given) from N x 3 arrays."""
-    fields = BaseField.kXYZs | (BaseField.kNormals if normals is not None else 0)
-    cloud = PointCloud(len(points), fields)
+    fields = BaseField.kXYZs | BaseField.kNormals if normals is not None else BaseField.kXYZs
+    cloud = PointCloud(len(points), Fields(fields))
     cloud.mutable_xyzs()[:] = np.asarray(points, dtype=np.float32).T
     if normals is not None:
         cloud.mutable_normals()[:] = np.asarray(normals, dtype=np.float32).T
@@ -121,7 +121,7 @@ class ObjectCloudCropper(LeafSystem):
         )
         self.object_cloud_W_output = self.DeclareAbstractOutputPort(
             "object_cloud_W",
-            lambda: AbstractValue.Make(PointCloud(0, BaseField.kXYZs | BaseField.kNormals)),
+            lambda: AbstractValue.Make(PointCloud(0, Fields(BaseField.kXYZs | BaseField.kNormals))),
             self._calc_object_cloud,
         )
 

@@ -74,3 +74,17 @@ def test_bad_actions_are_named(env):
     env.reset(0)
     with pytest.raises(ValueError, match="actions must be finite"):
         env.step(np.full((2, 12), np.nan))
+
+
+def test_gymnasium_env_checker_passes():
+    from gymnasium.utils.env_checker import check_env
+
+    from drake_dex.learning.gym_env import InHandGymEnv
+
+    env = InHandGymEnv(InHandEnvConfig(seed=0))
+    check_env(env, skip_render_check=True)
+    obs, _ = env.reset(seed=7)
+    again, _ = env.reset(seed=7)
+    np.testing.assert_array_equal(obs, again)  # deterministic under a seed
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert np.all(np.isfinite(obs)) and np.isfinite(reward)
