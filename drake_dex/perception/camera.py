@@ -107,9 +107,10 @@ class CameraConfig:
 def grazing_angles(depth: np.ndarray, info: CameraInfo) -> np.ndarray:
     """Angle [rad] between each pixel's viewing ray and the surface normal (NaN if unknown).
 
-    The normal is the cross product of the central differences of the back-projected points
-    along the image rows and columns; across a depth discontinuity it comes out grazing, so
-    the dropout also removes the "flying pixels" of silhouette edges.
+    The normal is the cross product of the differences of the back-projected points along
+    the image rows and columns (central inside, one-sided on the border); across a depth
+    discontinuity it comes out grazing, so the dropout also removes the "flying pixels" of
+    silhouette edges, and next to a pixel without return it is unknown.
     """
     h, w = depth.shape
     u, v = np.meshgrid(np.arange(w), np.arange(h))
@@ -121,12 +122,8 @@ def grazing_angles(depth: np.ndarray, info: CameraInfo) -> np.ndarray:
         ],
         axis=-1,
     )
-    d_u = np.full_like(p_C, np.nan)
-    d_v = np.full_like(p_C, np.nan)
-    d_u[:, 1:-1] = p_C[:, 2:] - p_C[:, :-2]
-    d_v[1:-1, :] = p_C[2:, :] - p_C[:-2, :]
-    normal = np.cross(d_u, d_v)
     with np.errstate(invalid="ignore", divide="ignore"):
+        normal = np.cross(np.gradient(p_C, axis=1), np.gradient(p_C, axis=0))
         cos = np.abs(np.sum(normal * p_C, axis=-1))
         cos /= np.linalg.norm(normal, axis=-1) * np.linalg.norm(p_C, axis=-1)
         return np.arccos(np.clip(cos, 0.0, 1.0))
@@ -145,8 +142,9 @@ class DepthNoise(LeafSystem):
         noisy_depth_image: the measured depth (ImageDepth32F) [m].
     """
 
-    def __init__(self, camera_info: CameraInfo, config: DepthNoiseConfig = DepthNoiseConfig()):
+    def __init__(self, camera_info: CameraInfo, config: DepthNoiseConfig | None = None):
         super().__init__()
+        config = config or DepthNoiseConfig()
         self._info = camera_info
         self._config = config
         model = AbstractValue.Make(ImageDepth32F(camera_info.width(), camera_info.height()))
@@ -195,7 +193,7 @@ class PerceptionScene(NamedTuple):
 
 
 def MakePerceptionScene(
-    object_name: str, X_WO: RigidTransform, camera_config: CameraConfig = CameraConfig()
+    object_name: str, X_WO: RigidTransform, camera_config: CameraConfig | None = None
 ) -> PerceptionScene:
     """Builds table + free object + SceneGraph + depth camera + noise + point cloud.
 
@@ -210,6 +208,7 @@ def MakePerceptionScene(
     Returns:
         The scene (diagram with ports `depth_image`, `cloud_W`, `X_WC`, and handles).
     """
+    camera_config = camera_config or CameraConfig()
     spec = get_object(object_name)
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)

@@ -46,7 +46,7 @@ class CropConfig:
                 raise ValueError(f"crop {name}={getattr(self, name)} must be positive")
 
 
-def crop_object_points(cloud_W: np.ndarray, config: CropConfig = CropConfig()) -> np.ndarray:
+def crop_object_points(cloud_W: np.ndarray, config: CropConfig | None = None) -> np.ndarray:
     """The object's points of a camera cloud: no table, no background, no stray returns.
 
     Args:
@@ -57,6 +57,7 @@ def crop_object_points(cloud_W: np.ndarray, config: CropConfig = CropConfig()) -
         The points (M x 3, M may be 0) of the largest cluster above the table, and of the
         clusters at least `min_cluster_fraction` of its size.
     """
+    config = config or CropConfig()
     points = np.asarray(cloud_W, dtype=float).reshape(-1, 3)
     lower = np.maximum(
         config.workspace_min_W, [-np.inf, -np.inf, config.table_height + config.table_margin]
@@ -77,9 +78,10 @@ def crop_object_points(cloud_W: np.ndarray, config: CropConfig = CropConfig()) -
 
 
 def normals_toward(
-    points: np.ndarray, viewpoint: np.ndarray, config: CropConfig = CropConfig()
+    points: np.ndarray, viewpoint: np.ndarray, config: CropConfig | None = None
 ) -> np.ndarray:
     """Unit surface normals (N x 3) of a cloud, each turned to face `viewpoint`."""
+    config = config or CropConfig()
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     cloud.estimate_normals(
         o3d.geometry.KDTreeSearchParamHybrid(config.normal_radius, config.normal_max_neighbors)
@@ -110,9 +112,9 @@ class ObjectCloudCropper(LeafSystem):
         object_cloud_W: the object's PointCloud (xyzs and normals) in the world frame.
     """
 
-    def __init__(self, config: CropConfig = CropConfig()):
+    def __init__(self, config: CropConfig | None = None):
         super().__init__()
-        self._config = config
+        self._config = config or CropConfig()
         self.cloud_W_input = self.DeclareAbstractInputPort(
             "cloud_W", AbstractValue.Make(PointCloud())
         )

@@ -49,7 +49,7 @@ class PoseEstimator(LeafSystem):
     def __init__(
         self,
         spec: ObjectSpec,
-        config: RegistrationConfig = RegistrationConfig(),
+        config: RegistrationConfig | None = None,
         *,
         table_height: float | None = 0.0,
     ):
@@ -61,6 +61,7 @@ class PoseEstimator(LeafSystem):
                 known plane; disables the penetration check).
         """
         super().__init__()
+        config = config or RegistrationConfig()
         self._model = ModelCloud(spec.mesh(), config)
         self._config = config
         self._table_height = table_height
@@ -73,9 +74,7 @@ class PoseEstimator(LeafSystem):
         empty = RegistrationResult(RigidTransform(), 0.0, np.inf, 0.0, 0.0, False, "", 0.0)
         self._estimate = self.DeclareCacheEntry(
             "registration result",
-            ValueProducer(
-                allocate=AbstractValue.Make(empty).Clone, calc=self._calc_estimate
-            ),
+            ValueProducer(allocate=AbstractValue.Make(empty).Clone, calc=self._calc_estimate),
             {self.all_input_ports_ticket()},
         )
         prerequisites = {self._estimate.ticket()}
@@ -115,7 +114,11 @@ class PoseEstimator(LeafSystem):
             )
         points = cloud.xyzs().T.astype(float)
         normals = cloud.normals().T.astype(float) if cloud.has_normals() else np.zeros((0, 3))
-        p_WC = self.X_WC_input.Eval(context).translation() if self.X_WC_input.HasValue(context) else None
+        p_WC = (
+            self.X_WC_input.Eval(context).translation()
+            if self.X_WC_input.HasValue(context)
+            else None
+        )
         result = register(
             self._model,
             points,

@@ -11,10 +11,13 @@ model (source = observation, target = model) and every pose is judged by three n
   camera saw nothing);
 - penetration: how deep the model would sink into the table.
 
-Open3D's RANSAC stops at the first hypothesis whose inlier fraction looks good, and on a
-partial view of a box many wrong ones do. So each RANSAC run is polished by a short ICP, the
-best is kept, and its discrete near-symmetries (the octahedral rotations, which confuse
-partial views of compounds of axis-aligned primitives) are tried as well before the final ICP.
+Open3D's RANSAC stops soon after its first hypothesis with a good inlier fraction, and on a
+partial view many wrong poses have one. So RANSAC only seeds a local search: every hypothesis
+is polished (the model shifted so that the centroid of what the camera would see matches the
+observed centroid, lifted out of the table, then a short ICP; twice), and the best one is
+turned by every candidate rotation (the octahedral group, which partial views of compounds
+of axis-aligned primitives confuse, and steps of `turn_step_deg` about the main axes, modulo
+the object's own symmetry), each polished again; the best of all gets the final ICP.
 """
 
 import functools
@@ -47,11 +50,16 @@ class RegistrationConfig:
     feature_radius: float = 0.02  # [m] neighbourhood of the FPFH features
     max_neighbors: int = 50  # cap of the neighbourhoods above
     model_samples: int = 20000  # surface samples of the model before down-sampling
+    # Mutual feature matches; on a partial view they are often too few and Open3D then falls
+    # back to all matches (its warning about that is silenced).
+    ransac_mutual_filter: bool = True
     ransac_distance: float = 0.006  # [m] inlier distance of a RANSAC hypothesis
     ransac_edge_ratio: float = 0.9  # edge length checker: similar triangle edges
-    ransac_max_iterations: int = 20000
+    # Open3D's RANSAC stops soon after its first hypothesis with a good inlier fraction, and
+    # on a partial view wrong ones have that too: the turns below do the rest of the search.
+    ransac_max_iterations: int = 5000
     ransac_confidence: float = 0.999
-    ransac_restarts: int = 3  # independent RANSAC runs (seeds seed, seed + 1, ...)
+    ransac_restarts: int = 2  # independent RANSAC runs (seeds seed, seed + 1, ...)
     turn_step_deg: float = 30.0  # finer turns about the main axes (360: octahedral turns only)
     search_voxel_size: float = 0.007  # [m] resolution of the ICP and scoring of hypotheses
     search_icp_distance: float = 0.01  # [m] ICP correspondence distance, per hypothesis
@@ -112,11 +120,12 @@ class ModelCloud:
     """An object's model in its frame O: surface samples, FPFH features, mesh for ray casts.
 
     Built once per object and configuration: the features at `voxel_size` for RANSAC, a
-    denser cloud at `icp_voxel_size` for the final ICP and checks, and the turns worth trying
-    from each hypothesis (the octahedral group modulo the object's own symmetry).
+    sparse cloud for the search, a dense one for the final ICP and checks, and the turns the
+    search tries (see the module docstring).
     """
 
-    def __init__(self, mesh: trimesh.Trimesh, config: RegistrationConfig = RegistrationConfig()):
+    def __init__(self, mesh: trimesh.Trimesh, config: RegistrationConfig | None = None):
+        config = config or RegistrationConfig()
         rng = np.random.default_rng(config.seed)
         points, faces = trimesh.sample.sample_surface(mesh, config.model_samples, seed=rng)
         cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
@@ -177,7 +186,23 @@ class _Score:
     coverage: float
     penetration: float
 
+    def failure(self, config: RegistrationConfig) -> str:
+        """The first acceptance check this pose fails ("" if it passes them all)."""
+        if self.fitness < config.min_fitness:
+            return f"fitness {self.fitness:.3f} < min_fitness={config.min_fitness}"
+        if self.rmse > config.max_rmse:
+            return f"inlier_rmse {1e3 * self.rmse:.2f} mm > max_rmse={1e3 * config.max_rmse:.2f} mm"
+        if self.coverage < config.min_coverage:
+            return f"coverage {self.coverage:.3f} < min_coverage={config.min_coverage}"
+        if self.penetration > config.max_penetration:
+            return (
+                f"table penetration {1e3 * self.penetration:.1f} mm > "
+                f"max_penetration={1e3 * config.max_penetration:.1f} mm"
+            )
+        return ""
+
     def rank(self, config: RegistrationConfig) -> tuple[bool, float, float]:
+        """Sort key of hypotheses: not in the table, then fitness x coverage, then RMSE."""
         plausible = self.penetration <= config.max_penetration
         return (plausible, self.fitness * self.coverage, -self.rmse)
 
@@ -275,7 +300,7 @@ def _turned(T_OW: np.ndarray, R: np.ndarray, p_OQ_mean: np.ndarray) -> np.ndarra
     return X_turn @ T_OW
 
 
-def _failed(reason: str, start: float, score: _Score | None = None) -> RegistrationResult:
+def _result(start: float, reason: str, score: _Score | None = None) -> RegistrationResult:
     wall_s = time.perf_counter() - start
     if score is None:
         return RegistrationResult(RigidTransform(), 0.0, np.inf, 0.0, 0.0, False, reason, wall_s)
@@ -286,7 +311,7 @@ def _failed(reason: str, start: float, score: _Score | None = None) -> Registrat
         score.rmse,
         score.coverage,
         score.penetration,
-        False,
+        not reason,
         reason,
         wall_s,
     )
@@ -296,7 +321,7 @@ def register(
     model: ModelCloud,
     points_W: np.ndarray,
     normals_W: np.ndarray,
-    config: RegistrationConfig = RegistrationConfig(),
+    config: RegistrationConfig | None = None,
     *,
     p_WC: np.ndarray | None = None,
     table_height: float | None = None,
@@ -316,9 +341,10 @@ def register(
         The estimate; `status` is False, with the reason, for too few points or a pose
         that fails the fitness, RMSE, coverage or penetration check.
     """
+    config = config or RegistrationConfig()
     start = time.perf_counter()
     if len(points_W) < config.min_points:
-        return _failed(f"too few points: {len(points_W)} < min_points={config.min_points}", start)
+        return _result(start, f"too few points: {len(points_W)} < min_points={config.min_points}")
     coarse = observed_cloud(points_W, normals_W, config.voxel_size, config)
     sparse = observed_cloud(points_W, normals_W, config.search_voxel_size, config)
     dense = observed_cloud(points_W, normals_W, config.icp_voxel_size, config)
@@ -348,18 +374,19 @@ def register(
     hypotheses = []
     for restart in range(config.ransac_restarts):
         o3d.utility.random.seed(config.seed + restart)
-        ransac = reg.registration_ransac_based_on_feature_matching(
-            coarse,
-            model.coarse,
-            features,
-            model.features,
-            True,
-            config.ransac_distance,
-            reg.TransformationEstimationPointToPoint(False),
-            3,
-            checkers,
-            criteria,
-        )
+        with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+            ransac = reg.registration_ransac_based_on_feature_matching(
+                coarse,
+                model.coarse,
+                features,
+                model.features,
+                config.ransac_mutual_filter,
+                config.ransac_distance,
+                reg.TransformationEstimationPointToPoint(False),
+                3,
+                checkers,
+                criteria,
+            )
         hypotheses.append(polish(ransac.transformation))
     best = max(hypotheses, key=rank)
     p_OQ_mean = best.T_OW[:3, :3] @ np.asarray(sparse.points).mean(axis=0) + best.T_OW[:3, 3]
@@ -382,35 +409,4 @@ def register(
         reg.ICPConvergenceCriteria(max_iteration=config.icp_iterations),
     )
     final = _Scorer(model, model.dense, dense, config, p_WC, table_height)(fine.transformation)
-    checks = [
-        (
-            final.fitness >= config.min_fitness,
-            f"fitness {final.fitness:.3f} < min_fitness={config.min_fitness}",
-        ),
-        (
-            final.rmse <= config.max_rmse,
-            f"inlier_rmse {final.rmse * 1e3:.2f} mm > max_rmse={config.max_rmse * 1e3:.2f} mm",
-        ),
-        (
-            final.coverage >= config.min_coverage,
-            f"coverage {final.coverage:.3f} < min_coverage={config.min_coverage}",
-        ),
-        (
-            final.penetration <= config.max_penetration,
-            f"table penetration {final.penetration * 1e3:.1f} mm > max_penetration={config.max_penetration * 1e3:.1f} mm",
-        ),
-    ]
-    for ok, reason in checks:
-        if not ok:
-            return _failed(reason, start, final)
-    X_WO_hat = RigidTransform(np.linalg.inv(final.T_OW))
-    return RegistrationResult(
-        X_WO_hat,
-        final.fitness,
-        final.rmse,
-        final.coverage,
-        final.penetration,
-        True,
-        "",
-        time.perf_counter() - start,
-    )
+    return _result(start, final.failure(config), final)

@@ -106,9 +106,7 @@ def distinct_modulo_symmetry(rotations: list[np.ndarray], group: SymmetryGroup) 
     return kept
 
 
-def symmetry_group(
-    mesh: trimesh.Trimesh, config: SymmetryConfig = SymmetryConfig()
-) -> SymmetryGroup:
+def symmetry_group(mesh: trimesh.Trimesh, config: SymmetryConfig | None = None) -> SymmetryGroup:
     """Detects the rotational symmetry group of a closed surface about the origin of O.
 
     A candidate rotation R is a symmetry when every rotated surface sample R p lies within
@@ -122,6 +120,7 @@ def symmetry_group(
     Returns:
         The detected group.
     """
+    config = config or SymmetryConfig()
     rng = np.random.default_rng(config.seed)
     samples, _ = trimesh.sample.sample_surface(mesh, config.num_samples, seed=rng)
     scene = o3d.t.geometry.RaycastingScene()

@@ -85,6 +85,7 @@ def plan_candidate_set(
     def consume(grasps: list[Grasp], stats: dict) -> None:
         totals["samples"] += stats["samples"]
         totals["closed"] += stats["closed"]
+        totals["geometry_errors"] = totals.get("geometry_errors", 0) + stats.get("geometry_errors", 0)
         for g in grasps:
             if sum(k.stable for k in kept) >= num_stable:
                 return
@@ -121,6 +122,7 @@ def plan_candidate_set(
         "planned_grasps": len(kept),
         "stable_fraction": stable / max(len(kept), 1),
         "samples": totals["samples"],
+        "geometry_errors": totals.get("geometry_errors", 0),
         "batches": next_batch,
         "wall_s": time.perf_counter() - start,
         "workers": workers,

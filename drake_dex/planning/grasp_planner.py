@@ -324,7 +324,14 @@ class AnalyticalGraspPlanner:
             stats["samples"] += 1
             X_HO = self.sample_X_HO(rng)
             q_open, q_closed = self._closing_path(rng)
-            grasp = self.evaluate(X_HO, q_open, q_closed, rng)
+            try:
+                grasp = self.evaluate(X_HO, q_open, q_closed, rng)
+            except RuntimeError as error:
+                # FCL's GJK can fail numerically on nearly touching capsules (a Drake
+                # geometry query error); the sample is dropped and counted.
+                stats["geometry_errors"] = stats.get("geometry_errors", 0) + 1
+                stats["last_geometry_error"] = str(error).splitlines()[0][:200]
+                grasp = None
             if grasp is None:
                 continue
             stats["closed"] += 1
