@@ -17,7 +17,8 @@ is polished (the model shifted so that the centroid of what the camera would see
 observed centroid, lifted out of the table, then a short ICP; twice), and the best one is
 turned by every candidate rotation (the octahedral group, which partial views of compounds
 of axis-aligned primitives confuse, and steps of `turn_step_deg` about the main axes, modulo
-the object's own symmetry), each polished again; the best of all gets the final ICP.
+the object's own symmetry), each polished again; while that finds a better pose, the new best
+is turned again (up to `turn_rounds`); the best of all gets the final ICP.
 """
 
 import functools
@@ -61,6 +62,7 @@ class RegistrationConfig:
     ransac_confidence: float = 0.999
     ransac_restarts: int = 2  # independent RANSAC runs (seeds seed, seed + 1, ...)
     turn_step_deg: float = 30.0  # finer turns about the main axes (360: octahedral turns only)
+    turn_rounds: int = 2  # turn the best again while turning it finds a better one
     search_voxel_size: float = 0.007  # [m] resolution of the ICP and scoring of hypotheses
     search_icp_distance: float = 0.01  # [m] ICP correspondence distance, per hypothesis
     search_icp_iterations: int = 15
@@ -389,9 +391,14 @@ def register(
             )
         hypotheses.append(polish(ransac.transformation))
     best = max(hypotheses, key=rank)
-    p_OQ_mean = best.T_OW[:3, :3] @ np.asarray(sparse.points).mean(axis=0) + best.T_OW[:3, 3]
-    turned = [polish(_turned(best.T_OW, R, p_OQ_mean)) for R in model.turns]
-    best = max([best, *turned], key=rank)
+    p_WQ_mean = np.asarray(sparse.points).mean(axis=0)
+    for _ in range(config.turn_rounds):
+        p_OQ_mean = best.T_OW[:3, :3] @ p_WQ_mean + best.T_OW[:3, 3]
+        turned = [polish(_turned(best.T_OW, R, p_OQ_mean)) for R in model.turns]
+        better = max(turned, key=rank, default=best)
+        if rank(better) <= rank(best):
+            break
+        best = better
     coarse_fit = reg.registration_icp(
         coarse,
         model.coarse,

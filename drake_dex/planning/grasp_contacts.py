@@ -53,7 +53,7 @@ class GraspContactExtractor:
     def extract(
         self, root_context: Context, threshold: float = 1e-3
     ) -> tuple[GraspContacts | None, np.ndarray]:
-        """Contacts closer than `threshold` [m]; None when no finger touches.
+        """Contacts closer than `threshold` [m] (at most two per finger); None when none.
 
         Returns:
             (contacts, fingers): contacts in the object frame, and a (4,) bool array of the
@@ -98,7 +98,15 @@ class GraspContactExtractor:
                 p_BC = inspector.GetPoseInFrame(finger_id) @ p_FC
                 best[key] = (pair.distance, (k, body, p_BC, p_WC_object, n_W))
         fingers = np.zeros(len(FINGER_NAMES), bool)
-        for _, (k, body, p_BC, p_WC, n_W) in sorted(best.values(), key=lambda item: item[1][0]):
+        # At most the two closest links per finger: their force polytopes have closed-form
+        # vertices (three contacts on one finger would need an LP per direction).
+        per_finger: dict[int, int] = {}
+        kept = []
+        for distance, item in sorted(best.values(), key=lambda entry: entry[0]):
+            if per_finger.get(item[0], 0) < 2:
+                per_finger[item[0]] = per_finger.get(item[0], 0) + 1
+                kept.append((distance, item))
+        for _, (k, body, p_BC, p_WC, n_W) in sorted(kept, key=lambda item: item[1][0]):
             J_W = plant.CalcJacobianTranslationalVelocity(
                 plant_context,
                 JacobianWrtVariable.kV,
