@@ -21,6 +21,14 @@ def models_dir() -> Path:
     return path
 
 
+def sims_dir() -> Path:
+    """The repository's scenario folder `sims/` (a source checkout or editable install)."""
+    path = Path(__file__).resolve().parent.parent / "sims"
+    if not path.is_dir():
+        raise FileNotFoundError(f"scenario folder {path} not found (sims/ ships with the repository)")
+    return path
+
+
 def ConfigureParser(parser: Parser) -> None:
     """Registers the `drake_dex` package so `package://drake_dex/...` URLs resolve."""
     package_map = parser.package_map()

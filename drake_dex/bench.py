@@ -44,13 +44,13 @@ def bench_env(steps: int = 100, workers: int = 2, config_path: str | None = None
     import numpy as np
     import torch
 
-    from drake_dex.assets import models_dir
+    from drake_dex.assets import sims_dir
     from drake_dex.learning.batched_env import SubprocessBatchedEnv
     from drake_dex.learning.networks import Actor
     from drake_dex.learning.train_inhand import _EnvFactory, load_train_config
     from drake_dex.observation import POLICY_OBS_DIM
 
-    config = load_train_config(config_path or models_dir() / "agents" / "cuboid" / "config.yaml")
+    config = load_train_config(config_path or sims_dir() / "train_cuboid.yaml")
     actor = Actor(POLICY_OBS_DIM, 12, config.ppo.actor_hidden_sizes)
     torch.set_num_threads(1)
     with SubprocessBatchedEnv(_EnvFactory(config.env), workers, seed=0) as env:
@@ -83,7 +83,7 @@ def bench_scoring(num_grasps: int = 200, num_yaws: int = 90, repeats: int = 5) -
     import torch
     from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-    from drake_dex.assets import models_dir
+    from drake_dex.assets import models_dir, sims_dir
     from drake_dex.learning.networks import TwoHeadCritic
     from drake_dex.learning.train_inhand import load_train_config
     from drake_dex.objects import get_object
@@ -98,7 +98,7 @@ def bench_scoring(num_grasps: int = 200, num_yaws: int = 90, repeats: int = 5) -
 
         critic = InHandAgent.load("cuboid").critic
     else:
-        config = load_train_config(agent_dir / "config.yaml")
+        config = load_train_config(sims_dir() / "train_cuboid.yaml")
         critic = TwoHeadCritic(CRITIC_OBS_DIM, config.ppo.critic_hidden_sizes).eval()
     encoder = ShapeEncoder(get_object("cuboid"))
     grasps = load_grasps(models_dir() / "grasps" / "cuboid.npz")

@@ -1,5 +1,5 @@
-# Perception evaluation scenario: `drake-dex perception eval --config sims/perception_eval.yaml`
-# (drake_dex.perception.evaluation.PerceptionEvalConfig; these are its defaults).
+# Perception evaluation scenario (drake_dex.perception.evaluation.PerceptionEvalConfig, loaded
+# by perception_eval_command(..., config_path=...)); these values are the built-in defaults.
 # Depth camera 0.69 m from its target on the table, 53 deg below the horizon; the noise seed is
 # drawn per trial from the evaluation seed. Lengths in metres, angles in degrees.
 camera:
@@ -20,10 +20,11 @@ crop:
   table_margin: 0.006
   workspace_min_W: [-0.3, -0.3, 0.0]
   workspace_max_W: [0.3, 0.3, 0.4]
-  voxel_size: 0.002
+  voxel_size: 0.003
   cluster_eps: 0.008
   cluster_min_points: 5
-  min_cluster_fraction: 0.05
+  min_cluster_size: 10
+  cluster_join_distance: 0.03
   normal_radius: 0.008
   normal_max_neighbors: 30
 registration:
@@ -39,20 +40,22 @@ registration:
   ransac_confidence: 0.999
   ransac_restarts: 2
   turn_step_deg: 30.0
+  turn_rounds: 2
+  turn_min_gain: 0.01
   search_voxel_size: 0.007
   search_icp_distance: 0.01
   search_icp_iterations: 15
   icp_distance: 0.005
-  icp_voxel_size: 0.002
+  icp_voxel_size: 0.003
   icp_iterations: 30
   normal_agreement_deg: 60.0
   visible_angle_deg: 60.0
   table_margin: 0.008
   coverage_distance: 0.005
   min_points: 50
-  min_fitness: 0.9
+  min_fitness: 0.92
   max_rmse: 0.0025
-  min_coverage: 0.8
+  min_coverage: 0.85
   max_penetration: 0.005
   seed: 0
 placement:

@@ -61,10 +61,11 @@ class RewardConfig:
     """Dense reward terms (scaled, logged separately) and the sparse success reward."""
 
     rotation: float = 1.0  # per rad of progress toward the goal
-    position: float = 2.0  # per m of object offset from its start in the hand
-    joint: float = 0.05  # per rad^2 of joint deviation from the grasp's angles
-    action: float = 0.002  # per squared action
-    drop: float = 5.0  # penalty when the object drops
+    position: float = 1.0  # per m of object offset from its start in the hand
+    joint: float = 0.02  # per rad^2 of joint deviation from the grasp's angles
+    action: float = 0.001  # per squared action
+    # Must exceed the discounted sum of the per-step penalties, or dropping pays.
+    drop: float = 20.0  # penalty when the object drops
     success: float = 1.0  # sparse: reward at each reached goal
 
 

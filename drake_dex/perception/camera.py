@@ -161,12 +161,12 @@ class DepthNoise(LeafSystem):
     def _calc_noisy_depth(self, context: Context, output: AbstractValue) -> None:
         depth = self.depth_image_input.Eval(context).data[:, :, 0]
         rng = np.random.default_rng(context.get_abstract_parameter(self._seed_index).get_value())
-        noisy = depth + self._config.std(
-            np.where(np.isfinite(depth), depth, 0.0)
-        ) * rng.standard_normal(depth.shape)
-        angles = grazing_angles(depth, self._info)
-        grazing = ~(angles <= np.deg2rad(self._config.grazing_angle_deg))
-        noisy[np.isfinite(depth) & grazing] = np.nan
+        finite = np.isfinite(depth)
+        noise = self._config.std(np.where(finite, depth, 0.0)) * rng.standard_normal(depth.shape)
+        noisy = depth + noise
+        # NaN angles (no surface estimate, next to a pixel without return) drop out too.
+        grazing = ~(grazing_angles(depth, self._info) <= np.deg2rad(self._config.grazing_angle_deg))
+        noisy[finite & grazing] = np.nan
         image = output.get_mutable_value()
         image.mutable_data[:, :, 0] = noisy.astype(np.float32)
 

@@ -33,7 +33,7 @@ from drake_dex.perception.point_cloud import CropConfig, crop_object_points, nor
 from drake_dex.perception.registration import ModelCloud, RegistrationConfig, register
 from drake_dex.perception.symmetry import object_symmetry_group, pose_error_modulo_symmetry
 
-GOOD_ROTATION_ERROR = 0.3  # [rad] the paper's threshold for a usable estimate
+GOOD_ROTATION_ERROR = 0.3  # [rad] an estimate within this is usable (the within_0_3_rad)
 
 
 @dataclass
@@ -240,29 +240,31 @@ def _csv_bytes(results: list[TrialResult]) -> bytes:
 
 
 def _png_bytes(results: list[TrialResult], per_object: dict[str, dict]) -> bytes:
-    figure = Figure(figsize=(12, 4.5))
-    ax_hist, ax_bars = figure.subplots(1, 2)
-    errors = np.degrees([r.rotation_err_rad for r in results if r.ok])
-    ax_hist.hist(errors, bins=np.linspace(0, 180, 61), color="tab:blue")
-    ax_hist.axvline(
-        np.degrees(GOOD_ROTATION_ERROR), color="tab:red", linestyle="--", label="0.3 rad"
-    )
-    ax_hist.set(
-        xlabel="rotation error modulo symmetry [deg]", ylabel="accepted estimates", yscale="log"
-    )
-    ax_hist.legend()
+    figure = Figure(figsize=(15, 4.5))
+    ax_t, ax_r, ax_bars = figure.subplots(1, 3, width_ratios=[1, 1, 2])
+    accepted = [r for r in results if r.ok]
+    ax_t.hist([1e3 * r.translation_err_m for r in accepted], bins=30, color="tab:orange")
+    ax_t.set(xlabel="translation error [mm]", ylabel="accepted estimates")
+    rotation_deg = np.degrees([r.rotation_err_rad for r in accepted])
+    top = max(25.0, float(rotation_deg.max(initial=0.0)))
+    ax_r.hist(rotation_deg, bins=np.linspace(0.0, top, 50), color="tab:blue")
+    ax_r.axvline(np.degrees(GOOD_ROTATION_ERROR), color="tab:red", ls="--", label="0.3 rad")
+    ax_r.set(xlabel="rotation error modulo symmetry [deg]", ylabel="accepted estimates")
+    ax_r.legend()
     names = list(per_object)
     x = np.arange(len(names))
-    ax_bars.bar(
-        x - 0.2, [per_object[n]["within_0_3_rad"] for n in names], 0.4, label="within 0.3 rad"
-    )
-    translation_mm = [1e3 * (per_object[n]["median_translation_err_m"] or np.nan) for n in names]
-    ax_mm = ax_bars.twinx()
-    ax_mm.bar(x + 0.2, translation_mm, 0.4, color="tab:orange", label="median translation [mm]")
+    within = [per_object[n]["within_0_3_rad"] for n in names]
+    ax_bars.bar(x - 0.2, within, 0.4, color="tab:blue", label="within 0.3 rad")
     ax_bars.set_xticks(x, names, rotation=60, ha="right")
-    ax_bars.set(ylabel="fraction of trials", ylim=(0, 1.05))
-    ax_mm.set(ylabel="median translation error [mm]")
-    figure.legend(loc="upper right")
+    ax_bars.set(ylabel="fraction of trials", ylim=(0.0, 1.3))  # headroom for the legends
+    ax_bars.legend(loc="upper left")
+    ax_mm = ax_bars.twinx()
+    translation_mm = [1e3 * (per_object[n]["median_translation_err_m"] or np.nan) for n in names]
+    ax_mm.bar(x + 0.2, translation_mm, 0.4, color="tab:orange", label="median translation")
+    ax_mm.set(
+        ylabel="median translation error [mm]", ylim=(0.0, 1.3 * np.nanmax([1.0, *translation_mm]))
+    )
+    ax_mm.legend(loc="upper right")
     figure.tight_layout()
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=110)

@@ -2,8 +2,9 @@
 
 The table top is the known plane z = `table_height` in the world (the camera is calibrated),
 so it is removed by height; the background by a workspace box; stray returns by keeping the
-largest DBSCAN cluster. Normals are estimated on the object's points and turned toward the
-camera, which is what registration needs to compare them with the outward model normals.
+largest DBSCAN cluster (and the sizeable clusters right next to it). Normals are estimated on
+the object's points and turned toward the camera, which is what registration needs to compare
+them with the outward model normals.
 """
 
 from dataclasses import dataclass, field
@@ -14,6 +15,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.perception import BaseField, Fields, PointCloud
 from pydrake.systems.framework import Context, LeafSystem
+from scipy.spatial import cKDTree
 
 
 @dataclass
@@ -24,12 +26,14 @@ class CropConfig:
     table_margin: float = 0.006  # [m] points at or below table_height + margin are the table
     workspace_min_W: list[float] = field(default_factory=lambda: [-0.3, -0.3, 0.0])  # [m]
     workspace_max_W: list[float] = field(default_factory=lambda: [0.3, 0.3, 0.4])  # [m]
-    voxel_size: float = 0.002  # [m] merges duplicate returns before clustering (0: off)
+    voxel_size: float = 0.003  # [m] thins the returns (~1 mm apart) before clustering (0: off)
     cluster_eps: float = 0.008  # [m] DBSCAN neighbour distance
     cluster_min_points: int = 5  # DBSCAN core point neighbours
-    # Clusters this large relative to the largest are kept too: one object can appear in
-    # pieces (a handle cut off by the dropout along its silhouette, disjoint parts).
-    min_cluster_fraction: float = 0.05
+    # Besides the largest cluster, clusters of at least min_cluster_size points within
+    # cluster_join_distance of it are kept: one object can appear in pieces (a mug's handle
+    # cut off by the dropout along its silhouette, disjoint parts).
+    min_cluster_size: int = 10
+    cluster_join_distance: float = 0.03  # [m]
     normal_radius: float = 0.008  # [m] neighbourhood of the normal estimate
     normal_max_neighbors: int = 30
 
@@ -54,8 +58,8 @@ def crop_object_points(cloud_W: np.ndarray, config: CropConfig | None = None) ->
         config: The table and workspace.
 
     Returns:
-        The points (M x 3, M may be 0) of the largest cluster above the table, and of the
-        clusters at least `min_cluster_fraction` of its size.
+        The points (M x 3, M may be 0) of the largest cluster above the table and of the
+        clusters close to it (see `CropConfig.min_cluster_size`).
     """
     config = config or CropConfig()
     points = np.asarray(cloud_W, dtype=float).reshape(-1, 3)
@@ -72,9 +76,16 @@ def crop_object_points(cloud_W: np.ndarray, config: CropConfig | None = None) ->
     labels = np.asarray(cloud.cluster_dbscan(config.cluster_eps, config.cluster_min_points))
     if labels.max() < 0:
         return np.zeros((0, 3))
+    points = np.asarray(cloud.points)
     sizes = np.bincount(labels[labels >= 0])
-    kept = np.flatnonzero(sizes >= config.min_cluster_fraction * sizes.max())
-    return np.asarray(cloud.points)[np.isin(labels, kept)]
+    largest = np.argmax(sizes)
+    tree = cKDTree(points[labels == largest])
+    kept = [largest]
+    for label in np.flatnonzero(sizes >= config.min_cluster_size):
+        distance, _ = tree.query(points[labels == label])
+        if label != largest and distance.min() <= config.cluster_join_distance:
+            kept.append(label)
+    return points[np.isin(labels, kept)]
 
 
 def normals_toward(
@@ -82,6 +93,8 @@ def normals_toward(
 ) -> np.ndarray:
     """Unit surface normals (N x 3) of a cloud, each turned to face `viewpoint`."""
     config = config or CropConfig()
+    if len(points) == 0:
+        return np.zeros((0, 3))
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     cloud.estimate_normals(
         o3d.geometry.KDTreeSearchParamHybrid(config.normal_radius, config.normal_max_neighbors)
@@ -130,5 +143,4 @@ class ObjectCloudCropper(LeafSystem):
     def _calc_object_cloud(self, context: Context, output: AbstractValue) -> None:
         points = crop_object_points(self.cloud_W_input.Eval(context).xyzs().T, self._config)
         p_WC = self.X_WC_input.Eval(context).translation()
-        normals = normals_toward(points, p_WC, self._config) if len(points) else np.zeros((0, 3))
-        output.set_value(to_drake_cloud(points, normals))
+        output.set_value(to_drake_cloud(points, normals_toward(points, p_WC, self._config)))

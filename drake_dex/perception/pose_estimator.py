@@ -100,7 +100,7 @@ class PoseEstimator(LeafSystem):
             "status",
             lambda: AbstractValue.Make(EstimateStatus()),
             self._calc_status,
-            prerequisites_of_calc=prerequisites,
+            prerequisites_of_calc={self._estimate.ticket(), self.cloud_W_input.ticket()},
         )
 
     def _result(self, context: Context) -> RegistrationResult:

@@ -63,20 +63,21 @@ class RegistrationConfig:
     ransac_restarts: int = 2  # independent RANSAC runs (seeds seed, seed + 1, ...)
     turn_step_deg: float = 30.0  # finer turns about the main axes (360: octahedral turns only)
     turn_rounds: int = 2  # turn the best again while turning it finds a better one
+    turn_min_gain: float = 0.01  # a better one: fitness x coverage higher by this much
     search_voxel_size: float = 0.007  # [m] resolution of the ICP and scoring of hypotheses
     search_icp_distance: float = 0.01  # [m] ICP correspondence distance, per hypothesis
     search_icp_iterations: int = 15
     icp_distance: float = 0.005  # [m] final ICP correspondence distance; fitness radius
-    icp_voxel_size: float = 0.002  # [m] resolution of both clouds in the final ICP
+    icp_voxel_size: float = 0.003  # [m] resolution of both clouds in the final ICP
     icp_iterations: int = 30
     normal_agreement_deg: float = 60.0  # an inlier's normal is this close to the surface's
     visible_angle_deg: float = 60.0  # model points seen more obliquely may be missing
     table_margin: float = 0.008  # [m] model points this close to the table may be cropped
     coverage_distance: float = 0.005  # [m] a visible model point needs an observation this close
     min_points: int = 50  # fewer observed points: no estimate
-    min_fitness: float = 0.9  # fraction of the observed points the model must explain
+    min_fitness: float = 0.92  # fraction of the observed points the model must explain
     max_rmse: float = 0.0025  # [m] RMS distance of those points to the model surface
-    min_coverage: float = 0.8  # fraction of the visible model points that must be observed
+    min_coverage: float = 0.85  # fraction of the visible model points that must be observed
     max_penetration: float = 0.005  # [m] deepest model point below the table
     seed: int = 0  # seeds the model sampling and Open3D's RANSAC
 
@@ -398,7 +399,10 @@ def register(
         better = max(turned, key=rank, default=best)
         if rank(better) <= rank(best):
             break
+        settled = rank(better)[:2] <= (rank(best)[0], rank(best)[1] + config.turn_min_gain)
         best = better
+        if settled:  # the same pose, polished a little further: no new basin to turn from
+            break
     coarse_fit = reg.registration_icp(
         coarse,
         model.coarse,

@@ -28,7 +28,7 @@ def test_holding_still_keeps_the_object_and_penalties_are_small(env):
         batch = env.step(np.zeros((2, 12)))
     # Stable grasps: holding the targets neither drops the object nor moves it far.
     assert batch.info["drop"].sum() == 0
-    assert np.all(batch.info["reward/position"] > -2.0 * 0.02)
+    assert np.all(batch.info["reward/position"] > -1.0 * 0.02)
     assert np.all(batch.info["reward/action"] == 0.0)
 
 
@@ -88,3 +88,11 @@ def test_gymnasium_env_checker_passes():
     np.testing.assert_array_equal(obs, again)  # deterministic under a seed
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+
+
+def test_dropping_never_pays_more_than_holding_with_default_weights():
+    # With gamma 0.99 the per-step penalties sum to at most ~100 steps' worth; a drop must
+    # cost more than a worst-case hold (offset 2 cm, joint error 0.3 rad each, full actions).
+    w = InHandEnvConfig().reward
+    worst_step = w.position * 0.02 + w.joint * 12 * 0.3**2 + w.action * 12
+    assert w.drop > worst_step / (1 - 0.99)

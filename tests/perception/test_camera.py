@@ -7,7 +7,12 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.sensors import CameraInfo, ImageDepth32F
 
 from drake_dex.objects import get_object
-from drake_dex.perception.camera import CameraConfig, DepthNoise, DepthNoiseConfig, MakePerceptionScene
+from drake_dex.perception.camera import (
+    CameraConfig,
+    DepthNoise,
+    DepthNoiseConfig,
+    MakePerceptionScene,
+)
 from drake_dex.perception.point_cloud import CropConfig, ObjectCloudCropper, crop_object_points
 from drake_dex.perception.pose_estimator import EstimateStatus, PoseEstimator
 from drake_dex.perception.symmetry import pose_error_modulo_symmetry
@@ -30,7 +35,11 @@ def plane_depth(tilt: float, distance: float = 0.7) -> np.ndarray:
     """Depth image of a plane through (0, 0, distance) in the camera frame, tilted about x."""
     u, v = np.meshgrid(np.arange(INFO.width()), np.arange(INFO.height()))
     ray = np.stack(
-        [(u - INFO.center_x()) / INFO.focal_x(), (v - INFO.center_y()) / INFO.focal_y(), np.ones(u.shape)],
+        [
+            (u - INFO.center_x()) / INFO.focal_x(),
+            (v - INFO.center_y()) / INFO.focal_y(),
+            np.ones(u.shape),
+        ],
         axis=-1,
     )
     normal = np.array([0.0, np.sin(tilt), -np.cos(tilt)])
@@ -87,7 +96,7 @@ def test_crop_keeps_the_object_cluster():
     assert np.all(np.abs(points[:, :2]) < [0.021, 0.031])  # only the box's points
 
 
-def make_pipeline(object_name: str, X_WO: RigidTransform) -> tuple[Diagram, DepthNoise]:
+def make_pipeline(object_name: str, X_WO: RigidTransform) -> Diagram:
     """Scene -> ObjectCloudCropper -> PoseEstimator, with the estimator's outputs exported."""
     scene = MakePerceptionScene(object_name, X_WO, CameraConfig(width=480, height=360))
     builder = DiagramBuilder()
@@ -102,13 +111,13 @@ def make_pipeline(object_name: str, X_WO: RigidTransform) -> tuple[Diagram, Dept
     builder.ExportOutput(cropper.object_cloud_W_output, "object_cloud_W")
     for port in ("X_WO_estimate", "fitness", "inlier_rmse", "status"):
         builder.ExportOutput(estimator.GetOutputPort(port), port)
-    return builder.Build(), scene.depth_noise
+    return builder.Build()
 
 
 def test_pose_estimator_in_diagram_recovers_cuboid_pose():
     # The cuboid lying on its 8 x 20 cm face: its origin is 2 cm above the table.
     X_WO = RigidTransform(RollPitchYaw(0.0, np.pi / 2, 0.4), [0.02, -0.01, 0.02])
-    diagram, _ = make_pipeline("cuboid", X_WO)
+    diagram = make_pipeline("cuboid", X_WO)
     context = diagram.CreateDefaultContext()
     depth = diagram.GetOutputPort("depth_image").Eval(context).data
     assert np.any(np.isnan(depth))  # grazing dropout along the silhouette
@@ -131,7 +140,7 @@ def test_pose_estimator_in_diagram_recovers_cuboid_pose():
 
 def test_pose_estimator_reports_object_out_of_view():
     X_WO = RigidTransform([0.0, 2.0, 0.02])  # far beside the table, outside the image
-    diagram, _ = make_pipeline("cube", X_WO)
+    diagram = make_pipeline("cube", X_WO)
     context = diagram.CreateDefaultContext()
     status = diagram.GetOutputPort("status").Eval(context)
     assert not status.ok

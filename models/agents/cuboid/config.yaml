@@ -1,19 +1,80 @@
-# Cuboid (4 x 8 x 20 cm) in-hand agent, sized for 2 CPU cores.
-# Train: drake-dex inhand train --config models/agents/cuboid/config.yaml --run-dir runs/cuboid
-workers: 2
 env:
   object: cuboid
+  grasps: ''
   num_copies: 8
+  seed: 0
   time_step: 0.016666666666666666
+  policy_period: 0.05
+  sensor_period: 0.016666666666666666
+  action_scale: 0.05
+  success_angle: 0.4
+  goal_timeout: 10.0
+  max_goals: 5
+  drop_distance: 0.05
+  privileged_policy: false
+  estimator:
+    joint_data_dim: 144
+    shape_dim: 192
+    encoding_dim: 32
+    latent_dim: 32
+    encoder_hidden_sizes: [256, 256]
+    transition_hidden_sizes: [256, 256]
+    sigma_hidden_sizes: [256, 256]
+    learning_rate: 0.0005
+    adam_beta1: 0.9
+    adam_beta2: 0.99
+    weight_decay: 1.0e-05
+    max_grad_norm: 1.0
+    minibatch_size: 1024
+    num_epochs: 1
+    bptt_length: 32
+    position_scale: 0.05
+    rho_0: 1.0
+    delta_rho: 0.0005
+  reward:
+    rotation: 1.0
+    position: 2.0
+    joint: 0.05
+    action: 0.002
+    drop: 5.0
+    success: 1.0
+  randomization:
+    mass_scale: [0.8, 1.2]
+    q_noise_std: 0.004
+    initial_pose_noise: [0.003, 0.03]
+  curriculum:
+    start_angle: 0.8
+    step: 0.1
+    threshold: 0.5
+    window: 200
 ppo:
   seed: 0
   num_iterations: 100000
   rollout_steps: 64
   num_epochs: 4
   minibatch_size: 512
+  gamma_dense: 0.99
+  gae_lambda_dense: 0.95
+  gamma_sparse: 0.99
+  gae_lambda_sparse: 0.95
+  sparse_weight: 1.0
+  clip_coef: 0.2
+  clip_value_loss: false
+  value_coef: 0.5
+  entropy_coef: 0.001
+  bounds_loss_coef: 0.0001
   learning_rate: 0.0003
+  min_learning_rate: 1.0e-06
+  max_learning_rate: 0.01
+  kl_threshold: 0.016
+  weight_decay: 1.0e-05
+  max_grad_norm: 1.0
   actor_hidden_sizes: [256, 256, 128]
-  critic_hidden_sizes: [256, 128, 64]  # small enough to score 18,000 combinations in ~50 ms on 2 cores
+  critic_hidden_sizes: [256, 128, 64]
+  init_log_std: 0.0
+  action_bound: 1.0
+  obs_clip: 5.0
+  torch_num_threads: 1
   checkpoint_every: 20
   tensorboard: false
-  torch_num_threads: 1
+workers: 2

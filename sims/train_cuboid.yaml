@@ -1,0 +1,31 @@
+# Training the cuboid (4 x 8 x 20 cm) in-hand agent on 2 CPU cores:
+#   drake-dex inhand train --config sims/train_cuboid.yaml --run-dir runs/cuboid
+# then `drake-dex inhand export --run-dir runs/cuboid --agent cuboid`.
+workers: 2
+env:
+  object: cuboid
+  num_copies: 8
+  time_step: 0.016666666666666666
+  reward:
+    # Every per-step term is a penalty, so the drop penalty must exceed their discounted
+    # sum (about 100 steps at gamma 0.99), or dropping the object ends the penalties early
+    # and becomes the best policy: the 150k-step run of 2026-12-12 learned exactly that
+    # with drop 5, position 2, joint 0.05, action 0.002.
+    rotation: 1.0
+    position: 1.0
+    joint: 0.02
+    action: 0.001
+    drop: 20.0
+    success: 1.0
+ppo:
+  seed: 0
+  num_iterations: 100000
+  rollout_steps: 64
+  num_epochs: 4
+  minibatch_size: 512
+  learning_rate: 0.0003
+  actor_hidden_sizes: [256, 256, 128]
+  critic_hidden_sizes: [256, 128, 64]  # small enough to score 18,000 combinations in ~50 ms
+  checkpoint_every: 20
+  tensorboard: false
+  torch_num_threads: 1
