@@ -11,6 +11,7 @@ Commands:
   bench scoring        200 grasps x 90 yaws scored by the critic, factored vs naive
   experiment strategies  All / Most Robust / Highest Scoring (+ move base) / Lowest Scoring
   experiment correlation v_s(0) against success rate, Pearson r
+  perception eval      depth camera + FPFH/RANSAC/ICP pose estimates on resting objects
   bench env            policy steps per second over both cores, policy inference included
   grasps plan          plan, simulate and store a candidate grasp set (.npz, PNG, HTML)
   models generate      rewrite the generated model files under models/
@@ -118,6 +119,15 @@ def _experiment(args: argparse.Namespace) -> None:
         _emit({k: result[k] for k in ("pearson_r", "pearson_ci95", "pairs", "repeats")}, args.json)
 
 
+def _perception(args: argparse.Namespace) -> None:
+    from drake_dex.perception.evaluation import perception_eval_command
+
+    objects = args.objects if args.objects == "all" else args.objects.split(",")
+    summary = perception_eval_command(objects, args.trials, args.seed, args.json, args.out,
+                                      config_path=args.config)
+    _emit(summary, None)
+
+
 def _models(args: argparse.Namespace) -> None:
     from drake_dex.assets import models_dir
     from drake_dex.modelgen.write_all import write_all
@@ -198,6 +208,16 @@ def build_parser() -> argparse.ArgumentParser:
     experiment.add_argument("--out", default="out/experiments", help="output folder")
     experiment.add_argument("--json", default=None)
     experiment.set_defaults(func=_experiment)
+
+    perception = sub.add_parser("perception", help="vision pose estimation")
+    perception.add_argument("action", choices=["eval"])
+    perception.add_argument("--objects", default="all", help="comma-separated names or 'all'")
+    perception.add_argument("--trials", type=int, default=10, help="trials per object")
+    perception.add_argument("--seed", type=int, default=0)
+    perception.add_argument("--config", default=None, help="PerceptionEvalConfig YAML")
+    perception.add_argument("--out", default="out/perception", help="CSV and PNG folder")
+    perception.add_argument("--json", default=None, help="summary JSON")
+    perception.set_defaults(func=_perception)
 
     models = sub.add_parser("models", help="model files")
     models.add_argument("action", choices=["generate"])

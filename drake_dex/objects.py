@@ -185,8 +185,9 @@ def _evaluation_objects() -> dict[str, ObjectSpec]:
         ObjectSpec(
             "bent_bar",
             [
+                # Two 8 cm capsules meeting at (0, 0, -0.005), bent by 0.8 rad.
                 _p("capsule", [0.015, 0.08], xyz=(0, 0, 0.035)),
-                _p("capsule", [0.015, 0.08], xyz=(0.03, 0, -0.04), rpy=(0, 0.8, 0)),
+                _p("capsule", [0.015, 0.08], xyz=(0.0287, 0, -0.0329), rpy=(0, -0.8, 0)),
             ],
         ),
     ]

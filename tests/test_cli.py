@@ -37,3 +37,11 @@ def test_bench_sim_writes_figures(tmp_path):
 def test_bad_scenario_is_reported_not_crashed(tmp_path, capsys):
     assert main(["demo", "--scenario", str(tmp_path / "nope.yaml"), "--out", str(tmp_path)]) == 2
     assert "nope.yaml" in capsys.readouterr().err
+
+
+def test_perception_eval_command(tmp_path):
+    path = tmp_path / "p.json"
+    assert main(["perception", "eval", "--objects", "cuboid", "--trials", "1", "--seed", "0",
+                 "--out", str(tmp_path), "--json", str(path)]) == 0
+    summary = json.loads(path.read_text())
+    assert summary["median_translation_err_m"] < 0.01
