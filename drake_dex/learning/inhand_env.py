@@ -89,7 +89,7 @@ class CurriculumConfig:
     start_angle: float = 0.8  # [rad]
     step: float = 0.1  # growth when the recent success rate exceeds `threshold`
     threshold: float = 0.5
-    window: int = 200  # goal attempts averaged
+    window: int = 50  # goal attempts averaged (per worker; about 5 are judged per iteration)
 
 
 @dataclass

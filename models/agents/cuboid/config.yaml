@@ -33,10 +33,10 @@ env:
     delta_rho: 0.0005
   reward:
     rotation: 1.0
-    position: 2.0
-    joint: 0.05
-    action: 0.002
-    drop: 5.0
+    position: 1.0
+    joint: 0.02
+    action: 0.001
+    drop: 20.0
     success: 1.0
   randomization:
     mass_scale: [0.8, 1.2]
