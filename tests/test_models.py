@@ -92,3 +92,12 @@ def test_random_primitives_are_seeded_and_valid():
     Parser(plant).AddModelsFromString(a.sdf(), "sdf")
     plant.Finalize()
     assert plant.num_bodies() == 2
+
+
+def test_missing_model_file_is_named(tmp_path):
+    plant = MultibodyPlant(0.01)
+    parser = _strict_parser(plant)
+    with pytest.raises(Exception, match="missing_hand.urdf"):
+        parser.AddModels(url="package://drake_dex/hand/missing_hand.urdf")
+    with pytest.raises(ValueError, match="'nope' not found"):
+        object_url("nope")
