@@ -15,7 +15,7 @@ import numpy as np
 import trimesh
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
-from pydrake.solvers import Solve
+from pydrake.solvers import SnoptSolver, Solve, SolverOptions
 
 from drake_dex.geometry import uniform_rotations
 from drake_dex.hold import combined_friction
@@ -64,6 +64,7 @@ class GraspPlannerConfig:
     friction: float = 0.9  # hand and object Coulomb coefficient (as in the station)
     torque_limit: float = 1.0  # [Nm] joint torque budget
     refine: bool = True  # InverseKinematics refinement toward higher quality
+    refine_iterations: int = 100  # SNOPT major iterations of the refinement
     min_quality: float = 0.05  # [N] lowest quality kept
     sigma_position: float = 0.003  # [m] hand-object pose noise for the robust quality
     sigma_rotation: float = 0.05  # [rad]
@@ -140,6 +141,7 @@ class AnalyticalGraspPlanner:
         self._length = float(np.max(np.linalg.norm(self._vertices_O - self._center_O, axis=1)))
         self._mu = combined_friction(config.friction, config.friction)
         self._search = DirectionSearch(num_directions=config.directions)
+        self.refined_count = 0  # refinements that raised the quality (statistics)
         poses, probabilities = trimesh.poses.compute_stable_poses(
             mesh, n_samples=200, threshold=0.01
         )
@@ -257,7 +259,11 @@ class AnalyticalGraspPlanner:
         start = object_body.floating_positions_start()
         prog.AddQuadraticErrorCost(100.0 * np.eye(3), p_WC, q_var[start + 4 : start + 7])
         prog.AddQuadraticErrorCost(0.01 * np.eye(len(q0)), q0, q_var)
-        result = Solve(prog, q0)
+        # A few SNOPT iterations suffice: the result is kept only if its quality is higher.
+        options = SolverOptions()
+        options.SetOption(SnoptSolver.id(), "Major iterations limit", self.config.refine_iterations)
+        options.SetOption(SnoptSolver.id(), "Major optimality tolerance", 1e-3)
+        result = Solve(prog, q0, options)
         if not result.is_success():
             return None
         plant.SetPositions(self._plant_context, result.GetSolution(q_var))
@@ -292,6 +298,7 @@ class AnalyticalGraspPlanner:
                 contacts_r, _ = self._extractor.extract(self._root, threshold=1e-3)
                 quality_r = self.quality(contacts_r)
                 if quality_r > quality:
+                    self.refined_count += 1
                     X_HO, q, contacts, quality, refined = X_HO_r, q_r, contacts_r, quality_r, True
         if quality < c.min_quality or contacts is None:
             return None
