@@ -26,14 +26,35 @@ def bench_grasps(
     from drake_dex.planning.grasp_quality import measure_quality_throughput
 
     _, stats = plan_candidate_set(object_name, num_stable, seed, workers=workers)
+    per_cpu_s = measure_quality_throughput()
     return {
         "stable_grasps": stats["stable_grasps"],
         "planned_grasps": stats["planned_grasps"],
         "stable_fraction": stats["stable_fraction"],
         "wall_s": stats["wall_s"],
         "workers": workers,
-        "quality_evals_per_s": measure_quality_throughput(),
+        "quality_evals_per_s": quality_throughput_on_cores(workers),
+        "quality_evals_per_cpu_s": per_cpu_s,
     }
+
+
+def _quality_batch(seed: int) -> int:
+    from drake_dex.planning.grasp_quality import measure_quality_throughput
+
+    measure_quality_throughput(num_grasps=1000, seed=seed)
+    return 1000
+
+
+def quality_throughput_on_cores(workers: int = 2) -> float:
+    """Torque-budget quality evaluations per wall second with one process per core."""
+    import multiprocessing as mp
+    import time
+
+    with mp.get_context("forkserver").Pool(workers) as pool:
+        pool.map(_quality_batch, range(workers))  # warm-up: imports, caches
+        start = time.perf_counter()
+        total = sum(pool.map(_quality_batch, range(workers, 3 * workers)))
+        return total / (time.perf_counter() - start)
 
 
 def bench_env(steps: int = 100, workers: int = 2, config_path: str | None = None) -> dict:
