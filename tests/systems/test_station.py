@@ -69,3 +69,18 @@ def test_bad_inputs_raise_errors_naming_the_value(tmp_path):
         simulator.AdvanceTo(0.02)
     with pytest.raises(RuntimeError, match="size=12 for input port 'hand_q_desired'"):
         station.GetInputPort("hand_q_desired").FixValue(context, np.zeros(5))
+
+
+def test_floating_hand_base_is_a_free_body():
+    station, h = MakeHandStation(HandStationConfig(base="floating", objects=[]))
+    simulator = Simulator(station)
+    context = simulator.get_mutable_context()
+    plant_context = h.plant.GetMyMutableContextFromRoot(context)
+    base = h.plant.GetBodyByName("hand_base", h.hand)
+    station.GetInputPort("hand_q_desired").FixValue(context, np.zeros(12))
+    z0 = h.plant.EvalBodyPoseInWorld(plant_context, base).translation()[2]
+    simulator.AdvanceTo(0.2)
+    z1 = h.plant.EvalBodyPoseInWorld(plant_context, base).translation()[2]
+    # Nothing holds a floating base: it falls freely. The discrete plant (semi-implicit
+    # Euler, 20 steps of 10 ms) falls g dt^2 n (n + 1) / 2 = 0.206 m, vs g t^2 / 2 = 0.196 m.
+    assert z0 - z1 == pytest.approx(9.81 * 0.01**2 * 20 * 21 / 2, rel=1e-6)
