@@ -83,4 +83,5 @@ def test_floating_hand_base_is_a_free_body():
     z1 = h.plant.EvalBodyPoseInWorld(plant_context, base).translation()[2]
     # Nothing holds a floating base: it falls freely. The discrete plant (semi-implicit
     # Euler, 20 steps of 10 ms) falls g dt^2 n (n + 1) / 2 = 0.206 m, vs g t^2 / 2 = 0.196 m.
-    assert z0 - z1 == pytest.approx(9.81 * 0.01**2 * 20 * 21 / 2, rel=1e-6)
+    # (Finger motion shifts the base slightly relative to the centre of mass.)
+    assert z0 - z1 == pytest.approx(9.81 * 0.01**2 * 20 * 21 / 2, rel=1e-3)
