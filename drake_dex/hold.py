@@ -9,12 +9,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
+from drake_dex.config_io import load_config
 from drake_dex.planning.closing import Q_CLOSED, Q_OPEN, FingerCloser, set_object_pose
 from drake_dex.systems.contact_forces import ContactForceLogger, LinkContact
 from drake_dex.systems.hand_station import HandStationConfig, MakeHandStation
@@ -41,13 +41,7 @@ class HoldScenario:
 
 def load_hold_scenario(path: Path | None = None, overrides: str | None = None) -> HoldScenario:
     """Loads a HoldScenario from YAML (file, then overrides); unknown keys are errors."""
-    scenario = HoldScenario()
-    if path is not None:
-        if not Path(path).is_file():
-            raise FileNotFoundError(f"scenario file {path} not found")
-        scenario = yaml_load_typed(schema=HoldScenario, filename=str(path), defaults=scenario)
-    if overrides:
-        scenario = yaml_load_typed(schema=HoldScenario, data=overrides, defaults=scenario)
+    scenario = load_config(HoldScenario, path, overrides, "scenario file")
     scenario.validate()
     return scenario
 

@@ -13,6 +13,7 @@ import numpy as np
 import torch
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
+from drake_dex.config_io import load_config
 from drake_dex.io import atomic_write, write_text
 from drake_dex.learning.batched_env import SubprocessBatchedEnv
 from drake_dex.learning.estimator import (
@@ -36,13 +37,8 @@ class InHandTrainConfig:
 
 
 def load_train_config(path: Path | None, overrides: str | None = None) -> InHandTrainConfig:
-    config = InHandTrainConfig()
-    if path is not None:
-        if not Path(path).is_file():
-            raise FileNotFoundError(f"training config {path} not found")
-        config = yaml_load_typed(schema=InHandTrainConfig, filename=str(path), defaults=config)
-    if overrides:
-        config = yaml_load_typed(schema=InHandTrainConfig, data=overrides, defaults=config)
+    """Loads an InHandTrainConfig from YAML (file, then overrides); unknown keys are errors."""
+    config = load_config(InHandTrainConfig, path, overrides, "training config")
     config.env.validate()
     config.ppo.validate()
     return config

@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.schema import Transform
 from pydrake.common.value import AbstractValue
-from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import (
     Meshcat,
     MeshcatVisualizer,
@@ -40,6 +39,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import MatrixGain, PassThrough
 
 from drake_dex.assets import ARM_URL, HAND_URL, TABLE_URL, ConfigureParser, add_object
+from drake_dex.config_io import load_config
 from drake_dex.modelgen.arm import arm_joint_names
 from drake_dex.modelgen.hand import FINGER_NAMES, actuated_joint_names
 from drake_dex.objects import ObjectSpec, get_object
@@ -139,13 +139,7 @@ def load_station_config(
     path: Path | None = None, overrides: str | None = None
 ) -> HandStationConfig:
     """Loads a HandStationConfig from a YAML file then YAML overrides; unknown keys are errors."""
-    config = HandStationConfig()
-    if path is not None:
-        if not Path(path).is_file():
-            raise FileNotFoundError(f"station config {path} not found")
-        config = yaml_load_typed(schema=HandStationConfig, filename=str(path), defaults=config)
-    if overrides:
-        config = yaml_load_typed(schema=HandStationConfig, data=overrides, defaults=config)
+    config = load_config(HandStationConfig, path, overrides, "station config")
     config.validate()
     return config
 
