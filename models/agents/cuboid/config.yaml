@@ -46,7 +46,7 @@ env:
     start_angle: 0.8
     step: 0.1
     threshold: 0.5
-    window: 200
+    window: 50
 ppo:
   seed: 0
   num_iterations: 100000
