@@ -26,6 +26,12 @@ def atomic_write(path: Path | str, write: Callable[[IO], None], binary: bool = F
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    # Make the rename itself durable.
+    directory = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(directory)
+    finally:
+        os.close(directory)
     return path
 
 

@@ -16,24 +16,21 @@ Both load with `torch.load(weights_only=True)`: they contain tensors and plain p
 from __future__ import annotations
 
 import dataclasses
-import os
 import random
-import tempfile
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 import torch
 from pydrake.common.yaml import yaml_dump_typed
 
+from drake_dex.io import atomic_write
 from drake_dex.learning.networks import Actor, TwoHeadCritic
 
 __all__ = [
     "AgentExport",
     "TrainingProgress",
-    "atomic_write",
     "load_agent_export",
     "load_checkpoint",
     "save_agent_export",
@@ -66,32 +63,6 @@ class AgentExport:
     critic: TwoHeadCritic
     config_yaml: str
     """The training config, as written by `yaml_dump_typed` (load with `yaml_load_typed`)."""
-
-
-def atomic_write(path: Path, write: Callable[[IO[bytes]], None]) -> None:
-    """Writes a file so that readers see either the old or the complete new content.
-
-    Args:
-        path: Destination; its directory must exist.
-        write: Writes the content into the binary file object it is given.
-    """
-    path = Path(path)
-    file_descriptor, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(file_descriptor, "wb") as temp_file:
-            write(temp_file)
-            temp_file.flush()
-            os.fsync(temp_file.fileno())
-        os.replace(temp_name, path)
-    except BaseException:
-        Path(temp_name).unlink(missing_ok=True)
-        raise
-    # Make the rename itself durable.
-    directory = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(directory)
-    finally:
-        os.close(directory)
 
 
 def _capture_rng_state(torch_generator: torch.Generator) -> dict[str, Any]:
@@ -154,7 +125,7 @@ def save_checkpoint(
         "progress": dataclasses.asdict(progress),
         "rng": _capture_rng_state(torch_generator),
     }
-    atomic_write(path, lambda file: torch.save(content, file))
+    atomic_write(path, lambda file: torch.save(content, file), binary=True)
 
 
 def load_checkpoint(
@@ -220,7 +191,7 @@ def save_agent_export(path: Path, *, actor: Actor, critic: TwoHeadCritic, config
         "actor": float32(actor.state_dict()),
         "critic": float32(critic.state_dict()),
     }
-    atomic_write(path, lambda file: torch.save(content, file))
+    atomic_write(path, lambda file: torch.save(content, file), binary=True)
 
 
 def load_agent_export(path: Path) -> AgentExport:

@@ -60,9 +60,9 @@ from pydrake.common.yaml import yaml_dump_typed
 from tqdm import tqdm
 
 from drake_dex.learning.batched_env import BatchedEnv
+from drake_dex.io import atomic_write
 from drake_dex.learning.checkpoints import (
     TrainingProgress,
-    atomic_write,
     load_checkpoint,
     save_checkpoint,
 )
@@ -398,7 +398,7 @@ class _ProgressLog:
         writer = csv.DictWriter(text, self.fieldnames)
         writer.writeheader()
         writer.writerows(rows)
-        atomic_write(self.path, lambda file: file.write(text.getvalue().encode()))
+        atomic_write(self.path, lambda file: file.write(text.getvalue()))
 
 
 def train(
@@ -488,7 +488,7 @@ def train(
         progress = TrainingProgress(config.learning_rate, 0, 0, [])
     learning_rate, env_steps = progress.learning_rate, progress.env_steps
     config_yaml = yaml_dump_typed(config)
-    atomic_write(run_dir / "config.yaml", lambda file: file.write(config_yaml.encode()))
+    atomic_write(run_dir / "config.yaml", lambda file: file.write(config_yaml))
     log = _ProgressLog(run_dir, progress.iteration, env_steps, config.tensorboard)
     bar = tqdm(
         total=config.num_iterations,
