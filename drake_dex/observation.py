@@ -17,7 +17,7 @@ object's spatial velocity in H (6, zero at t = 0): 374 values.
 import numpy as np
 from scipy.spatial import cKDTree
 
-from drake_dex.geometry import to_6d
+from drake_dex.geometry import from_6d, to_6d
 from drake_dex.objects import ObjectSpec
 
 NUM_JOINTS = 12
@@ -91,6 +91,15 @@ def pose_features(X_HO: np.ndarray) -> np.ndarray:
     """(N, 4, 4) -> (N, 9): position and 6-D rotation."""
     X_HO = np.asarray(X_HO, float)
     return np.concatenate([X_HO[:, :3, 3], to_6d(X_HO[:, :3, :3])], axis=-1)
+
+
+def pose_matrices(pose9: np.ndarray) -> np.ndarray:
+    """(N, 9) position + 6-D rotation -> (N, 4, 4): the inverse of `pose_features`."""
+    pose9 = np.asarray(pose9, float)
+    X = np.tile(np.eye(4), (len(pose9), 1, 1))
+    X[:, :3, 3] = pose9[:, :3]
+    X[:, :3, :3] = from_6d(pose9[:, 3:])
+    return X
 
 
 def goal_features(R_HO: np.ndarray, R_HG: np.ndarray) -> np.ndarray:

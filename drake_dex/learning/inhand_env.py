@@ -46,9 +46,10 @@ from drake_dex.observation import (
     critic_observation,
     policy_observation,
     pose_features,
+    pose_matrices,
 )
 from drake_dex.planning.grasp import load_grasps
-from drake_dex.systems.hand_station import _set_contact_properties, palm_down_X_WH
+from drake_dex.systems.hand_station import palm_down_X_WH, set_contact_properties
 from drake_dex.systems.impedance import ImpedanceController, configure_pd_actuators
 
 torch.set_num_threads(1)  # the small networks run ~15x slower with 2 threads here
@@ -168,8 +169,8 @@ class InHandEnv:
             plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("hand_base", hand), X_WH)
             configure_pd_actuators(plant, hand, 5.0, 0.36, 1.0)
             obj = add_object(parser, spec, f"object_{k}")
-            _set_contact_properties(plant, scene_graph, hand, 0.9, 2e4)
-            _set_contact_properties(plant, scene_graph, obj, 0.9, 2e4)
+            set_contact_properties(plant, scene_graph, hand, 0.9, 2e4)
+            set_contact_properties(plant, scene_graph, obj, 0.9, 2e4)
             self._hands.append(hand)
             self._objects.append(obj)
             self._X_WH.append(X_WH.GetAsMatrix4())
@@ -374,9 +375,7 @@ class InHandEnv:
         self._prev_angle[k] = rotation_distance(R_HO, self._R_HG[k])
 
     def _observe(self, X_HO: np.ndarray, V_HO: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        X_hat = np.tile(np.eye(4), (self.num_envs, 1, 1))
-        X_hat[:, :3, 3] = self._pose_hat[:, :3]
-        X_hat[:, :3, :3] = from_6d(self._pose_hat[:, 3:])
+        X_hat = pose_matrices(self._pose_hat)
         X_seen = np.where(self._use_true_pose[:, None, None], X_HO, X_hat)
         sigma = np.where(self._use_true_pose[:, None], 0.0, self._sigma)
         policy = policy_observation(
@@ -455,9 +454,7 @@ class InHandEnv:
         info = self._info_template()
 
         # Estimator update (inputs recorded for its supervised training).
-        X_hat = np.tile(np.eye(4), (self.num_envs, 1, 1))
-        X_hat[:, :3, 3] = self._pose_hat[:, :3]
-        X_hat[:, :3, :3] = from_6d(self._pose_hat[:, 3:])
+        X_hat = pose_matrices(self._pose_hat)
         z_flat = self._z.reshape(self.num_envs, -1).astype(np.float32)
         shape_hat = self._encoder.encode(X_hat).astype(np.float32)
         info["estimator/z"], info["estimator/shape"] = z_flat, shape_hat

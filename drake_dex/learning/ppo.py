@@ -59,8 +59,8 @@ import torch
 from pydrake.common.yaml import yaml_dump_typed
 from tqdm import tqdm
 
-from drake_dex.learning.batched_env import BatchedEnv
 from drake_dex.io import atomic_write
+from drake_dex.learning.batched_env import BatchedEnv
 from drake_dex.learning.checkpoints import (
     TrainingProgress,
     load_checkpoint,

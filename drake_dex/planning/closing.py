@@ -98,14 +98,13 @@ class FingerCloser:
         plant_context = self._plant.GetMyMutableContextFromRoot(root_context)
         q_open, q_closed = np.asarray(q_open, float), np.asarray(q_closed, float)
         set_hand_positions(self._plant, plant_context, self._hand, q_open)
-        if np.any(self.finger_distances(root_context, plant_context) < 0):
+        d_open = self.finger_distances(root_context, plant_context)
+        if np.any(d_open < 0):
             # An open finger already penetrating: the pose is infeasible for this hand.
-            d = self.finger_distances(root_context, plant_context)
-            return ContactClosure(q_open.copy(), np.zeros(4, bool), d)
+            return ContactClosure(q_open.copy(), np.zeros(4, bool), d_open)
         lo, hi = np.zeros(4), np.ones(4)
         set_hand_positions(self._plant, plant_context, self._hand, q_closed)
         touches = self.finger_distances(root_context, plant_context) < tolerance
-        hi[~touches] = 1.0
         for _ in range(iterations):
             s = np.where(touches, 0.5 * (lo + hi), 1.0)
             q = q_open + np.repeat(s, 3) * (q_closed - q_open)

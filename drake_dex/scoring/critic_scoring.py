@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 from pydrake.math import RigidTransform, RotationMatrix
+from scipy.spatial.transform import Rotation
 
 from drake_dex.geometry import to_6d
 from drake_dex.learning.networks import TwoHeadCritic
@@ -92,12 +93,15 @@ def static_critic_inputs(grasps: list[Grasp], encoder: ShapeEncoder) -> np.ndarr
     return critic_observation(policy, X_HO, R_HG, np.zeros((len(grasps), 6)))
 
 
+def yaw_rotations(yaws: np.ndarray) -> np.ndarray:
+    """(Y, 3, 3) rotations Rz(psi) about the world vertical axis."""
+    return Rotation.from_euler("z", np.asarray(yaws, float)[:, None]).as_matrix()
+
+
 def goal_inputs(X_WO: RigidTransform, R_WG: RotationMatrix, yaws: np.ndarray) -> np.ndarray:
     """(Y, 12) goal entries per yaw: R_OG = R_WO^T Rz(psi)^T R_WG, twice (policy, privileged)."""
     R_WO, R_WG = X_WO.rotation().matrix(), R_WG.matrix()
-    c, s = np.cos(yaws), np.sin(yaws)
-    Rz = np.zeros((len(yaws), 3, 3))
-    Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = c, -s, s, c, 1.0
+    Rz = yaw_rotations(yaws)
     R_OG = R_WO.T[None] @ np.swapaxes(Rz, 1, 2) @ R_WG[None]
     g = to_6d(R_OG)
     return np.concatenate([g, g], axis=1).astype(np.float32)
@@ -162,9 +166,7 @@ def naive_values(
     q_d = np.stack([g.q_desired for g in grasps])
     X_HO_all = np.repeat(X_HO, Y, axis=0)
     R_WH0 = X_WO.rotation().matrix()[None] @ X_OH[:, :3, :3]  # (K, 3, 3)
-    c, s = np.cos(yaws), np.sin(yaws)
-    Rz = np.zeros((Y, 3, 3))
-    Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = c, -s, s, c, 1.0
+    Rz = yaw_rotations(yaws)
     R_WH_final = Rz[None] @ R_WH0[:, None]  # (K, Y, 3, 3)
     R_HG = (np.swapaxes(R_WH_final, -1, -2) @ R_WG.matrix()).reshape(K * Y, 3, 3)
     z = np.repeat(np.concatenate([q, q_d], axis=1)[:, None, :], HISTORY_LENGTH, axis=1)

@@ -178,13 +178,13 @@ class StationHandles:
 
 
 def _contact_approximation(name: str) -> str:
-    known = {"sap": "sap", "lagged": "lagged", "similar": "similar"}
+    known = ("sap", "lagged", "similar")
     if name not in known:
         raise ValueError(f"discrete_contact_approximation {name!r} unknown; use {', '.join(known)}")
-    return known[name]
+    return name
 
 
-def _set_contact_properties(
+def set_contact_properties(
     plant: MultibodyPlant, scene_graph: SceneGraph, instance, mu: float, stiffness: float
 ) -> None:
     """Sets Coulomb friction and point-contact stiffness of every geometry of `instance`."""
@@ -266,11 +266,11 @@ def add_hand_station_to_builder(
         object_bodies.append(plant.GetBodyByName("object", instance).index())
         specs.append(spec)
     # Contact properties are read by the plant at Finalize: assign them before.
-    _set_contact_properties(
+    set_contact_properties(
         plant, scene_graph, hand, config.hand_friction, config.point_contact_stiffness
     )
     for obj, instance in zip(config.objects, objects, strict=False):
-        _set_contact_properties(
+        set_contact_properties(
             plant, scene_graph, instance, obj.friction, config.point_contact_stiffness
         )
     plant.Finalize()

@@ -11,7 +11,6 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
-from drake_dex.geometry import from_6d
 from drake_dex.learning.agent import InHandAgent
 from drake_dex.observation import (
     HISTORY_LENGTH,
@@ -19,6 +18,7 @@ from drake_dex.observation import (
     ShapeEncoder,
     policy_observation,
     pose_features,
+    pose_matrices,
 )
 
 POLICY_PERIOD = 0.05  # [s], 20 Hz
@@ -26,13 +26,6 @@ POLICY_PERIOD = 0.05  # [s], 20 Hz
 # sees the newest sample) and the policy just after the estimator, as in the training env.
 ESTIMATOR_OFFSET = 1e-4
 POLICY_OFFSET = 2e-4
-
-
-def _pose_matrix(pose9: np.ndarray) -> np.ndarray:
-    X = np.eye(4)
-    X[:3, 3] = pose9[:3]
-    X[:3, :3] = from_6d(pose9[None, 3:])[0]
-    return X
 
 
 class TactilePoseEstimator(LeafSystem):
@@ -61,7 +54,7 @@ class TactilePoseEstimator(LeafSystem):
         self.X_HO_estimate_output = self.DeclareAbstractOutputPort(
             "X_HO_estimate",
             lambda: AbstractValue.Make(RigidTransform()),
-            lambda c, o: o.set_value(RigidTransform(_pose_matrix(self._split(c)[1]))),
+            lambda c, o: o.set_value(RigidTransform(pose_matrices(self._split(c)[1][None])[0])),
             prerequisites_of_calc=ticket,
         )
         self.sigma_output = self.DeclareVectorOutputPort(
@@ -85,7 +78,7 @@ class TactilePoseEstimator(LeafSystem):
     def _update(self, context: Context, state: DiscreteValues) -> None:
         latent, pose, _ = self._split(context)
         z = self.hand_history_input.Eval(context)[None].astype(np.float32)
-        shape = self._encoder.encode(_pose_matrix(pose)[None]).astype(np.float32)
+        shape = self._encoder.encode(pose_matrices(pose[None])).astype(np.float32)
         new_latent, new_pose, sigma = self._estimator.step_numpy(latent[None], z, shape, pose[None])
         state.set_value(
             self._state, np.concatenate([new_latent[0], new_pose[0], sigma[0]]).astype(float)
