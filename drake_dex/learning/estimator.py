@@ -3,13 +3,20 @@
 The estimator (Röstel et al. 2023, "ECRL"; architecture of Pitz et al. 2024, REFERENCE
 section 4) updates the estimated object pose in the hand frame H once per policy step:
 
-    e       = encoder(z)                                        z: stacked joint data (144)
-    out     = transition([e, h, S, pose])                       S: shape encoding (192)
+    e       = encoder([q, (q_d - q) / error_scale])             z: 6 samples of [q, q_d] (144)
+    out     = transition([e, h, S / L, p / L, R[:, :2]])        S: shape encoding (192), L =
+                                                                position_scale
     h'      = tanh(out[:latent])                                recurrent latent
-    p'      = p + out[latent : latent + 3]                      position increment, in H
-    R'      = Exp(out[latent + 3 : latent + 6]) R               rotation increment: axis-angle
+    p'      = p + dp_max tanh(out[latent : latent + 3])         position increment, in H
+    R'      = Exp(dR_max tanh(out[latent + 3 : latent + 6])) R  rotation increment: axis-angle
                                                                 (rad) in H, applied on the left
     sigma   = (position_scale, 1) * exp(sigma_net(h'))          (position [m], rotation [rad])
+
+The increments are bounded (dp_max = max_position_step, dR_max = max_rotation_step per policy
+step, well above what a held object does in 50 ms) and the inputs scaled to about unit size.
+Without both, the first Adam steps made increments of tenths of a radian per step, the
+recurrence drifted to random orientations (mean error 2 rad, worse than never updating) and
+the geodesic loss, flat near pi, could not bring it back (measured on the 643k-step run).
 
 A pose is 9 numbers: position (3) then the first two columns of R (6-D rotation, Zhou et al.
 2019), i.e. `[p, R[:, 0], R[:, 1]]`; input rotations are re-orthonormalised by Gram-Schmidt.
@@ -76,8 +83,10 @@ class EstimatorConfig:
     uses 4 x 512 for encoder and transition and 4 x 256 for sigma).
     """
 
+    num_joints: int = 12
+    """Actuated joints: each sample of z is [q, q_d], 2 x num_joints numbers."""
     joint_data_dim: int = 144
-    """z(t): 6 samples x (12 joint angles + 12 control errors)."""
+    """z(t): 6 samples x (12 joint angles + 12 joint targets)."""
     shape_dim: int = 192
     """Shape encoding: vector BPS, 64 points x 3."""
     encoding_dim: int = 32
@@ -90,7 +99,13 @@ class EstimatorConfig:
     """Transition MLP hidden widths."""
     sigma_hidden_sizes: list[int] = field(default_factory=lambda: [256, 256])
     """Sigma MLP hidden widths."""
-    learning_rate: float = 5e-4
+    max_position_step: float = 0.005
+    """[m] bound of the position increment per step."""
+    max_rotation_step: float = 0.1
+    """[rad] bound of each axis-angle component of the rotation increment per step."""
+    joint_error_scale: float = 0.05
+    """[rad] scale of the control errors q_d - q fed to the encoder."""
+    learning_rate: float = 1e-4
     """Adam learning rate."""
     adam_beta1: float = 0.9
     """Adam beta 1."""
@@ -100,8 +115,10 @@ class EstimatorConfig:
     """Adam (L2) weight decay."""
     max_grad_norm: float = 1.0
     """Gradient-norm clip."""
-    minibatch_size: int = 1024
+    minibatch_size: int = 32
     """Sequences per gradient step."""
+    replay_rollouts: int = 8
+    """The estimator is fitted on the sequences of this many most recent rollouts."""
     num_epochs: int = 1
     """Passes over the sequences per `fit_sequences` call."""
     bptt_length: int = 32
@@ -123,6 +140,15 @@ class EstimatorConfig:
             ("shape_dim", self.shape_dim >= 0, "non-negative"),
             ("encoding_dim", self.encoding_dim >= 1, "at least 1"),
             ("latent_dim", self.latent_dim >= 1, "at least 1"),
+            ("num_joints", self.num_joints >= 1, "at least 1"),
+            (
+                "joint_data_dim",
+                self.joint_data_dim % (2 * self.num_joints) == 0,
+                f"a multiple of 2 x num_joints = {2 * self.num_joints} (samples of q, q_d)",
+            ),
+            ("max_position_step", self.max_position_step > 0, "positive"),
+            ("max_rotation_step", self.max_rotation_step > 0, "positive"),
+            ("joint_error_scale", self.joint_error_scale > 0, "positive"),
             ("learning_rate", self.learning_rate > 0, "positive"),
             ("adam_beta1", 0 <= self.adam_beta1 < 1, "in [0, 1)"),
             ("adam_beta2", 0 <= self.adam_beta2 < 1, "in [0, 1)"),
@@ -130,6 +156,7 @@ class EstimatorConfig:
             ("max_grad_norm", self.max_grad_norm > 0, "positive"),
             ("minibatch_size", self.minibatch_size >= 1, "at least 1"),
             ("num_epochs", self.num_epochs >= 1, "at least 1"),
+            ("replay_rollouts", self.replay_rollouts >= 1, "at least 1"),
             ("bptt_length", self.bptt_length >= 1, "at least 1"),
             ("position_scale", self.position_scale > 0, "positive"),
             ("rho_0", 0 <= self.rho_0 <= 1, "in [0, 1]"),
@@ -248,7 +275,7 @@ class PoseEstimator(nn.Module):
 
         Args:
             state: (B, latent_dim) latent.
-            z: (B, joint_data_dim) stacked joint data of this step.
+            z: (B, joint_data_dim) stacked joint data of this step: samples of [q, q_d].
             shape: (B, shape_dim) shape encoding at the current estimate.
             pose: (B, 9) current pose estimate.
 
@@ -256,13 +283,25 @@ class PoseEstimator(nn.Module):
             (new_state (B, latent_dim), new_pose (B, 9), sigma (B, 2) = position [m], rotation
             [rad] uncertainty).
         """
-        latent_dim = self.config.latent_dim
-        out = self.transition(torch.cat([self.encoder(z), state, shape, pose], dim=-1))
+        config = self.config
+        latent_dim, length = config.latent_dim, config.position_scale
+        samples = z.reshape(len(z), -1, 2 * config.num_joints)
+        q, q_desired = samples[..., : config.num_joints], samples[..., config.num_joints :]
+        joint_inputs = torch.cat([q, (q_desired - q) / config.joint_error_scale], dim=-1)
+        inputs = [
+            self.encoder(joint_inputs.reshape(len(z), -1)),
+            state,
+            shape / length,
+            pose[:, :3] / length,
+            pose[:, 3:],
+        ]
+        out = self.transition(torch.cat(inputs, dim=-1))
         new_state = torch.tanh(out[:, :latent_dim])
-        position = pose[:, :3] + out[:, latent_dim : latent_dim + 3]
-        rotation = _rotation_from_axis_angle(out[:, latent_dim + 3 :]) @ _rotation_from_6d(
-            pose[:, 3:]
+        position = pose[:, :3] + config.max_position_step * torch.tanh(
+            out[:, latent_dim : latent_dim + 3]
         )
+        rotation_step = config.max_rotation_step * torch.tanh(out[:, latent_dim + 3 :])
+        rotation = _rotation_from_axis_angle(rotation_step) @ _rotation_from_6d(pose[:, 3:])
         new_pose = torch.cat([position, rotation[..., 0], rotation[..., 1]], dim=-1)
         # Detached: the uncertainty reads the latent but never reshapes it (nor the pose).
         # The clamp keeps the NLL finite; the scales start sigma at (position_scale, 1 rad).
@@ -338,6 +377,40 @@ class PoseSequences:
                 per_env("estimator/state_before") if "estimator/state_before" in info else None
             ),
             restart=restart,
+        )
+
+    @classmethod
+    def concatenate(cls, parts: "list[PoseSequences]") -> Self:
+        """All sequences of `parts` (same number of steps each) as one set."""
+        if not parts:
+            raise ValueError("PoseSequences.concatenate needs at least one set")
+        num_steps = {part.true_pose.shape[1] for part in parts}
+        if len(num_steps) != 1:
+            raise ValueError(f"sequence sets have different lengths {sorted(num_steps)}")
+
+        def joined(name: str, fill) -> np.ndarray | None:
+            values = [getattr(part, name) for part in parts]
+            if all(value is None for value in values):
+                return None
+            return np.concatenate(
+                [fill(part) if value is None else value for part, value in zip(parts, values)]
+            )
+
+        latent_dims = [p.state_before.shape[-1] for p in parts if p.state_before is not None]
+
+        def zeros_state(part: "PoseSequences") -> np.ndarray:
+            return np.zeros((*part.true_pose.shape[:2], latent_dims[0]), np.float32)
+
+        def no_restart(part: "PoseSequences") -> np.ndarray:
+            return np.zeros(part.true_pose.shape[:2], bool)
+
+        return cls(
+            z=np.concatenate([part.z for part in parts]),
+            shape=np.concatenate([part.shape for part in parts]),
+            true_pose=np.concatenate([part.true_pose for part in parts]),
+            pose_before=np.concatenate([part.pose_before for part in parts]),
+            state_before=joined("state_before", zeros_state),
+            restart=joined("restart", no_restart),
         )
 
     def check(self, config: EstimatorConfig) -> None:

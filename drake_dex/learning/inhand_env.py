@@ -50,7 +50,11 @@ from drake_dex.observation import (
 )
 from drake_dex.planning.grasp import load_grasps
 from drake_dex.systems.hand_station import palm_down_X_WH, set_contact_properties
-from drake_dex.systems.impedance import ImpedanceController, configure_pd_actuators
+from drake_dex.systems.impedance import (
+    ImpedanceConfig,
+    ImpedanceController,
+    configure_pd_actuators,
+)
 
 torch.set_num_threads(1)  # the small networks run ~15x slower with 2 threads here
 
@@ -74,9 +78,13 @@ class RewardConfig:
 class RandomizationConfig:
     """Domain randomisation, drawn per copy at every episode start."""
 
-    # Controller gains and friction are not randomised yet: Drake keeps PD gains and
-    # friction in the model, not in the Context, so they cannot differ per episode here.
     mass_scale: list[float] = field(default_factory=lambda: [0.8, 1.2])
+    friction: list[float] = field(default_factory=lambda: [0.7, 1.1])
+    """Range of the hand-object Coulomb friction (the combined coefficient SAP uses)."""
+    # Controller gains are not randomised: pydrake 1.51 binds JointActuator's
+    # set_controller_gains only for the model, not its per-Context overload.
+    contact_stiffness_scale: list[float] = field(default_factory=lambda: [0.5, 2.0])
+    """Range of the factor on the object's point-contact stiffness (log-uniform)."""
     q_noise_std: float = 0.004  # [rad] joint angle measurement noise
     initial_pose_noise: list[float] = field(
         default_factory=lambda: [0.003, 0.03]
@@ -110,6 +118,9 @@ class InHandEnvConfig:
     max_goals: int = 5  # goals per episode
     drop_distance: float = 0.05  # [m]
     privileged_policy: bool = False  # baseline: the policy sees the true pose
+    hand_friction: float = 0.9  # Coulomb coefficient of the hand links
+    contact_stiffness: float = 2e4  # [N/m] point-contact stiffness of hand and object
+    impedance: ImpedanceConfig = field(default_factory=ImpedanceConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
@@ -119,6 +130,19 @@ class InHandEnvConfig:
         get_object(self.object)
         if self.num_copies < 1:
             raise ValueError(f"num_copies={self.num_copies} must be >= 1")
+        low, high = self.randomization.friction
+        if not 0 < low <= high < 2 * self.hand_friction:
+            raise ValueError(
+                f"randomization.friction={self.randomization.friction} must satisfy "
+                f"0 < low <= high < 2 x hand_friction = {2 * self.hand_friction} (the combined "
+                "coefficient 2 mu_h mu_o / (mu_h + mu_o) cannot reach that)"
+            )
+        for name in ("mass_scale", "contact_stiffness_scale"):
+            low, high = getattr(self.randomization, name)
+            if not 0 < low <= high:
+                raise ValueError(
+                    f"randomization.{name}={getattr(self.randomization, name)} must be 0 < low <= high"
+                )
         steps = self.policy_period / self.sensor_period
         if abs(steps - round(steps)) > 1e-9:
             raise ValueError(
@@ -167,22 +191,30 @@ class InHandEnv:
             (hand,) = parser.AddModels(url=HAND_URL)
             X_WH = RigidTransform([k * COPY_SPACING, 0, 0]) @ palm_down_X_WH()
             plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("hand_base", hand), X_WH)
-            configure_pd_actuators(plant, hand, 5.0, 0.36, 1.0)
+            gains = config.impedance
+            configure_pd_actuators(
+                plant, hand, gains.kp, gains.kd, gains.torque_limit, gains.reflected_inertia
+            )
             obj = add_object(parser, spec, f"object_{k}")
-            set_contact_properties(plant, scene_graph, hand, 0.9, 2e4)
-            set_contact_properties(plant, scene_graph, obj, 0.9, 2e4)
+            set_contact_properties(
+                plant, scene_graph, hand, config.hand_friction, config.contact_stiffness
+            )
+            set_contact_properties(
+                plant, scene_graph, obj, config.hand_friction, config.contact_stiffness
+            )
             self._hands.append(hand)
             self._objects.append(obj)
             self._X_WH.append(X_WH.GetAsMatrix4())
         plant.Finalize()
         self._plant = plant
+        self._scene_graph = scene_graph
         self._desired_ports = []
         for hand in self._hands:
             impedance = builder.AddSystem(
                 ImpedanceController(
                     plant,
                     hand,
-                    True,
+                    config.impedance.gravity_compensation,
                     coupled_joints={f"{f}_distal": f"{f}_middle" for f in FINGER_NAMES},
                 )
             )
@@ -203,6 +235,7 @@ class InHandEnv:
         self._simulator = Simulator(self._diagram)
         self._root = self._simulator.get_mutable_context()
         self._plant_context = plant.GetMyMutableContextFromRoot(self._root)
+        self._scene_graph_context = scene_graph.GetMyMutableContextFromRoot(self._root)
 
         # Index maps into the plant's position and velocity vectors.
         self._q_index = np.array(
@@ -368,6 +401,43 @@ class InHandEnv:
             self._sigma[i] = 0.0
             self._latent[i] = 0.0
             self._use_true_pose[i] = c.privileged_policy or rng.uniform() < self._rho
+            self._randomize_contact(i, rng)
+
+    def _randomize_contact(self, i: int, rng: np.random.Generator) -> None:
+        """Copy i's friction and object contact stiffness for an episode, in the Context.
+
+        Drake combines the hand's and the object's friction as 2 mu_h mu_o / (mu_h + mu_o),
+        so the object gets the mu_o that makes the combined coefficient the drawn one.
+        """
+        c, r = self.config, self.config.randomization
+        mu = rng.uniform(*r.friction)
+        mu_object = mu * c.hand_friction / (2 * c.hand_friction - mu)
+        stiffness = c.contact_stiffness * np.exp(rng.uniform(*np.log(r.contact_stiffness_scale)))
+        set_contact_properties(
+            self._plant,
+            self._scene_graph,
+            self._objects[i],
+            mu_object,
+            stiffness,
+            self._scene_graph_context,
+        )
+
+    def contact_parameters(self) -> tuple[np.ndarray, np.ndarray]:
+        """(combined hand-object friction (N,), object point-contact stiffness (N,) [N/m]) of
+        the current episodes, read back from the Context's geometry properties."""
+        inspector = self._scene_graph.get_query_output_port().Eval(
+            self._scene_graph_context
+        ).inspector()
+        mu_h = self.config.hand_friction
+        friction, stiffness = [], []
+        for body in self._object_bodies:
+            props = inspector.GetProximityProperties(
+                self._plant.GetCollisionGeometriesForBody(body)[0]
+            )
+            mu_o = props.GetProperty("material", "coulomb_friction").static_friction()
+            friction.append(2 * mu_h * mu_o / (mu_h + mu_o))
+            stiffness.append(props.GetProperty("material", "point_contact_stiffness"))
+        return np.array(friction), np.array(stiffness)
 
     def _new_goal(self, k: np.ndarray, R_HO: np.ndarray) -> None:
         self._R_HG[k] = rotations_within(self._rng, R_HO, self._max_goal_angle)

@@ -5,6 +5,7 @@ ECRL pose estimator trained between rollouts on the rollouts' true poses.
 resumes from `run_dir/checkpoint.pt` when present, so a killed run continues.
 """
 
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -67,9 +68,13 @@ class EstimatorCoupling(TrainCallback):
         self._optimizer = make_optimizer(self.estimator)
         self._rng = np.random.default_rng(seed)
         self._config = config
+        self._replay: deque[PoseSequences] = deque(maxlen=config.estimator.replay_rollouts)
 
     def on_rollout_end(self, rollout: RolloutInfo, iteration: int) -> dict[str, float]:
-        sequences = PoseSequences.from_rollout(rollout.info, rollout.terminated | rollout.truncated)
+        self._replay.append(
+            PoseSequences.from_rollout(rollout.info, rollout.terminated | rollout.truncated)
+        )
+        sequences = PoseSequences.concatenate(list(self._replay))
         stats = fit_sequences(self.estimator, self._optimizer, sequences, self._rng)
         rho = coupling_rho(
             iteration, self._config.estimator.rho_0, self._config.estimator.delta_rho

@@ -35,7 +35,7 @@ from pydrake.multibody.plant import (
     MultibodyPlantConfig,
 )
 from pydrake.multibody.tree import BodyIndex, ModelInstanceIndex
-from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import MatrixGain, PassThrough
 
 from drake_dex.assets import ARM_URL, HAND_URL, TABLE_URL, ConfigureParser, add_object
@@ -185,9 +185,18 @@ def _contact_approximation(name: str) -> str:
 
 
 def set_contact_properties(
-    plant: MultibodyPlant, scene_graph: SceneGraph, instance, mu: float, stiffness: float
+    plant: MultibodyPlant,
+    scene_graph: SceneGraph,
+    instance,
+    mu: float,
+    stiffness: float,
+    scene_graph_context: Context | None = None,
 ) -> None:
-    """Sets Coulomb friction and point-contact stiffness of every geometry of `instance`."""
+    """Sets Coulomb friction and point-contact stiffness of every geometry of `instance`.
+
+    With `scene_graph_context`, only that Context's copy of the geometry model changes (for
+    per-episode domain randomisation); otherwise SceneGraph's model does.
+    """
     inspector = scene_graph.model_inspector()
 
     for body_index in plant.GetBodyIndices(instance):
@@ -202,7 +211,18 @@ def set_contact_properties(
                     props.UpdateProperty("material", name, value)
                 else:
                     props.AddProperty("material", name, value)
-            scene_graph.AssignRole(plant.get_source_id(), geometry_id, props, RoleAssign.kReplace)
+            if scene_graph_context is None:
+                scene_graph.AssignRole(
+                    plant.get_source_id(), geometry_id, props, RoleAssign.kReplace
+                )
+            else:
+                scene_graph.AssignRole(
+                    scene_graph_context,
+                    plant.get_source_id(),
+                    geometry_id,
+                    props,
+                    RoleAssign.kReplace,
+                )
 
 
 def add_hand_station_to_builder(

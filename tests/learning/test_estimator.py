@@ -36,8 +36,12 @@ def small_config(**overrides: object) -> EstimatorConfig:
     of its rotation steps, so both errors weigh alike.
     """
     config = EstimatorConfig(
+        num_joints=4,
         joint_data_dim=8,
         shape_dim=4,
+        max_position_step=0.1,
+        max_rotation_step=1.0,
+        joint_error_scale=1.0,
         encoder_hidden_sizes=[64, 64],
         transition_hidden_sizes=[64, 64],
         sigma_hidden_sizes=[32],
@@ -84,7 +88,8 @@ def synthetic_sequences(num_sequences: int, num_steps: int, seed: int) -> PoseSe
     # The env's estimate before each step, as if it had been exact (only read at restarts).
     return PoseSequences(
         z=z.astype(np.float32),
-        shape=rng.normal(size=(num_sequences, num_steps, 4)).astype(np.float32),
+        # Noise of the size of real encodings (a position_scale), unit-sized once scaled.
+        shape=(0.1 * rng.normal(size=(num_sequences, num_steps, 4))).astype(np.float32),
         true_pose=true_pose[:, 1:].astype(np.float32),
         pose_before=true_pose[:, :-1].astype(np.float32),
     )
@@ -116,12 +121,14 @@ def test_pose_errors_match_known_rotation() -> None:
 
 
 def test_step_applies_the_transition_increment_in_the_hand_frame() -> None:
-    # With the transition's last layer set to output a fixed increment, one step must move the
-    # pose by exactly that increment: p + dp, Exp(dw) R.
+    # With the transition's last layer set to output a fixed increment (through the bounding
+    # tanh), one step must move the pose by exactly that increment: p + dp, Exp(dw) R.
     config = small_config()
     estimator = PoseEstimator(config, generator=torch.Generator().manual_seed(0))
     increment = torch.zeros(config.latent_dim + 6)
-    increment[config.latent_dim :] = torch.tensor([0.01, -0.02, 0.03, 0.2, -0.1, 0.4])
+    bounds = torch.tensor([config.max_position_step] * 3 + [config.max_rotation_step] * 3)
+    wanted = torch.tensor([0.01, -0.02, 0.03, 0.2, -0.1, 0.4])
+    increment[config.latent_dim :] = torch.atanh(wanted / bounds)
     output_layer = estimator.transition.layers[-1]
     with torch.no_grad():
         output_layer.weight.zero_()

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from drake_dex.assets import models_dir
-from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
+from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig, RandomizationConfig
 
 
 @pytest.fixture(scope="module")
@@ -61,6 +61,22 @@ def test_drop_is_detected_and_ends_the_episode(env):
     assert batch.terminated[0] and batch.info["drop"][0] == 1.0
     assert batch.info["reward/drop"][0] < 0
     assert not batch.terminated[1]
+
+
+def test_friction_and_contact_stiffness_are_drawn_per_episode_in_the_context():
+    config = InHandEnvConfig(num_copies=4, seed=3)
+    env = InHandEnv(config)
+    env.reset(0)
+    friction, stiffness = env.contact_parameters()
+    low, high = config.randomization.friction
+    assert np.all((friction >= low - 1e-12) & (friction <= high + 1e-12))
+    assert np.ptp(friction) > 0.01 and np.ptp(stiffness) > 100.0
+    s_low, s_high = np.array(config.randomization.contact_stiffness_scale) * config.contact_stiffness
+    assert np.all((stiffness >= s_low) & (stiffness <= s_high))
+    env.reset(1)
+    assert not np.allclose(env.contact_parameters()[0], friction)
+    with pytest.raises(ValueError, match="randomization.friction"):
+        InHandEnvConfig(randomization=RandomizationConfig(friction=[0.5, 2.0])).validate()
 
 
 def test_bad_config_and_actions_are_named():
