@@ -81,6 +81,9 @@ def _inhand(args: argparse.Namespace) -> None:
 
     if args.action == "train":
         config = load_train_config(Path(args.config) if args.config else None, args.overrides)
+        if args.ray:
+            config.backend = "ray"
+            config.ray_address = args.ray_address or ""
         result, _ = train_inhand(config, Path(args.run_dir))
         print(
             f"trained to iteration {result.iteration}, {result.env_steps} env steps in {args.run_dir}"
@@ -96,6 +99,24 @@ def _inhand(args: argparse.Namespace) -> None:
         _emit(evaluate_agent(args.agent, args.trials, args.seed), args.json)
 
 
+def _parallel_options(args: argparse.Namespace) -> dict:
+    return {
+        "workers": args.workers,
+        "backend": "ray" if args.ray else "processes",
+        "ray_address": args.ray_address,
+    }
+
+
+def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--workers", type=int, default=2, help="worker processes")
+    parser.add_argument(
+        "--ray", action="store_true", help='run the workers on Ray (pip install "drake-dex[ray]")'
+    )
+    parser.add_argument(
+        "--ray-address", default=None, help="Ray cluster address (default: RAY_ADDRESS or local)"
+    )
+
+
 def _experiment(args: argparse.Namespace) -> None:
     from drake_dex.scoring import experiments
 
@@ -104,7 +125,7 @@ def _experiment(args: argparse.Namespace) -> None:
 
         objects = evaluation_object_names() if args.objects == "all" else args.objects.split(",")
         result = experiments.strategies_experiment(
-            args.agent, objects, args.trials, args.seed, Path(args.out)
+            args.agent, objects, args.trials, args.seed, Path(args.out), **_parallel_options(args)
         )
         _emit({k: result[k] for k in ("agent", "objects", "trials", "strategies")}, args.json)
     else:
@@ -115,6 +136,7 @@ def _experiment(args: argparse.Namespace) -> None:
             Path(args.out),
             pairs=args.pairs,
             repeats=args.repeats,
+            **_parallel_options(args),
         )
         _emit({k: result[k] for k in ("pearson_r", "pearson_ci95", "pairs", "repeats")}, args.json)
 
@@ -188,6 +210,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     inhand.add_argument("--overrides", default=None, help="YAML text applied after the file")
     inhand.add_argument("--run-dir", default="runs/cuboid", help="checkpoints, logs, curves")
+    inhand.add_argument(
+        "--ray", action="store_true", help="rollout workers as Ray actors (train)"
+    )
+    inhand.add_argument(
+        "--ray-address", default=None, help="Ray cluster address (default: RAY_ADDRESS or local)"
+    )
     inhand.set_defaults(func=_inhand)
 
     experiment = sub.add_parser("experiment", help="the paper's simulation experiments")
@@ -207,6 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
     experiment.add_argument("--seed", type=int, default=0)
     experiment.add_argument("--out", default="out/experiments", help="output folder")
     experiment.add_argument("--json", default=None)
+    _add_parallel_arguments(experiment)
     experiment.set_defaults(func=_experiment)
 
     perception = sub.add_parser("perception", help="vision pose estimation")

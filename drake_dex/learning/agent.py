@@ -39,6 +39,8 @@ class InHandAgent:
     critic: TwoHeadCritic
     estimator: PoseEstimator
     config: InHandTrainConfig
+    folder: Path
+    """Where it was loaded from (worker processes load it again from here)."""
 
     @property
     def object_name(self) -> str:
@@ -74,7 +76,7 @@ class InHandAgent:
         estimator = PoseEstimator(config.env.estimator)
         estimator.load_state_dict(torch.load(folder / "estimator.pt", weights_only=True))
         estimator.eval()
-        return cls(folder.name, export.actor, export.critic, estimator, config)
+        return cls(folder.name, export.actor, export.critic, estimator, config, folder.resolve())
 
     @torch.no_grad()
     def act(self, policy_obs: np.ndarray) -> np.ndarray:

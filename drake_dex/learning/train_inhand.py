@@ -8,7 +8,7 @@ resumes from `run_dir/checkpoint.pt` when present, so a killed run continues.
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -27,6 +27,9 @@ from drake_dex.learning.estimator import (
 from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
 from drake_dex.learning.ppo import PPOConfig, RolloutInfo, TrainCallback, train
 
+if TYPE_CHECKING:
+    from drake_dex.learning.ray_env import RayBatchedEnv
+
 
 @dataclass
 class InHandTrainConfig:
@@ -34,15 +37,36 @@ class InHandTrainConfig:
 
     env: InHandEnvConfig = field(default_factory=InHandEnvConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
-    workers: int = 2  # worker processes, each with `env.num_copies` copies
+    workers: int = 2  # worker processes (or Ray actors), each with `env.num_copies` copies
+    backend: str = "processes"  # processes | ray (rollout workers as Ray actors)
+    ray_address: str = ""  # Ray cluster address; "" = RAY_ADDRESS or a local instance
+
+    def validate(self) -> None:
+        if self.backend not in ("processes", "ray"):
+            raise ValueError(f"backend {self.backend!r} unknown; use processes or ray")
+        if self.workers < 1:
+            raise ValueError(f"workers={self.workers} must be at least 1")
+        self.env.validate()
+        self.ppo.validate()
 
 
 def load_train_config(path: Path | None, overrides: str | None = None) -> InHandTrainConfig:
     """Loads an InHandTrainConfig from YAML (file, then overrides); unknown keys are errors."""
     config = load_config(InHandTrainConfig, path, overrides, "training config")
-    config.env.validate()
-    config.ppo.validate()
+    config.validate()
     return config
+
+
+def make_batched_env(config: InHandTrainConfig) -> "SubprocessBatchedEnv | RayBatchedEnv":
+    """The rollout workers: processes here, or Ray actors anywhere on a cluster."""
+    factory = _EnvFactory(config.env)
+    if config.backend == "ray":
+        from drake_dex.learning.ray_env import RayBatchedEnv
+
+        return RayBatchedEnv(
+            factory, config.workers, seed=config.ppo.seed, address=config.ray_address or None
+        )
+    return SubprocessBatchedEnv(factory, config.workers, seed=config.ppo.seed)
 
 
 class _EnvFactory:
@@ -62,7 +86,9 @@ class _EnvFactory:
 class EstimatorCoupling(TrainCallback):
     """ECRL: fits the estimator on each rollout, sends it to the envs, decays rho."""
 
-    def __init__(self, env: SubprocessBatchedEnv, config: InHandEnvConfig, seed: int):
+    def __init__(
+        self, env: "SubprocessBatchedEnv | RayBatchedEnv", config: InHandEnvConfig, seed: int
+    ):
         self._env = env
         self.estimator = PoseEstimator(config.estimator)
         self._optimizer = make_optimizer(self.estimator)
@@ -106,7 +132,8 @@ def train_inhand(config: InHandTrainConfig, run_dir: Path, progress_bar: bool = 
     run_dir.mkdir(parents=True, exist_ok=True)
     # ppo.train writes its own PPOConfig as config.yaml; the full config goes beside it.
     write_text(run_dir / "train_config.yaml", yaml_dump_typed(config))
-    with SubprocessBatchedEnv(_EnvFactory(config.env), config.workers, seed=config.ppo.seed) as env:
+    config.validate()
+    with make_batched_env(config) as env:
         coupling = EstimatorCoupling(env, config.env, config.ppo.seed)
         result = train(config.ppo, env, run_dir, callbacks=[coupling], progress_bar=progress_bar)
         state = coupling.estimator.state_dict()

@@ -27,6 +27,7 @@ from drake_dex.learning.evaluation import evaluation_env_config, mean_interval, 
 from drake_dex.learning.inhand_env import InHandEnv  # noqa: E402
 from drake_dex.objects import get_object  # noqa: E402
 from drake_dex.observation import ShapeEncoder  # noqa: E402
+from drake_dex.parallel import parallel_map  # noqa: E402
 from drake_dex.planning.grasp import Grasp, load_grasps  # noqa: E402
 from drake_dex.scoring.critic_scoring import default_yaws, goal_in_hand, hand_poses, score_grasps  # noqa: E402
 
@@ -111,7 +112,7 @@ def run_scripted(
     seed: int,
     progress: bool = True,
 ) -> dict[str, np.ndarray]:
-    """Runs scripted (grasp, R_HG) trials with the agent; per-trial outcomes."""
+    """Runs scripted (grasp, R_HG) trials with the agent in one env; per-trial outcomes."""
     env.set_coupling(0.0)
     env.set_trials(scripted)
     batch = env.reset(seed)
@@ -132,6 +133,78 @@ def run_scripted(
                 bar.update(1)
     bar.close()
     return {"success": success, "drop": drop, "time_to_goal": time_to_goal}
+
+
+@dataclass(frozen=True)
+class TrialChunk:
+    """A fixed group of scripted trials, run in one env from the chunk's own seed.
+
+    The chunks, not the workers, fix which trials share an env and a seed, so the outcomes
+    are the same for any number of workers and on either backend.
+    """
+
+    agent: str  # agent name or folder
+    object_name: str
+    num_copies: int
+    seed: int
+    trials: tuple[tuple[int, np.ndarray], ...]  # (grasp index, R_HG)
+
+
+_CHUNK_ENVIRONMENTS: dict[tuple[str, str, int], tuple[InHandAgent, InHandEnv]] = {}
+
+
+def run_trial_chunk(chunk: TrialChunk) -> dict[str, np.ndarray]:
+    """Outcomes of one chunk (a worker builds its agent and env once and reuses them)."""
+    key = (chunk.agent, chunk.object_name, chunk.num_copies)
+    if key not in _CHUNK_ENVIRONMENTS:
+        agent = InHandAgent.load(chunk.agent)
+        env_config = evaluation_env_config(agent, chunk.num_copies, 0)
+        env_config.object = chunk.object_name
+        env_config.grasps = str(agent.config.env.grasp_path().parent / f"{chunk.object_name}.npz")
+        env = InHandEnv(env_config)
+        env.set_estimator_state(agent.estimator.state_dict())
+        _CHUNK_ENVIRONMENTS[key] = (agent, env)
+    agent, env = _CHUNK_ENVIRONMENTS[key]
+    return run_scripted(env, agent, list(chunk.trials), chunk.seed, progress=False)
+
+
+def run_trials_parallel(
+    agent: InHandAgent,
+    object_name: str,
+    scripted: list[tuple[int, np.ndarray]],
+    seed: int,
+    *,
+    num_copies: int = 8,
+    chunk_size: int = 32,
+    workers: int = 2,
+    backend: str = "processes",
+    ray_address: str | None = None,
+    progress: bool = True,
+) -> dict[str, np.ndarray]:
+    """Scripted trials split into chunks of `chunk_size`, run by `parallel_map`; outcomes in
+    the order of `scripted`, identical for any `workers` and `backend`."""
+    if chunk_size < 1:
+        raise ValueError(f"chunk_size must be at least 1; got {chunk_size}")
+    chunks = [
+        TrialChunk(
+            agent=str(agent.folder),
+            object_name=object_name,
+            num_copies=num_copies,
+            seed=int(np.random.SeedSequence([seed, index]).generate_state(1)[0]),
+            trials=tuple(scripted[start : start + chunk_size]),
+        )
+        for index, start in enumerate(range(0, len(scripted), chunk_size))
+    ]
+    results = parallel_map(
+        run_trial_chunk,
+        chunks,
+        workers=workers,
+        backend=backend,
+        ray_address=ray_address,
+        description=f"{object_name} trials ({chunk_size} a chunk)",
+        progress=progress,
+    )
+    return {key: np.concatenate([r[key] for r in results]) for key in results[0]}
 
 
 def _stats(outcomes: dict[str, np.ndarray]) -> dict:
@@ -158,9 +231,20 @@ def strategies_experiment(
     out_dir: Path,
     num_copies: int = 8,
     progress: bool = True,
+    workers: int = 2,
+    backend: str = "processes",
+    ray_address: str | None = None,
 ) -> dict:
-    """Runs every strategy on the same trials per object; writes Markdown, CSV, PNG, JSON."""
+    """Runs every strategy on the same trials per object; writes Markdown, CSV, PNG, JSON.
+
+    The trials of all strategies of an object run together in parallel (`run_trials_parallel`).
+    """
     agent = InHandAgent.load(agent_name)
+    for name in objects:
+        if name != agent.object_name and agent.object_name != "shapes":
+            raise ValueError(
+                f"agent {agent.name!r} is trained for {agent.object_name!r}, not {name!r}"
+            )
     rng = np.random.default_rng(seed)
     yaws = default_yaws(90)
     per_object: dict[str, dict] = {}
@@ -168,32 +252,33 @@ def strategies_experiment(
         s: {"success": [], "drop": [], "time_to_goal": []} for s in STRATEGIES
     }
     for name in objects:
-        if name != agent.object_name and agent.object_name != "shapes":
-            raise ValueError(
-                f"agent {agent.name!r} is trained for {agent.object_name!r}, not {name!r}"
-            )
         grasps = load_grasps(agent.config.env.grasp_path().parent / f"{name}.npz", stable_only=True)
         encoder = ShapeEncoder(get_object(name))
         setups = sample_trials(grasps, name, trials, rng)
-        env_config = evaluation_env_config(agent, num_copies, seed)
-        env_config.object, env_config.grasps = (
-            name,
-            str(agent.config.env.grasp_path().parent / f"{name}.npz"),
-        )
-        env = InHandEnv(env_config)
-        env.set_estimator_state(agent.estimator.state_dict())
-        per_object[name] = {}
+        scripted = []
         for strategy in STRATEGIES:
-            scripted = []
             for trial in setups:
                 g, yaw, _ = choose(strategy, agent, encoder, grasps, trial, yaws, rng)
                 _, X_WH_final = hand_poses(grasps[g], trial.X_WO, yaw)
                 # In-hand phase palm-down: the goal seen from the final hand frame.
                 scripted.append((g, goal_in_hand(X_WH_final, trial.R_WG).matrix()))
-            outcomes = run_scripted(env, agent, scripted, seed, progress)
-            per_object[name][strategy] = _stats(outcomes)
+        outcomes = run_trials_parallel(
+            agent,
+            name,
+            scripted,
+            seed,
+            num_copies=num_copies,
+            workers=workers,
+            backend=backend,
+            ray_address=ray_address,
+            progress=progress,
+        )
+        per_object[name] = {}
+        for k, strategy in enumerate(STRATEGIES):
+            part = {key: value[k * trials : (k + 1) * trials] for key, value in outcomes.items()}
+            per_object[name][strategy] = _stats(part)
             for key in pooled[strategy]:
-                pooled[strategy][key].extend(outcomes[key].tolist())
+                pooled[strategy][key].extend(part[key].tolist())
     aggregate = {s: _stats({k: np.array(v) for k, v in pooled[s].items()}) for s in STRATEGIES}
     base = aggregate["all"]["success_rate"]
     for s in STRATEGIES:
@@ -271,6 +356,9 @@ def correlation_experiment(
     repeats: int = 10,
     num_copies: int = 8,
     progress: bool = True,
+    workers: int = 2,
+    backend: str = "processes",
+    ray_address: str | None = None,
 ) -> dict:
     """v_s(0) against success rate over (R_o(0), R_g) pairs, each repeated `repeats` times
     under domain randomisation (repeats share R_o(0) exactly, inside the paper's 0.3 rad bins)."""
@@ -280,8 +368,6 @@ def correlation_experiment(
         agent.config.env.grasp_path().parent / f"{object_name}.npz", stable_only=True
     )
     encoder = ShapeEncoder(get_object(object_name))
-    env = InHandEnv(evaluation_env_config(agent, num_copies, seed))
-    env.set_estimator_state(agent.estimator.state_dict())
     chosen = rng.integers(len(grasps), size=pairs)
     goals = uniform_rotations(rng, pairs)
     scores = []
@@ -293,7 +379,17 @@ def correlation_experiment(
         )
         scores.append(table.best_value)
         scripted += [(int(g), R_WG)] * repeats
-    outcomes = run_scripted(env, agent, scripted, seed, progress)
+    outcomes = run_trials_parallel(
+        agent,
+        object_name,
+        scripted,
+        seed,
+        num_copies=num_copies,
+        workers=workers,
+        backend=backend,
+        ray_address=ray_address,
+        progress=progress,
+    )
     success_rate = outcomes["success"].reshape(pairs, repeats).mean(axis=1)
     r, ci = pearson_with_ci(np.array(scores), success_rate)
     result = {

@@ -205,3 +205,23 @@ def test_workers_exit_when_the_parent_is_killed() -> None:
     while any(_alive(worker_id) for worker_id in worker_ids) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not any(_alive(worker_id) for worker_id in worker_ids)
+
+
+def test_ray_actors_give_the_same_batches_as_worker_processes() -> None:
+    ray = pytest.importorskip("ray")
+    from drake_dex.learning.ray_env import RayBatchedEnv
+
+    # Ray workers cannot import test modules: send this one's classes by value.
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    actions = np.arange(8, dtype=np.float32)[:, None]
+    with SubprocessBatchedEnv(make_tagged_env, num_workers=2, seed=7) as env:
+        expected = [env.reset(seed=3), env.step(actions)]
+    with RayBatchedEnv(make_tagged_env, num_workers=2, seed=7) as env:
+        assert (env.num_envs, env.policy_obs_dim, env.critic_obs_dim) == (8, 4, 5)
+        got = [env.reset(seed=3), env.step(actions)]
+        assert len(set(env.call("process_id"))) == 2
+        with pytest.raises(WorkerError, match="below -100"):
+            env.step(np.full((8, 1), -200.0, np.float32))
+    for want, have in zip(expected, got, strict=True):
+        np.testing.assert_array_equal(want.policy_obs, have.policy_obs)
+        np.testing.assert_array_equal(want.info["success"], have.info["success"])

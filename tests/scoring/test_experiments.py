@@ -1,6 +1,7 @@
 """Experiments and evaluation run end to end on a tiny untrained agent (smoke tests), and
 their statistics are the textbook ones."""
 
+import importlib.util
 import json
 
 import numpy as np
@@ -102,3 +103,33 @@ def test_wilson_and_pearson_intervals():
     x = np.arange(20.0)
     r, (lo, hi) = pearson_with_ci(x, 2 * x + 1)
     assert r == pytest.approx(1.0) and lo > 0.99
+
+
+def test_parallel_trials_are_identical_for_any_workers_and_backend(tiny_agent):
+    from drake_dex.learning.agent import InHandAgent
+    from drake_dex.scoring.experiments import run_trials_parallel
+
+    from drake_dex.planning.grasp import load_grasps
+
+    agent = InHandAgent.load(tiny_agent)
+    grasps = load_grasps(agent.config.env.grasp_path(), stable_only=True)
+    rng = np.random.default_rng(0)
+    # Every other goal is the grasp's own orientation (reached at once), the rest far away.
+    scripted = [
+        (int(g), grasps[g].X_HO.rotation().matrix() if k % 2 else np.eye(3))
+        for k, g in enumerate(rng.integers(10, size=5))
+    ]
+
+    def run(**options):
+        return run_trials_parallel(
+            agent, "cuboid", scripted, 3, num_copies=2, chunk_size=2, progress=False, **options
+        )
+
+    serial = run(workers=1)
+    assert serial["success"].shape == (5,) and 0 < serial["success"].sum() < 5
+    runs = [run(workers=2)]
+    if importlib.util.find_spec("ray") is not None:
+        runs.append(run(workers=2, backend="ray"))
+    for outcomes in runs:
+        for key in ("success", "drop", "time_to_goal"):
+            np.testing.assert_array_equal(outcomes[key], serial[key])

@@ -1,0 +1,142 @@
+"""`RayBatchedEnv`: the `BatchedEnv` of `SubprocessBatchedEnv`, with Ray actors as workers.
+
+For users who outgrow one machine: each worker env lives in a Ray actor (one CPU each), on
+any node of the cluster that `ray.init` connects to. Worker w is built by
+`env_factory(w, seed)` and reset with the same derived seed as in `SubprocessBatchedEnv`, so
+for the same factory, worker count and seeds both give the same batches.
+
+Needs the optional extra: `pip install "drake-dex[ray]"`.
+"""
+
+from typing import Any
+
+import numpy as np
+
+from drake_dex.learning.batched_env import BatchedEnvFactory, StepBatch, WorkerError
+from drake_dex.parallel import init_ray
+
+__all__ = ["RayBatchedEnv"]
+
+
+class _EnvActor:
+    """Holds one worker's env; its methods are the worker protocol."""
+
+    def __init__(self, env_factory: BatchedEnvFactory, worker_index: int, seed: int) -> None:
+        self._env = env_factory(worker_index, seed)
+
+    def dims(self) -> tuple[int, int, int, int]:
+        env = self._env
+        return env.num_envs, env.policy_obs_dim, env.critic_obs_dim, env.action_dim
+
+    def reset(self, seed: int) -> StepBatch:
+        return self._env.reset(seed)
+
+    def step(self, actions: np.ndarray) -> StepBatch:
+        return self._env.step(actions)
+
+    def call(self, method_name: str, args: tuple, kwargs: dict) -> Any:
+        return getattr(self._env, method_name)(*args, **kwargs)
+
+
+class RayBatchedEnv:
+    """A `BatchedEnv` over `num_workers` Ray actors, concatenated in worker order."""
+
+    def __init__(
+        self,
+        env_factory: BatchedEnvFactory,
+        num_workers: int,
+        *,
+        seed: int = 0,
+        address: str | None = None,
+    ) -> None:
+        """Connects to Ray, starts the actors and waits until each has built its env.
+
+        Args:
+            env_factory: Picklable `(worker_index, seed) -> BatchedEnv`.
+            num_workers: Number of actors, at least 1.
+            seed: Passed to every factory call.
+            address: Ray cluster address (None: RAY_ADDRESS, else a local instance).
+        """
+        if num_workers < 1:
+            raise ValueError(f"num_workers must be at least 1; got {num_workers}")
+        self._ray = init_ray(address, num_cpus=num_workers)
+        actor_class = self._ray.remote(num_cpus=1)(_EnvActor)
+        self._actors = [actor_class.remote(env_factory, w, seed) for w in range(num_workers)]
+        self._closed = False
+        dims = self._get([actor.dims.remote() for actor in self._actors])
+        for worker_index, worker_dims in enumerate(dims):
+            if worker_dims[1:] != dims[0][1:]:
+                self.close()
+                raise ValueError(
+                    f"worker {worker_index} has (policy_obs_dim, critic_obs_dim, action_dim) = "
+                    f"{worker_dims[1:]}; worker 0 has {dims[0][1:]}"
+                )
+        self._envs_per_worker = [worker_dims[0] for worker_dims in dims]
+        self._policy_obs_dim, self._critic_obs_dim, self._action_dim = dims[0][1:]
+
+    @property
+    def num_envs(self) -> int:
+        return sum(self._envs_per_worker)
+
+    @property
+    def policy_obs_dim(self) -> int:
+        return self._policy_obs_dim
+
+    @property
+    def critic_obs_dim(self) -> int:
+        return self._critic_obs_dim
+
+    @property
+    def action_dim(self) -> int:
+        return self._action_dim
+
+    def reset(self, seed: int) -> StepBatch:
+        """Resets every worker with the seed `SubprocessBatchedEnv` derives from (seed, w)."""
+        seeds = [
+            int(np.random.SeedSequence([seed, w]).generate_state(1)[0])
+            for w in range(len(self._actors))
+        ]
+        return StepBatch.concatenate(
+            self._get([actor.reset.remote(s) for actor, s in zip(self._actors, seeds, strict=True)])
+        )
+
+    def step(self, actions: np.ndarray) -> StepBatch:
+        """Steps every worker with its slice of `actions` (N, A)."""
+        expected_shape = (self.num_envs, self.action_dim)
+        if actions.shape != expected_shape:
+            raise ValueError(f"actions have shape {actions.shape}; expected {expected_shape}")
+        bounds = np.cumsum([0, *self._envs_per_worker])
+        return StepBatch.concatenate(
+            self._get(
+                [
+                    actor.step.remote(actions[bounds[w] : bounds[w + 1]])
+                    for w, actor in enumerate(self._actors)
+                ]
+            )
+        )
+
+    def call(self, method_name: str, *args: Any, **kwargs: Any) -> list[Any]:
+        """Calls `method_name(*args, **kwargs)` on every worker's env; results in worker order."""
+        return self._get([actor.call.remote(method_name, args, kwargs) for actor in self._actors])
+
+    def close(self) -> None:
+        """Ends the actors (idempotent); the Ray connection stays for other users."""
+        if self._closed:
+            return
+        self._closed = True
+        for actor in self._actors:
+            self._ray.kill(actor)
+
+    def __enter__(self) -> "RayBatchedEnv":
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    def _get(self, refs: list) -> list[Any]:
+        if self._closed:
+            raise RuntimeError("RayBatchedEnv is closed")
+        try:
+            return self._ray.get(refs)
+        except self._ray.exceptions.RayError as error:
+            raise WorkerError(f"a Ray worker failed:\n{error}") from error

@@ -1,0 +1,111 @@
+"""Running independent tasks in worker processes, or on a Ray cluster with one flag.
+
+`parallel_map(function, tasks, workers=2)` maps a picklable module-level function over tasks
+in "forkserver" processes; `backend="ray"` sends the same calls to Ray tasks instead (a local
+Ray instance, or the cluster at `ray_address` / the RAY_ADDRESS environment variable). Results
+come back in task order, so a computation whose tasks are seeded by their own content gives
+identical results on every backend and for any number of workers.
+
+Ray is an optional dependency: `pip install "drake-dex[ray]"`.
+"""
+
+import multiprocessing
+from collections.abc import Callable, Sequence
+from typing import Any, TypeVar
+
+from tqdm import tqdm
+
+__all__ = ["BACKENDS", "import_ray", "init_ray", "parallel_map"]
+
+BACKENDS = ("processes", "ray")
+
+Task = TypeVar("Task")
+Result = TypeVar("Result")
+
+
+def import_ray():
+    """The `ray` module, or an ImportError that says how to install it."""
+    try:
+        import ray
+    except ImportError as error:
+        raise ImportError(
+            'the Ray backend needs the optional extra: pip install "drake-dex[ray]"'
+        ) from error
+    return ray
+
+
+def init_ray(address: str | None = None, num_cpus: int | None = None):
+    """Connects to the Ray cluster at `address` (None: RAY_ADDRESS, else a local instance)."""
+    ray = import_ray()
+    if not ray.is_initialized():
+        options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+        if address:
+            options["address"] = address
+        elif num_cpus is not None:
+            options["num_cpus"] = num_cpus
+        ray.init(**options)
+    return ray
+
+
+def parallel_map(
+    function: Callable[[Task], Result],
+    tasks: Sequence[Task],
+    *,
+    workers: int = 2,
+    backend: str = "processes",
+    ray_address: str | None = None,
+    description: str = "tasks",
+    progress: bool = True,
+) -> list[Result]:
+    """`[function(task) for task in tasks]`, computed in parallel, in task order.
+
+    Args:
+        function: A module-level (picklable) function.
+        tasks: Picklable arguments, one call each.
+        workers: Processes for the "processes" backend (1 runs in this process); for "ray",
+            the CPUs of a local instance (a cluster uses what it has).
+        backend: "processes" or "ray".
+        ray_address: Cluster address for "ray" (None: RAY_ADDRESS or a local instance).
+        description: Progress-bar label.
+        progress: Show a tqdm bar over finished tasks.
+
+    Returns:
+        The results, in the order of `tasks`.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend {backend!r} unknown; use one of: {', '.join(BACKENDS)}")
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1; got {workers}")
+    bar = tqdm(total=len(tasks), desc=description, disable=not progress)
+    try:
+        if backend == "ray":
+            return _ray_map(function, tasks, workers, ray_address, bar)
+        if workers == 1 or len(tasks) <= 1:
+            results = []
+            for task in tasks:
+                results.append(function(task))
+                bar.update(1)
+            return results
+        context = multiprocessing.get_context("forkserver")
+        with context.Pool(min(workers, len(tasks))) as pool:
+            results = []
+            for result in pool.imap(function, tasks):
+                results.append(result)
+                bar.update(1)
+            return results
+    finally:
+        bar.close()
+
+
+def _ray_map(function, tasks, workers: int, address: str | None, bar: tqdm) -> list:
+    ray = init_ray(address, num_cpus=workers)
+    remote = ray.remote(num_cpus=1)(function)
+    pending = [remote.remote(task) for task in tasks]
+    index = {ref: i for i, ref in enumerate(pending)}
+    results: list[Any] = [None] * len(tasks)
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        for ref in done:
+            results[index[ref]] = ray.get(ref)
+            bar.update(1)
+    return results
