@@ -38,23 +38,23 @@ def bench_grasps(
     }
 
 
-def _quality_batch(seed: int) -> int:
+def _quality_rate(seed: int) -> float:
+    """Evaluations per wall second of one batch of 2,000 grasps (construction excluded)."""
+    import time
+
     from drake_dex.planning.grasp_quality import measure_quality_throughput
 
-    measure_quality_throughput(num_grasps=1000, seed=seed)
-    return 1000
+    return measure_quality_throughput(num_grasps=2000, seed=seed, clock=time.perf_counter)
 
 
 def quality_throughput_on_cores(workers: int = 2) -> float:
-    """Torque-budget quality evaluations per wall second with one process per core."""
+    """Torque-budget quality evaluations per wall second over `workers` processes that
+    evaluate at the same time (one per core): the sum of their rates."""
     import multiprocessing as mp
-    import time
 
     with mp.get_context("forkserver").Pool(workers) as pool:
-        pool.map(_quality_batch, range(workers))  # warm-up: imports, caches
-        start = time.perf_counter()
-        total = sum(pool.map(_quality_batch, range(workers, 3 * workers)))
-        return total / (time.perf_counter() - start)
+        pool.map(_quality_rate, range(workers))  # warm-up: imports, caches
+        return float(sum(pool.map(_quality_rate, range(workers, 2 * workers), chunksize=1)))
 
 
 def bench_env(steps: int = 100, workers: int = 2, config_path: str | None = None) -> dict:

@@ -654,7 +654,10 @@ def robust_quality(
 
 
 def measure_quality_throughput(
-    num_grasps: int = 2000, seed: int = 0, search: DirectionSearch | None = None
+    num_grasps: int = 2000,
+    seed: int = 0,
+    search: DirectionSearch | None = None,
+    clock: Callable[[], float] = time.process_time,
 ) -> float:
     """Times ``torque_budget_quality_batch`` on random four-finger fingertip grasps.
 
@@ -666,10 +669,12 @@ def measure_quality_throughput(
         num_grasps: Number of grasps B evaluated in one batch.
         seed: Seed of the random grasps.
         search: Direction search settings; None uses ``DirectionSearch()``.
+        clock: The clock timed: the default, this process's CPU time (all its threads, so
+            per core and insensitive to other load on the machine); ``time.perf_counter``
+            for wall time.
 
     Returns:
-        Quality evaluations per CPU second of this process (all its threads, so per core and
-        insensitive to other load on the machine; contact construction excluded).
+        Quality evaluations per second of `clock` (contact construction excluded).
     """
     rng = np.random.default_rng(seed)
     radius = 0.04
@@ -687,9 +692,9 @@ def measure_quality_throughput(
                 tau_max=tuple(np.ones((4, 3))),
             )
         )
-    start = time.process_time()
+    start = clock()
     torque_budget_quality_batch(grasps, 0.5, radius, np.zeros(3), search=search)
-    return num_grasps / (time.process_time() - start)
+    return num_grasps / (clock() - start)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -1225,12 +1230,19 @@ def _quality_from_vertices(
         u = coarse[starts]  # (b, S, 6)
         best = np.take_along_axis(h, starts, axis=1)
         scale = np.abs(v).max(axis=(1, 2, 3)) + 1e-300
-        for shot_index in range(search.num_shots):
-            shot = _ray_shot(v, r, _tilted(u, search, shot_index), scale)
-            h_shot = _support(v, r, shot)
-            improved = h_shot < best
-            u = np.where(improved[..., None], shot, u)
-            best = np.where(improved, h_shot, best)
+        # A coarse direction with h <= 0 already proves "not force closure" (epsilon 0 below);
+        # shots could only lower h further, so only the other grasps are refined.
+        open_ = best.min(axis=1) > 0.0
+        if open_.any():
+            v_open, r_open = v[open_], None if r is None else r[open_]
+            u_open, best_open = u[open_], best[open_]
+            for shot_index in range(search.num_shots):
+                shot = _ray_shot(v_open, r_open, _tilted(u_open, search, shot_index), scale[open_])
+                h_shot = _support(v_open, r_open, shot)
+                improved = h_shot < best_open
+                u_open = np.where(improved[..., None], shot, u_open)
+                best_open = np.where(improved, h_shot, best_open)
+            best[open_] = best_open
         epsilon.append(best.min(axis=1))
     return _epsilon_or_zero(np.concatenate(epsilon), edge_wrenches)
 
