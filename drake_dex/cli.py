@@ -55,15 +55,19 @@ def _bench(args: argparse.Namespace) -> None:
 
 
 def _grasps(args: argparse.Namespace) -> None:
-    from drake_dex.objects import get_object
+    from drake_dex.objects import ObjectSpec, Primitive, get_object
     from drake_dex.planning.candidates import plan_candidate_set
     from drake_dex.planning.grasp import save_grasps
     from drake_dex.planning.grasp_figures import grasps_meshcat_html, plot_grasps
 
-    spec = get_object(args.object)
-    grasps, stats = plan_candidate_set(args.object, args.num, args.seed, workers=args.workers)
+    if args.mesh:
+        name = args.object if args.object != "cuboid" else Path(args.mesh).stem
+        spec = ObjectSpec(name, [Primitive("mesh", [args.mesh_scale], file=args.mesh)])
+    else:
+        spec = get_object(args.object)
+    grasps, stats = plan_candidate_set(spec, args.num, args.seed, workers=args.workers)
     if not grasps:
-        raise ValueError(f"no grasp found for {args.object!r}: {stats}")
+        raise ValueError(f"no grasp found for {spec.name!r}: {stats}")
     out = Path(args.out)
     save_grasps(out, grasps, metadata={"seed": args.seed, "command": " ".join(sys.argv)})
     stable = [g for g in grasps if g.stable]
@@ -188,6 +192,10 @@ def build_parser() -> argparse.ArgumentParser:
     grasps = sub.add_parser("grasps", help="candidate grasp sets")
     grasps.add_argument("action", choices=["plan"])
     grasps.add_argument("--object", default="cuboid", help="registered object name")
+    grasps.add_argument(
+        "--mesh", default=None, help="plan for this watertight mesh file instead (OBJ, STL, ...)"
+    )
+    grasps.add_argument("--mesh-scale", type=float, default=1.0, help="mesh units to metres")
     grasps.add_argument("--num", type=int, default=200, help="stable grasps wanted")
     grasps.add_argument("--seed", type=int, default=0)
     grasps.add_argument("--workers", type=int, default=2, help="worker processes")

@@ -7,13 +7,14 @@ and the shape encoding) and the inertia (from the mesh volume and the density).
 """
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import trimesh
 from pydrake.math import RigidTransform, RollPitchYaw
 
 WOOD_DENSITY = 500.0  # [kg/m^3]; the 4 x 8 x 20 cm cuboid then weighs 0.32 kg.
-PRIMITIVE_KINDS = ("box", "cylinder", "capsule", "sphere", "ellipsoid")
+PRIMITIVE_KINDS = ("box", "cylinder", "capsule", "sphere", "ellipsoid", "mesh")
 
 
 @dataclass
@@ -21,16 +22,19 @@ class Primitive:
     """One primitive of an object, posed in the object frame.
 
     `size` by kind: box (x, y, z) edge lengths; cylinder and capsule (radius, length of
-    the cylindrical part along local z); sphere (radius,); ellipsoid (a, b, c) semi-axes.
+    the cylindrical part along local z); sphere (radius,); ellipsoid (a, b, c) semi-axes;
+    mesh (scale,) of the watertight mesh in `file` (OBJ, STL, ...; metres after scaling).
+    Drake's point contact uses a mesh's convex hull as its collision geometry.
     """
 
     kind: str = "box"
     size: list[float] = field(default_factory=lambda: [0.04, 0.08, 0.2])
     xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # p_OP [m]
     rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # R_OP [rad]
+    file: str = ""  # mesh file (kind "mesh" only)
 
     def __post_init__(self) -> None:
-        expected = {"box": 3, "cylinder": 2, "capsule": 2, "sphere": 1, "ellipsoid": 3}
+        expected = {"box": 3, "cylinder": 2, "capsule": 2, "sphere": 1, "ellipsoid": 3, "mesh": 1}
         if self.kind not in expected:
             raise ValueError(
                 f"primitive kind {self.kind!r} unknown; known kinds: {', '.join(PRIMITIVE_KINDS)}"
@@ -39,6 +43,31 @@ class Primitive:
             raise ValueError(f"{self.kind} size {self.size} must have {expected[self.kind]} values")
         if not all(np.isfinite(s) and s > 0 for s in self.size):
             raise ValueError(f"{self.kind} size {self.size} must be positive and finite")
+        if (self.kind == "mesh") != bool(self.file):
+            raise ValueError(
+                f"file {self.file!r} given for a {self.kind}: a file belongs to kind mesh only, "
+                "and a mesh needs one"
+            )
+        if self.kind == "mesh":
+            self._load_mesh()
+
+    def _load_mesh(self) -> trimesh.Trimesh:
+        """The scaled mesh in the primitive frame; ValueError naming the file if unusable."""
+        path = Path(self.file)
+        if not path.is_file():
+            raise ValueError(f"mesh file {self.file!r} does not exist")
+        try:
+            mesh = trimesh.load(path, force="mesh")
+        except Exception as error:
+            raise ValueError(f"mesh file {self.file!r} could not be read: {error}") from error
+        if not isinstance(mesh, trimesh.Trimesh) or mesh.is_empty or len(mesh.faces) == 0:
+            raise ValueError(f"mesh file {self.file!r} holds an empty mesh")
+        if not mesh.is_watertight:
+            raise ValueError(
+                f"mesh file {self.file!r} is not watertight (volume and inertia are undefined)"
+            )
+        mesh.apply_scale(self.size[0])
+        return mesh
 
     @property
     def X_OP(self) -> RigidTransform:
@@ -55,6 +84,8 @@ class Primitive:
             m = trimesh.creation.capsule(radius=s[0], height=s[1], count=[24, 24])
         elif self.kind == "sphere":
             m = trimesh.creation.icosphere(subdivisions=3, radius=s[0])
+        elif self.kind == "mesh":
+            m = self._load_mesh()
         else:
             m = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
             m.apply_scale(s)
@@ -71,6 +102,9 @@ class Primitive:
             return f"<capsule><radius>{s[0]:.6g}</radius><length>{s[1]:.6g}</length></capsule>"
         if self.kind == "sphere":
             return f"<sphere><radius>{s[0]:.6g}</radius></sphere>"
+        if self.kind == "mesh":
+            uri = Path(self.file).resolve().as_uri()
+            return f"<mesh><uri>{uri}</uri><scale>{s[0]:.6g} {s[0]:.6g} {s[0]:.6g}</scale></mesh>"
         return f"<ellipsoid><radii>{s[0]:.6g} {s[1]:.6g} {s[2]:.6g}</radii></ellipsoid>"
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from tqdm import tqdm
 
-from drake_dex.objects import get_object
+from drake_dex.objects import ObjectSpec, get_object
 from drake_dex.planning.grasp import Grasp
 from drake_dex.planning.grasp_planner import AnalyticalGraspPlanner, GraspPlannerConfig, _similar
 from drake_dex.planning.stability import StabilityConfig, StabilityTester
@@ -32,8 +32,7 @@ class CandidateSetConfig:
 _worker_state: dict = {}
 
 
-def _init_worker(object_name: str, config: CandidateSetConfig) -> None:
-    spec = get_object(object_name)
+def _init_worker(spec: ObjectSpec, config: CandidateSetConfig) -> None:
     _worker_state["planner"] = AnalyticalGraspPlanner(spec, config.planner)
     _worker_state["tester"] = StabilityTester(spec, config.stability)
     _worker_state["config"] = config
@@ -58,7 +57,7 @@ def _run_batch(args: tuple[int, int]) -> tuple[int, list[Grasp], dict]:
 
 
 def plan_candidate_set(
-    object_name: str,
+    obj: str | ObjectSpec,
     num_stable: int,
     seed: int,
     config: CandidateSetConfig | None = None,
@@ -67,6 +66,8 @@ def plan_candidate_set(
 ) -> tuple[list[Grasp], dict]:
     """Plans and tests grasps until `num_stable` diverse stable grasps are found.
 
+    `obj` is a registered object's name or any ObjectSpec (primitives or meshes).
+
     Returns:
         (grasps, stats): every tested, diverse candidate (stable flag set; the stable ones
         number `num_stable` unless the batch budget ran out) and counts and timings.
@@ -74,7 +75,8 @@ def plan_candidate_set(
     config = config or CandidateSetConfig()
     if num_stable < 1:
         raise ValueError(f"num_stable={num_stable} must be >= 1")
-    get_object(object_name)
+    spec = get_object(obj) if isinstance(obj, str) else obj
+    object_name = spec.name
     start = time.perf_counter()
     kept: list[Grasp] = []
     totals = {"samples": 0, "closed": 0}
@@ -97,10 +99,10 @@ def plan_candidate_set(
 
     context = mp.get_context("forkserver") if workers > 1 else None
     if workers > 1:
-        pool = context.Pool(workers, initializer=_init_worker, initargs=(object_name, config))
+        pool = context.Pool(workers, initializer=_init_worker, initargs=(spec, config))
         results = pool.imap_unordered(_run_batch, ((seed, b) for b in range(config.max_batches)))
     else:
-        _init_worker(object_name, config)
+        _init_worker(spec, config)
         pool = None
         results = (_run_batch((seed, b)) for b in range(config.max_batches))
     try:

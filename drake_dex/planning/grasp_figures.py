@@ -37,7 +37,7 @@ def plot_grasps(spec: ObjectSpec, grasps: list[Grasp], path: Path, columns: int 
     """A grid of grasps (hand geometry and object, hand pointing down) titled by quality."""
     if not grasps:
         raise ValueError("no grasps to plot")
-    station, h = MakeHandStation(HandStationConfig(objects=[ObjectConfig(name=spec.name)]))
+    station, h = MakeHandStation(HandStationConfig(objects=[ObjectConfig.for_spec(spec)]))
     context = station.CreateDefaultContext()
     plant_context = h.plant.GetMyMutableContextFromRoot(context)
     X_WH = h.plant.EvalBodyPoseInWorld(plant_context, h.plant.GetBodyByName("hand_base", h.hand))
@@ -91,7 +91,7 @@ def grasps_meshcat_html(
     from drake_dex.systems.hand_station import add_hand_station_to_builder
 
     h = add_hand_station_to_builder(
-        builder, HandStationConfig(objects=[ObjectConfig(name=spec.name)])
+        builder, HandStationConfig(objects=[ObjectConfig.for_spec(spec)])
     )
     visualizer = MeshcatVisualizer.AddToBuilder(
         builder, h.scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)

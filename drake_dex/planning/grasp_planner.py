@@ -119,7 +119,7 @@ class AnalyticalGraspPlanner:
         self.spec = spec
         self.config = config
         station_config = HandStationConfig(
-            objects=[ObjectConfig(name=spec.name, friction=config.friction)],
+            objects=[ObjectConfig.for_spec(spec, config.friction)],
             hand_friction=config.friction,
         )
         station_config.impedance.torque_limit = config.torque_limit

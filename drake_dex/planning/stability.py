@@ -57,7 +57,7 @@ class StabilityTester:
         self.config = config
         station_config = HandStationConfig(
             time_step=config.time_step,
-            objects=[ObjectConfig(name=spec.name, friction=config.friction)],
+            objects=[ObjectConfig.for_spec(spec, config.friction)],
             hand_friction=config.friction,
         )
         self._station, self._h = MakeHandStation(station_config)

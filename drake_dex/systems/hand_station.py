@@ -42,7 +42,7 @@ from drake_dex.assets import ARM_URL, HAND_URL, TABLE_URL, ConfigureParser, add_
 from drake_dex.config_io import load_config
 from drake_dex.modelgen.arm import arm_joint_names
 from drake_dex.modelgen.hand import FINGER_NAMES, actuated_joint_names
-from drake_dex.objects import ObjectSpec, get_object
+from drake_dex.objects import OBJECTS, WOOD_DENSITY, ObjectSpec, Primitive, get_object
 from drake_dex.systems.impedance import (
     ImpedanceConfig,
     ImpedanceController,
@@ -72,14 +72,33 @@ def _palm_down_transform() -> Transform:
 class ObjectConfig:
     """An object in the station."""
 
-    name: str = "cuboid"  # a registered object (see drake_dex.objects.OBJECTS)
+    name: str = "cuboid"  # a registered object (see drake_dex.objects.OBJECTS), or the
+    # name of the object that `primitives` defines
+    primitives: list[Primitive] = field(default_factory=list)
+    """An object of one's own (primitives or meshes); empty = the registered `name`."""
+    density: float = WOOD_DENSITY  # [kg/m^3] of an object given by `primitives`
     mass: float | None = None  # [kg] overrides the density-derived mass when given
     friction: float = 0.9  # Coulomb coefficient of the object surface
     X_HO: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.215, 0.0, 0.0, 0.0])
     """Initial pose in the hand frame, xyz [m] then rpy [rad]."""
 
+    @classmethod
+    def for_spec(cls, spec: ObjectSpec, friction: float = 0.9) -> "ObjectConfig":
+        """The config of any object: by name if registered and unmodified, else inline."""
+        registered = OBJECTS.get(spec.name) == spec
+        return cls(
+            name=spec.name,
+            primitives=[] if registered else list(spec.primitives),
+            density=spec.density,
+            mass=None if registered else spec.mass,
+            friction=friction,
+        )
+
     def spec(self) -> ObjectSpec:
-        spec = get_object(self.name)
+        if self.primitives:
+            spec = ObjectSpec(self.name, list(self.primitives), self.density, self.mass)
+        else:
+            spec = get_object(self.name)
         if self.mass is not None:
             if not (np.isfinite(self.mass) and self.mass > 0):
                 raise ValueError(f"object {self.name!r} mass={self.mass} must be positive")

@@ -108,3 +108,32 @@ def test_bad_objects_give_clear_errors():
         Primitive("box", [0.1, 0.1])
     with pytest.raises(ValueError, match="no grasps to save"):
         save_grasps("/tmp/never.npz", [])
+
+
+def test_mesh_objects_are_planned_and_bad_meshes_named(tmp_path):
+    import trimesh
+
+    from drake_dex.systems.hand_station import ObjectConfig
+
+    can = tmp_path / "can.obj"
+    trimesh.creation.cylinder(radius=0.03, height=0.1, sections=24).export(can)
+    spec = ObjectSpec("can", [Primitive("mesh", [1.0], file=str(can))])
+    # Mass from the mesh volume (wood): pi r^2 h rho, within the 24-gon's deficit.
+    assert spec.mass_properties()[0] == pytest.approx(np.pi * 0.03**2 * 0.1 * 500, rel=0.02)
+    assert ObjectConfig.for_spec(spec).spec() == spec  # inline, round trip
+    assert ObjectConfig.for_spec(get_object("cube")).primitives == []  # registered: by name
+    grasps, _ = AnalyticalGraspPlanner(spec, GraspPlannerConfig(refine=False)).plan(
+        1, np.random.default_rng(0), max_samples=300
+    )
+    assert len(grasps) == 1 and grasps[0].quality > 0
+
+    open_box = trimesh.creation.box(extents=[0.05, 0.05, 0.05])
+    open_box.update_faces(np.arange(len(open_box.faces)) != 0)  # one triangle missing
+    open_box.export(tmp_path / "open.obj")
+    with pytest.raises(ValueError, match="open.obj' is not watertight"):
+        Primitive("mesh", [1.0], file=str(tmp_path / "open.obj"))
+    (tmp_path / "empty.obj").write_text("# nothing\n")
+    with pytest.raises(ValueError, match="empty.obj'"):
+        Primitive("mesh", [1.0], file=str(tmp_path / "empty.obj"))
+    with pytest.raises(ValueError, match="does not exist"):
+        Primitive("mesh", [1.0], file=str(tmp_path / "missing.obj"))
