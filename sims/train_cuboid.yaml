@@ -26,6 +26,9 @@ ppo:
   learning_rate: 0.0003
   actor_hidden_sizes: [256, 256, 128]
   critic_hidden_sizes: [256, 128, 64]  # small enough to score 18,000 combinations in ~50 ms
+  # Exploration noise 0.37 (not 1.0): with std 1 the joint targets random-walk ~0.2 rad/s;
+  # two runs (260k and 643k steps) kept std near 1, success flat at ~0.3 and dropped often.
+  init_log_std: -1.0
   checkpoint_every: 20
   tensorboard: false
   torch_num_threads: 1
