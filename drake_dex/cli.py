@@ -100,7 +100,7 @@ def _inhand(args: argparse.Namespace) -> None:
     else:
         from drake_dex.learning.evaluation import evaluate_agent
 
-        _emit(evaluate_agent(args.agent, args.trials, args.seed), args.json)
+        _emit(evaluate_agent(args.agent, args.trials, args.seed, **_parallel_options(args)), args.json)
 
 
 def _parallel_options(args: argparse.Namespace) -> dict:
@@ -112,7 +112,7 @@ def _parallel_options(args: argparse.Namespace) -> dict:
 
 
 def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--workers", type=int, default=2, help="worker processes")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes (trials)")
     parser.add_argument(
         "--ray", action="store_true", help='run the workers on Ray (pip install "drake-dex[ray]")'
     )
@@ -218,12 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     inhand.add_argument("--overrides", default=None, help="YAML text applied after the file")
     inhand.add_argument("--run-dir", default="runs/cuboid", help="checkpoints, logs, curves")
-    inhand.add_argument(
-        "--ray", action="store_true", help="rollout workers as Ray actors (train)"
-    )
-    inhand.add_argument(
-        "--ray-address", default=None, help="Ray cluster address (default: RAY_ADDRESS or local)"
-    )
+    _add_parallel_arguments(inhand)  # eval: trial workers; train: --ray rollout actors
     inhand.set_defaults(func=_inhand)
 
     experiment = sub.add_parser("experiment", help="the paper's simulation experiments")

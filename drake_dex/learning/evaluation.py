@@ -3,9 +3,12 @@ goals from stable candidate grasps, against a hold-still policy on the same tria
 
 One trial is one episode with one goal: success when the true orientation comes within
 0.4 rad of the goal within 10 s; a drop or the timeout ends it otherwise. The policy sees
-only the tactile estimate (rho = 0), initialised from a noisy vision pose.
+only the tactile estimate (rho = 0), initialised from a noisy vision pose. Trials are
+scripted (grasp, goal) pairs run in fixed, seeded chunks in worker processes or on Ray
+(`run_trials_parallel`); the experiments in `drake_dex.scoring.experiments` use the same.
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,7 +16,10 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from tqdm import tqdm
 
 from drake_dex.learning.agent import InHandAgent
+from drake_dex.geometry import uniform_rotations
 from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
+from drake_dex.parallel import parallel_map
+from drake_dex.planning.grasp import load_grasps
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
@@ -36,28 +42,6 @@ def mean_interval(values: np.ndarray, z: float = 1.96) -> tuple[float, float]:
     return (float(values.mean() - half), float(values.mean() + half))
 
 
-@dataclass
-class TrialOutcomes:
-    success: np.ndarray  # (N,) bool
-    drop: np.ndarray  # (N,) bool
-    time_to_goal: np.ndarray  # (N,) [s], nan where not reached
-    estimator_rotation_error: np.ndarray  # (N,) [rad] at the end of the trial
-
-    def summary(self) -> dict:
-        n = len(self.success)
-        reached = self.time_to_goal[self.success]
-        return {
-            "trials": n,
-            "success_rate": float(self.success.mean()),
-            "success_rate_ci95": wilson_interval(int(self.success.sum()), n),
-            "drop_rate": float(self.drop.mean()),
-            "drop_rate_ci95": wilson_interval(int(self.drop.sum()), n),
-            "time_to_goal_s": float(reached.mean()) if len(reached) else float("nan"),
-            "time_to_goal_s_ci95": mean_interval(reached),
-            "estimator_rot_err_median_rad": float(np.median(self.estimator_rotation_error)),
-        }
-
-
 def evaluation_env_config(agent: InHandAgent, num_copies: int, seed: int) -> InHandEnvConfig:
     config = yaml_load_typed(
         schema=InHandEnvConfig, data=yaml_dump_typed(agent.config.env), defaults=InHandEnvConfig()
@@ -69,47 +53,185 @@ def evaluation_env_config(agent: InHandAgent, num_copies: int, seed: int) -> InH
     return config
 
 
-def run_trials(
-    env: InHandEnv, policy, trials: int, seed: int, progress: bool = True
-) -> TrialOutcomes:
-    """Runs `trials` single-goal episodes; `policy(policy_obs) -> actions` (or None: hold)."""
+def run_scripted(
+    env: InHandEnv,
+    policy: Callable[[np.ndarray], np.ndarray] | None,
+    scripted: list[tuple[int, np.ndarray]],
+    seed: int,
+    progress: bool = True,
+) -> dict[str, np.ndarray]:
+    """Runs scripted (grasp index, R_HG) single-goal trials in one env.
+
+    Args:
+        env: The environment (its copies take the trials in order).
+        policy: `policy(policy_obs) -> actions`, or None to hold the grasp's targets.
+        scripted: The trials.
+        seed: Reset seed (randomisation and the vision error of the initial estimate).
+        progress: Show a tqdm bar.
+
+    Returns:
+        Per-trial arrays "success", "drop", "time_to_goal" [s] (nan where not reached) and
+        "estimator_rotation_error" [rad] at the end of the trial.
+    """
     env.set_coupling(0.0)
-    env.set_goal_max_angle(np.pi)
+    env.set_trials(scripted)
     batch = env.reset(seed)
-    outcomes: list[tuple[bool, bool, float, float]] = []
-    bar = tqdm(total=trials, desc="trials", disable=not progress)
-    while len(outcomes) < trials:
-        actions = np.zeros((env.num_envs, 12)) if policy is None else policy(batch.policy_obs)
-        batch = env.step(actions)
+    n = len(scripted)
+    success, drop, done = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool)
+    time_to_goal, error = np.full(n, np.nan), np.full(n, np.nan)
+    hold = np.zeros((env.num_envs, env.action_dim))
+    bar = tqdm(total=n, desc="trials", disable=not progress)
+    while not done.all():
+        batch = env.step(hold if policy is None else policy(batch.policy_obs))
         for i in np.flatnonzero(batch.terminated | batch.truncated):
-            if len(outcomes) < trials:
-                success = bool(batch.info["success"][i])
-                outcomes.append(
-                    (
-                        success,
-                        bool(batch.info["drop"][i]),
-                        float(batch.info["info/goal_time"][i]) if success else np.nan,
-                        float(batch.info["info/estimator_rotation_error"][i]),
-                    )
-                )
+            t = int(batch.info["info/trial"][i])
+            if t >= 0 and not done[t]:
+                done[t] = True
+                success[t] = bool(batch.info["success"][i])
+                drop[t] = bool(batch.info["drop"][i])
+                error[t] = batch.info["info/estimator_rotation_error"][i]
+                if success[t]:
+                    time_to_goal[t] = batch.info["info/goal_time"][i]
                 bar.update(1)
     bar.close()
-    success, drop, time_to_goal, error = (np.array(v) for v in zip(*outcomes, strict=False))
-    return TrialOutcomes(success.astype(bool), drop.astype(bool), time_to_goal, error)
+    return {
+        "success": success,
+        "drop": drop,
+        "time_to_goal": time_to_goal,
+        "estimator_rotation_error": error,
+    }
+
+
+@dataclass(frozen=True)
+class TrialChunk:
+    """A fixed group of scripted trials, run in one env from the chunk's own seed.
+
+    The chunks, not the workers, fix which trials share an env and a seed, so the outcomes
+    are the same for any number of workers and on either backend.
+    """
+
+    agent: str  # agent name or folder
+    object_name: str
+    num_copies: int
+    seed: int
+    trials: tuple[tuple[int, np.ndarray], ...]  # (grasp index, R_HG)
+    hold_still: bool = False  # the baseline that holds the grasp's targets
+
+
+_CHUNK_ENVIRONMENTS: dict[tuple[str, str, int], tuple[InHandAgent, InHandEnv]] = {}
+
+
+def run_trial_chunk(chunk: TrialChunk) -> dict[str, np.ndarray]:
+    """Outcomes of one chunk (a worker builds its agent and env once and reuses them)."""
+    key = (chunk.agent, chunk.object_name, chunk.num_copies)
+    if key not in _CHUNK_ENVIRONMENTS:
+        agent = InHandAgent.load(chunk.agent)
+        env_config = evaluation_env_config(agent, chunk.num_copies, 0)
+        env_config.object = chunk.object_name
+        env_config.grasps = str(agent.config.env.grasp_path().parent / f"{chunk.object_name}.npz")
+        env = InHandEnv(env_config)
+        env.set_estimator_state(agent.estimator.state_dict())
+        _CHUNK_ENVIRONMENTS[key] = (agent, env)
+    agent, env = _CHUNK_ENVIRONMENTS[key]
+    policy = None if chunk.hold_still else agent.act
+    return run_scripted(env, policy, list(chunk.trials), chunk.seed, progress=False)
+
+
+def run_trials_parallel(
+    agent: InHandAgent,
+    object_name: str,
+    scripted: list[tuple[int, np.ndarray]],
+    seed: int,
+    *,
+    hold_still: bool = False,
+    num_copies: int = 8,
+    chunk_size: int = 32,
+    workers: int = 2,
+    backend: str = "processes",
+    ray_address: str | None = None,
+    progress: bool = True,
+) -> dict[str, np.ndarray]:
+    """Scripted trials split into chunks of `chunk_size`, run by `parallel_map`; outcomes in
+    the order of `scripted` (see `run_scripted`), identical for any `workers` and `backend`."""
+    if chunk_size < 1:
+        raise ValueError(f"chunk_size must be at least 1; got {chunk_size}")
+    if not scripted:
+        raise ValueError("no trials to run")
+    chunks = [
+        TrialChunk(
+            agent=str(agent.folder),
+            object_name=object_name,
+            num_copies=num_copies,
+            seed=int(np.random.SeedSequence([seed, index]).generate_state(1)[0]),
+            trials=tuple(scripted[start : start + chunk_size]),
+            hold_still=hold_still,
+        )
+        for index, start in enumerate(range(0, len(scripted), chunk_size))
+    ]
+    results = parallel_map(
+        run_trial_chunk,
+        chunks,
+        workers=workers,
+        backend=backend,
+        ray_address=ray_address,
+        description=f"{object_name} {'hold-still ' if hold_still else ''}trials",
+        progress=progress,
+    )
+    return {key: np.concatenate([r[key] for r in results]) for key in results[0]}
+
+
+def summarize(outcomes: dict[str, np.ndarray]) -> dict:
+    """Rates with 95 % Wilson intervals, mean time to goal with its interval, and the
+    estimator's median rotation error at the end of the trials."""
+    success, drop = outcomes["success"], outcomes["drop"]
+    n = len(success)
+    reached = outcomes["time_to_goal"][success]
+    return {
+        "trials": n,
+        "success_rate": float(success.mean()),
+        "success_rate_ci95": wilson_interval(int(success.sum()), n),
+        "drop_rate": float(drop.mean()),
+        "drop_rate_ci95": wilson_interval(int(drop.sum()), n),
+        "time_to_goal_s": float(reached.mean()) if len(reached) else float("nan"),
+        "time_to_goal_s_ci95": mean_interval(reached),
+        "estimator_rot_err_median_rad": float(np.median(outcomes["estimator_rotation_error"])),
+    }
 
 
 def evaluate_agent(
-    agent_name: str, trials: int, seed: int, num_copies: int = 8, progress: bool = True
+    agent_name: str,
+    trials: int,
+    seed: int,
+    num_copies: int = 8,
+    progress: bool = True,
+    workers: int = 2,
+    backend: str = "processes",
+    ray_address: str | None = None,
 ) -> dict:
-    """The issue's metrics for an agent and for holding still on the same trials."""
+    """The issue's metrics for an agent and for holding still, on the same trials: a random
+    stable grasp of the agent's object and a goal uniform on SO(3) each."""
+    if trials < 1:
+        raise ValueError(f"trials must be at least 1; got {trials}")
     agent = InHandAgent.load(agent_name)
-    env = InHandEnv(evaluation_env_config(agent, num_copies, seed))
-    env.set_estimator_state(agent.estimator.state_dict())
-    policy = run_trials(env, agent.act, trials, seed, progress)
-    hold = run_trials(env, None, trials, seed, progress)
-    summary = policy.summary()
-    summary["hold_still_success_rate"] = hold.summary()["success_rate"]
-    summary["hold_still_success_rate_ci95"] = hold.summary()["success_rate_ci95"]
+    grasps = load_grasps(agent.config.env.grasp_path(), stable_only=True)
+    rng = np.random.default_rng(seed)
+    chosen = rng.integers(len(grasps), size=trials)
+    scripted = [(int(g), R_HG) for g, R_HG in zip(chosen, uniform_rotations(rng, trials), strict=True)]
+    options = dict(
+        num_copies=num_copies,
+        workers=workers,
+        backend=backend,
+        ray_address=ray_address,
+        progress=progress,
+    )
+    policy = run_trials_parallel(agent, agent.object_name, scripted, seed, **options)
+    hold = run_trials_parallel(
+        agent, agent.object_name, scripted, seed, hold_still=True, **options
+    )
+    summary = summarize(policy)
+    held = summarize(hold)
+    summary["hold_still_success_rate"] = held["success_rate"]
+    summary["hold_still_success_rate_ci95"] = held["success_rate_ci95"]
     summary["agent"] = agent.name
     summary["seed"] = seed
     return summary

@@ -23,11 +23,14 @@ from tqdm import tqdm  # noqa: E402
 from drake_dex.geometry import uniform_rotations  # noqa: E402
 from drake_dex.io import atomic_write, write_json, write_text  # noqa: E402
 from drake_dex.learning.agent import InHandAgent  # noqa: E402
-from drake_dex.learning.evaluation import evaluation_env_config, mean_interval, wilson_interval  # noqa: E402
+from drake_dex.learning.evaluation import (  # noqa: E402
+    mean_interval,
+    run_trials_parallel,
+    wilson_interval,
+)
 from drake_dex.learning.inhand_env import InHandEnv  # noqa: E402
 from drake_dex.objects import get_object  # noqa: E402
 from drake_dex.observation import ShapeEncoder  # noqa: E402
-from drake_dex.parallel import parallel_map  # noqa: E402
 from drake_dex.planning.grasp import Grasp, load_grasps  # noqa: E402
 from drake_dex.scoring.critic_scoring import default_yaws, goal_in_hand, hand_poses, score_grasps  # noqa: E402
 
@@ -103,108 +106,6 @@ def choose(
     else:
         raise ValueError(f"strategy {strategy!r} unknown; known: {', '.join(STRATEGIES)}")
     return trial.candidates[k], 0.0, float(table.values[k, 0])
-
-
-def run_scripted(
-    env: InHandEnv,
-    agent: InHandAgent,
-    scripted: list[tuple[int, np.ndarray]],
-    seed: int,
-    progress: bool = True,
-) -> dict[str, np.ndarray]:
-    """Runs scripted (grasp, R_HG) trials with the agent in one env; per-trial outcomes."""
-    env.set_coupling(0.0)
-    env.set_trials(scripted)
-    batch = env.reset(seed)
-    n = len(scripted)
-    success, drop, time_to_goal = np.zeros(n, bool), np.zeros(n, bool), np.full(n, np.nan)
-    done = np.zeros(n, bool)
-    bar = tqdm(total=n, desc="trials", disable=not progress)
-    while not done.all():
-        batch = env.step(agent.act(batch.policy_obs))
-        for i in np.flatnonzero(batch.terminated | batch.truncated):
-            t = int(batch.info["info/trial"][i])
-            if t >= 0 and not done[t]:
-                done[t] = True
-                success[t] = bool(batch.info["success"][i])
-                drop[t] = bool(batch.info["drop"][i])
-                if success[t]:
-                    time_to_goal[t] = batch.info["info/goal_time"][i]
-                bar.update(1)
-    bar.close()
-    return {"success": success, "drop": drop, "time_to_goal": time_to_goal}
-
-
-@dataclass(frozen=True)
-class TrialChunk:
-    """A fixed group of scripted trials, run in one env from the chunk's own seed.
-
-    The chunks, not the workers, fix which trials share an env and a seed, so the outcomes
-    are the same for any number of workers and on either backend.
-    """
-
-    agent: str  # agent name or folder
-    object_name: str
-    num_copies: int
-    seed: int
-    trials: tuple[tuple[int, np.ndarray], ...]  # (grasp index, R_HG)
-
-
-_CHUNK_ENVIRONMENTS: dict[tuple[str, str, int], tuple[InHandAgent, InHandEnv]] = {}
-
-
-def run_trial_chunk(chunk: TrialChunk) -> dict[str, np.ndarray]:
-    """Outcomes of one chunk (a worker builds its agent and env once and reuses them)."""
-    key = (chunk.agent, chunk.object_name, chunk.num_copies)
-    if key not in _CHUNK_ENVIRONMENTS:
-        agent = InHandAgent.load(chunk.agent)
-        env_config = evaluation_env_config(agent, chunk.num_copies, 0)
-        env_config.object = chunk.object_name
-        env_config.grasps = str(agent.config.env.grasp_path().parent / f"{chunk.object_name}.npz")
-        env = InHandEnv(env_config)
-        env.set_estimator_state(agent.estimator.state_dict())
-        _CHUNK_ENVIRONMENTS[key] = (agent, env)
-    agent, env = _CHUNK_ENVIRONMENTS[key]
-    return run_scripted(env, agent, list(chunk.trials), chunk.seed, progress=False)
-
-
-def run_trials_parallel(
-    agent: InHandAgent,
-    object_name: str,
-    scripted: list[tuple[int, np.ndarray]],
-    seed: int,
-    *,
-    num_copies: int = 8,
-    chunk_size: int = 32,
-    workers: int = 2,
-    backend: str = "processes",
-    ray_address: str | None = None,
-    progress: bool = True,
-) -> dict[str, np.ndarray]:
-    """Scripted trials split into chunks of `chunk_size`, run by `parallel_map`; outcomes in
-    the order of `scripted`, identical for any `workers` and `backend`."""
-    if chunk_size < 1:
-        raise ValueError(f"chunk_size must be at least 1; got {chunk_size}")
-    chunks = [
-        TrialChunk(
-            agent=str(agent.folder),
-            object_name=object_name,
-            num_copies=num_copies,
-            seed=int(np.random.SeedSequence([seed, index]).generate_state(1)[0]),
-            trials=tuple(scripted[start : start + chunk_size]),
-        )
-        for index, start in enumerate(range(0, len(scripted), chunk_size))
-    ]
-    results = parallel_map(
-        run_trial_chunk,
-        chunks,
-        workers=workers,
-        backend=backend,
-        ray_address=ray_address,
-        description=f"{object_name} trials ({chunk_size} a chunk)",
-        progress=progress,
-    )
-    return {key: np.concatenate([r[key] for r in results]) for key in results[0]}
 
 
 def _stats(outcomes: dict[str, np.ndarray]) -> dict:

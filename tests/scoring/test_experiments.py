@@ -107,7 +107,7 @@ def test_wilson_and_pearson_intervals():
 
 def test_parallel_trials_are_identical_for_any_workers_and_backend(tiny_agent):
     from drake_dex.learning.agent import InHandAgent
-    from drake_dex.scoring.experiments import run_trials_parallel
+    from drake_dex.learning.evaluation import run_trials_parallel
 
     from drake_dex.planning.grasp import load_grasps
 
@@ -131,5 +131,9 @@ def test_parallel_trials_are_identical_for_any_workers_and_backend(tiny_agent):
     if importlib.util.find_spec("ray") is not None:
         runs.append(run(workers=2, backend="ray"))
     for outcomes in runs:
-        for key in ("success", "drop", "time_to_goal"):
+        for key in ("success", "drop", "time_to_goal", "estimator_rotation_error"):
             np.testing.assert_array_equal(outcomes[key], serial[key])
+    # Holding still reaches a goal equal to the start orientation at once, and no other.
+    held = run(workers=1, hold_still=True)
+    assert held["success"].tolist() == [False, True, False, True, False]
+    assert np.all(held["time_to_goal"][1::2] <= 0.05 + 1e-9)
