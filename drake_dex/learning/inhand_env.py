@@ -262,7 +262,9 @@ class InHandEnv:
         self._q_lower = np.tile([j.position_lower_limits()[0] for j in joints], 4)
         self._q_upper = np.tile([j.position_upper_limits()[0] for j in joints], 4)
 
-        self._estimator = PoseEstimator(config.estimator)
+        self._estimator = PoseEstimator(
+            config.estimator, generator=torch.Generator().manual_seed(config.seed)
+        )
         self._estimator.eval()
         self._rng = np.random.default_rng(config.seed)
         self._reset_seed = 0

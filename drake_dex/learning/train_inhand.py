@@ -6,7 +6,8 @@ resumes from `run_dir/checkpoint.pt` when present, so a killed run continues.
 """
 
 from collections import deque
-from dataclasses import dataclass, field
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -84,46 +85,105 @@ class _EnvFactory:
 
 
 class EstimatorCoupling(TrainCallback):
-    """ECRL: fits the estimator on each rollout, sends it to the envs, decays rho."""
+    """ECRL: fits the estimator on the recent rollouts, sends it to the envs, decays rho.
+
+    The fit runs in a background thread while PPO updates and the next rollout is collected
+    (the workers would otherwise idle through it); its weights reach the envs at the next
+    rollout's end, so a rollout runs the estimator fitted two rollouts before (one at the
+    first). Each iteration logs the statistics of the fit that just finished (NaN when none
+    did). `state_dict` waits for a running fit and sends its weights at once, so a run
+    resumed from a checkpoint continues exactly as the uninterrupted run does.
+    """
+
+    _STAT_NAMES = (
+        "estimator/loss",
+        "estimator/position_loss",
+        "estimator/rotation_loss",
+        "estimator/sigma_nll",
+        "estimator/position_error",
+        "estimator/rotation_error",
+        "estimator/sigma_position",
+        "estimator/sigma_rotation",
+    )
 
     def __init__(
         self, env: "SubprocessBatchedEnv | RayBatchedEnv", config: InHandEnvConfig, seed: int
     ):
         self._env = env
-        self.estimator = PoseEstimator(config.estimator)
+        self.estimator = PoseEstimator(
+            config.estimator, generator=torch.Generator().manual_seed(seed)
+        )
         self._optimizer = make_optimizer(self.estimator)
         self._rng = np.random.default_rng(seed)
         self._config = config
         self._replay: deque[PoseSequences] = deque(maxlen=config.estimator.replay_rollouts)
+        self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="estimator_fit")
+        self._fit: Future | None = None
+        # The first rollouts run these initial weights, not each worker's own draw.
+        self._env.call("set_estimator_state", self.estimator.state_dict())
+
+    def _finish_fit(self) -> dict[str, float]:
+        """Waits for the running fit, sends its weights to the envs; its statistics."""
+        if self._fit is None:
+            return {name: float("nan") for name in self._STAT_NAMES}
+        stats = self._fit.result()
+        self._fit = None
+        self._env.call(
+            "set_estimator_state", {k: v.clone() for k, v in self.estimator.state_dict().items()}
+        )
+        return stats
 
     def on_rollout_end(self, rollout: RolloutInfo, iteration: int) -> dict[str, float]:
+        stats = self._finish_fit()
         self._replay.append(
             PoseSequences.from_rollout(rollout.info, rollout.terminated | rollout.truncated)
         )
         sequences = PoseSequences.concatenate(list(self._replay))
-        stats = fit_sequences(self.estimator, self._optimizer, sequences, self._rng)
+        self._fit = self._executor.submit(
+            fit_sequences, self.estimator, self._optimizer, sequences, self._rng
+        )
         rho = coupling_rho(
             iteration, self._config.estimator.rho_0, self._config.estimator.delta_rho
-        )
-        self._env.call(
-            "set_estimator_state", {k: v.clone() for k, v in self.estimator.state_dict().items()}
         )
         self._env.call("set_coupling", rho)
         angles = self._env.call("curriculum_angle")
         return {**stats, "charts/rho": rho, "charts/goal_max_angle": float(np.mean(angles))}
 
+    def close(self) -> None:
+        """Finishes a running fit (its weights are then in `estimator`)."""
+        self._finish_fit()
+        self._executor.shutdown()
+
     def state_dict(self) -> dict[str, Any]:
+        self._finish_fit()
         return {
             "estimator": self.estimator.state_dict(),
             "optimizer": self._optimizer.state_dict(),
             "rng": self._rng.bit_generator.state,
+            "replay": [_sequences_to_tensors(sequences) for sequences in self._replay],
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.estimator.load_state_dict(state["estimator"])
         self._optimizer.load_state_dict(state["optimizer"])
         self._rng.bit_generator.state = state["rng"]
+        self._replay.clear()
+        self._replay.extend(_sequences_from_tensors(s) for s in state.get("replay", []))
         self._env.call("set_estimator_state", self.estimator.state_dict())
+
+
+def _sequences_to_tensors(sequences: PoseSequences) -> dict[str, torch.Tensor | None]:
+    """Checkpoints load with weights_only=True: tensors, not numpy arrays."""
+    return {
+        f.name: None if getattr(sequences, f.name) is None else torch.from_numpy(
+            np.ascontiguousarray(getattr(sequences, f.name))
+        )
+        for f in fields(PoseSequences)
+    }
+
+
+def _sequences_from_tensors(state: dict[str, torch.Tensor | None]) -> PoseSequences:
+    return PoseSequences(**{k: None if v is None else v.numpy() for k, v in state.items()})
 
 
 def train_inhand(config: InHandTrainConfig, run_dir: Path, progress_bar: bool = True):
@@ -135,7 +195,12 @@ def train_inhand(config: InHandTrainConfig, run_dir: Path, progress_bar: bool = 
     config.validate()
     with make_batched_env(config) as env:
         coupling = EstimatorCoupling(env, config.env, config.ppo.seed)
-        result = train(config.ppo, env, run_dir, callbacks=[coupling], progress_bar=progress_bar)
+        try:
+            result = train(
+                config.ppo, env, run_dir, callbacks=[coupling], progress_bar=progress_bar
+            )
+        finally:
+            coupling.close()
         state = coupling.estimator.state_dict()
         atomic_write(run_dir / "estimator.pt", lambda f: torch.save(state, f), binary=True)
     return result, coupling.estimator

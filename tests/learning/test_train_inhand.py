@@ -1,0 +1,48 @@
+"""Training on the Drake environment: the estimator fitted in the background, and a resumed
+run that repeats the uninterrupted one exactly."""
+
+import csv
+from pathlib import Path
+
+import torch
+
+from drake_dex.learning.train_inhand import InHandTrainConfig, train_inhand
+
+
+def tiny_config(num_iterations: int) -> InHandTrainConfig:
+    config = InHandTrainConfig(workers=1)
+    config.env.num_copies = 2
+    config.env.estimator.encoder_hidden_sizes = [32]
+    config.env.estimator.transition_hidden_sizes = [32]
+    config.env.estimator.sigma_hidden_sizes = [16]
+    config.env.estimator.replay_rollouts = 2
+    config.ppo.num_iterations = num_iterations
+    config.ppo.rollout_steps = 4
+    config.ppo.minibatch_size = 8
+    config.ppo.checkpoint_every = 2
+    config.ppo.actor_hidden_sizes = [16]
+    config.ppo.critic_hidden_sizes = [16]
+    return config
+
+
+def rows(run_dir: Path) -> list[dict[str, str]]:
+    with open(run_dir / "progress.csv") as f:
+        # Everything but the wall-clock speed.
+        return [
+            {k: v for k, v in row.items() if k != "charts/steps_per_s"} for row in csv.DictReader(f)
+        ]
+
+
+def test_resumed_training_repeats_the_uninterrupted_run(tmp_path: Path) -> None:
+    _, straight = train_inhand(tiny_config(4), tmp_path / "a", progress_bar=False)
+    train_inhand(tiny_config(2), tmp_path / "b", progress_bar=False)
+    _, resumed = train_inhand(tiny_config(4), tmp_path / "b", progress_bar=False)
+
+    a, b = rows(tmp_path / "a"), rows(tmp_path / "b")
+    assert [row["iteration"] for row in b] == ["0", "1", "2", "3"]
+    assert a == b
+    # The first fit finishes at the second rollout's end; every later row reports one.
+    assert a[0]["estimator/loss"] == "nan" and a[1]["estimator/loss"] != "nan"
+    for x, y in zip(straight.state_dict().values(), resumed.state_dict().values(), strict=True):
+        assert torch.equal(x, y)
+    assert (tmp_path / "a" / "estimator.pt").is_file()
