@@ -14,7 +14,8 @@ import trimesh
 from pydrake.math import RigidTransform, RollPitchYaw
 
 WOOD_DENSITY = 500.0  # [kg/m^3]; the 4 x 8 x 20 cm cuboid then weighs 0.32 kg.
-PRIMITIVE_KINDS = ("box", "cylinder", "capsule", "sphere", "ellipsoid", "mesh")
+ANALYTIC_KINDS = ("box", "cylinder", "capsule", "sphere", "ellipsoid")
+PRIMITIVE_KINDS = (*ANALYTIC_KINDS, "mesh")
 
 
 @dataclass
@@ -247,7 +248,7 @@ def evaluation_object_names() -> list[str]:
 
 def random_primitive_object(rng: np.random.Generator, name: str = "random") -> ObjectSpec:
     """A random single-primitive object of hand scale (the shape agent's training set)."""
-    kind = PRIMITIVE_KINDS[rng.integers(len(PRIMITIVE_KINDS))]
+    kind = ANALYTIC_KINDS[rng.integers(len(ANALYTIC_KINDS))]
     if kind == "box":
         size = rng.uniform([0.035, 0.035, 0.05], [0.07, 0.08, 0.14])
     elif kind in ("cylinder", "capsule"):
