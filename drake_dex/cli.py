@@ -54,9 +54,19 @@ def _bench(args: argparse.Namespace) -> None:
         _emit(bench.bench_grasps(args.object, num_stable=args.num, seed=args.seed), args.json)
 
 
+_DEFAULT_GRASP_OUT = "out/grasps/cuboid.npz"
+
+
 def _grasps(args: argparse.Namespace) -> None:
     from drake_dex.objects import ObjectSpec, Primitive, get_object
-    from drake_dex.planning.candidates import plan_candidate_set
+    from drake_dex.planning.candidates import plan_candidate_set, plan_shape_pool
+
+    if args.action == "pool":
+        out = Path(args.out if args.out != _DEFAULT_GRASP_OUT else "models/grasps/shapes")
+        summary = plan_shape_pool(args.num_shapes, args.num, args.seed, out, args.workers)
+        written = sum(1 for s in summary if "skipped" not in s)
+        _emit({"shapes": summary, "written": written, "out": str(out)}, args.json)
+        return
     from drake_dex.planning.grasp import save_grasps
     from drake_dex.planning.grasp_figures import grasps_meshcat_html, plot_grasps
 
@@ -190,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.set_defaults(func=_bench)
 
     grasps = sub.add_parser("grasps", help="candidate grasp sets")
-    grasps.add_argument("action", choices=["plan"])
+    grasps.add_argument("action", choices=["plan", "pool"], help="pool: random-primitive sets")
     grasps.add_argument("--object", default="cuboid", help="registered object name")
     grasps.add_argument(
         "--mesh", default=None, help="plan for this watertight mesh file instead (OBJ, STL, ...)"
@@ -200,7 +210,12 @@ def build_parser() -> argparse.ArgumentParser:
     grasps.add_argument("--seed", type=int, default=0)
     grasps.add_argument("--workers", type=int, default=2, help="worker processes")
     grasps.add_argument(
-        "--out", default="out/grasps/cuboid.npz", help=".npz path (PNG/HTML beside it)"
+        "--num-shapes", type=int, default=16, help="random primitives in the pool (pool)"
+    )
+    grasps.add_argument(
+        "--out",
+        default=_DEFAULT_GRASP_OUT,
+        help=".npz path, PNG/HTML beside it (plan); folder (pool: models/grasps/shapes)",
     )
     grasps.add_argument("--json", default=None, help="also write the statistics here")
     grasps.set_defaults(func=_grasps)

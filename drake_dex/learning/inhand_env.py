@@ -36,7 +36,7 @@ from drake_dex.geometry import (
 from drake_dex.learning.batched_env import StepBatch
 from drake_dex.learning.estimator import EstimatorConfig, PoseEstimator
 from drake_dex.modelgen.hand import FINGER_NAMES
-from drake_dex.objects import get_object
+from drake_dex.objects import ObjectSpec, get_object
 from drake_dex.observation import (
     CRITIC_OBS_DIM,
     HISTORY_LENGTH,
@@ -48,7 +48,7 @@ from drake_dex.observation import (
     pose_features,
     pose_matrices,
 )
-from drake_dex.planning.grasp import load_grasps
+from drake_dex.planning.grasp import load_grasp_object, load_grasps
 from drake_dex.systems.hand_station import palm_down_X_WH, set_contact_properties
 from drake_dex.systems.impedance import (
     ImpedanceConfig,
@@ -59,6 +59,7 @@ from drake_dex.systems.impedance import (
 torch.set_num_threads(1)  # the small networks run ~15x slower with 2 threads here
 
 COPY_SPACING = 1.0  # [m] between copies along world x
+SHAPES = "shapes"  # the `object` of the shape-conditioned agent: the random-primitive pool
 
 
 @dataclass
@@ -105,8 +106,9 @@ class CurriculumConfig:
 class InHandEnvConfig:
     """The in-hand task."""
 
-    object: str = "cuboid"
-    grasps: str = ""  # .npz of candidate grasps; "" = models/grasps/<object>.npz
+    object: str = "cuboid"  # a registered object, or "shapes": the random-primitive pool
+    grasps: str = ""  # .npz of candidate grasps (shapes: their folder); "" = models/grasps/<object>[.npz]
+    copy_offset: int = 0  # shapes: copy k holds pool object (copy_offset + k) mod pool size
     num_copies: int = 4
     seed: int = 0
     time_step: float = 0.01
@@ -127,7 +129,10 @@ class InHandEnvConfig:
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
 
     def validate(self) -> None:
-        get_object(self.object)
+        if self.object != SHAPES:
+            get_object(self.object)
+        if self.copy_offset < 0:
+            raise ValueError(f"copy_offset={self.copy_offset} must be >= 0")
         if self.num_copies < 1:
             raise ValueError(f"num_copies={self.num_copies} must be >= 1")
         low, high = self.randomization.friction
@@ -150,7 +155,52 @@ class InHandEnvConfig:
             )
 
     def grasp_path(self) -> Path:
-        return Path(self.grasps) if self.grasps else models_dir() / "grasps" / f"{self.object}.npz"
+        if self.grasps:
+            return Path(self.grasps)
+        if self.object == SHAPES:
+            return models_dir() / "grasps" / SHAPES
+        return models_dir() / "grasps" / f"{self.object}.npz"
+
+
+@dataclass
+class _CopyObject:
+    """One copy's object: its model, stable candidate grasps and shape encoder."""
+
+    spec: ObjectSpec
+    X_HO: np.ndarray  # (G, 4, 4)
+    q: np.ndarray  # (G, 12)
+    q_desired: np.ndarray  # (G, 12)
+    encoder: ShapeEncoder
+
+    @classmethod
+    def load(cls, spec: ObjectSpec, grasp_path: Path) -> "_CopyObject":
+        grasps = load_grasps(grasp_path, stable_only=True)
+        if not grasps:
+            raise ValueError(f"no stable grasps in {grasp_path}")
+        return cls(
+            spec,
+            np.stack([g.X_HO.GetAsMatrix4() for g in grasps]),
+            np.stack([g.q for g in grasps]),
+            np.stack([g.q_desired for g in grasps]),
+            ShapeEncoder(spec),
+        )
+
+
+def _copy_objects(config: InHandEnvConfig) -> list[_CopyObject]:
+    """The object of every copy: all the same, or (shapes) drawn in turn from the pool."""
+    path = config.grasp_path()
+    if config.object != SHAPES:
+        single = _CopyObject.load(get_object(config.object), path)
+        return [single] * config.num_copies
+    files = sorted(path.glob("*.npz")) if path.is_dir() else []
+    if not files:
+        raise ValueError(
+            f"no shape-pool grasp sets in {path}; make them with "
+            f"`drake-dex grasps pool --num-shapes 16 --num 20 --out {path}`"
+        )
+    chosen = [files[(config.copy_offset + k) % len(files)] for k in range(config.num_copies)]
+    loaded = {f: _CopyObject.load(load_grasp_object(f), f) for f in sorted(set(chosen))}
+    return [loaded[f] for f in chosen]
 
 
 class InHandEnv:
@@ -165,14 +215,8 @@ class InHandEnv:
         self.config = config
         n = config.num_copies
         self.num_envs = n
-        spec = get_object(config.object)
-        grasps = load_grasps(config.grasp_path(), stable_only=True)
-        if not grasps:
-            raise ValueError(f"no stable grasps in {config.grasp_path()}")
-        self._grasp_X_HO = np.stack([g.X_HO.GetAsMatrix4() for g in grasps])
-        self._grasp_q = np.stack([g.q for g in grasps])
-        self._grasp_q_desired = np.stack([g.q_desired for g in grasps])
-        self._encoder = ShapeEncoder(spec)
+        self._copies = _copy_objects(config)
+        self._single_object = all(c is self._copies[0] for c in self._copies)
 
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlant(
@@ -195,7 +239,7 @@ class InHandEnv:
             configure_pd_actuators(
                 plant, hand, gains.kp, gains.kd, gains.torque_limit, gains.reflected_inertia
             )
-            obj = add_object(parser, spec, f"object_{k}")
+            obj = add_object(parser, self._copies[k].spec, f"object_{k}")
             set_contact_properties(
                 plant, scene_graph, hand, config.hand_friction, config.contact_stiffness
             )
@@ -309,15 +353,18 @@ class InHandEnv:
         order (across copies), instead of a random grasp and goal; `info["info/trial"]`
         reports the trial index of an ended episode (-1 for unscripted episodes)."""
         for g, R_HG in trials:
-            if not 0 <= g < len(self._grasp_q):
-                raise ValueError(f"trial grasp index {g} out of range 0..{len(self._grasp_q) - 1}")
+            if not self._single_object:
+                raise ValueError("scripted trials need an env with one object, not the shape pool")
+            if not 0 <= g < self.num_grasps():
+                raise ValueError(f"trial grasp index {g} out of range 0..{self.num_grasps() - 1}")
             if np.asarray(R_HG).shape != (3, 3):
                 raise ValueError(f"trial goal must be a 3x3 rotation; got shape {np.shape(R_HG)}")
         self._trials = list(trials)
         self._next_trial = 0
 
     def num_grasps(self) -> int:
-        return len(self._grasp_q)
+        """Stable candidate grasps of copy 0's object (of every copy's, with one object)."""
+        return len(self._copies[0].q)
 
     def set_goal_max_angle(self, angle: float) -> None:
         """Goals within `angle` of the current orientation (pi: uniform on SO(3))."""
@@ -364,23 +411,24 @@ class InHandEnv:
         for i in k:
             rng = np.random.default_rng([c.seed, self._reset_seed, int(i), int(self._episodes[i])])
             self._episodes[i] += 1
-            g = int(rng.integers(len(self._grasp_q)))
+            grasps = self._copies[i]
+            g = int(rng.integers(len(grasps.q)))
             scripted = self._next_trial < len(self._trials)
             if scripted:
                 g = int(self._trials[self._next_trial][0])
-            X_HO = self._grasp_X_HO[g]
+            X_HO = grasps.X_HO[g]
             plant.SetFreeBodyPose(
                 context, self._object_bodies[i], RigidTransform(self._X_WH[i] @ X_HO)
             )
             plant.SetFreeBodySpatialVelocity(context, self._object_bodies[i], _zero_velocity())
-            q = self._grasp_q[g]
+            q = grasps.q[g]
             hand_q = np.concatenate(
                 [[q[3 * f], q[3 * f + 1], q[3 * f + 2], q[3 * f + 2]] for f in range(4)]
             )
             plant.SetPositions(context, self._hands[i], hand_q)
             plant.SetVelocities(context, self._hands[i], np.zeros(16))
             self._object_bodies[i].SetMass(context, self._masses[i] * rng.uniform(*r.mass_scale))
-            self._q_d[i] = self._grasp_q_desired[g]
+            self._q_d[i] = grasps.q_desired[g]
             self._q_default[i] = q
             self._z[i] = np.concatenate([q, self._q_d[i]])[None, :]
             self._p_HO_start[i] = X_HO[:3, 3]
@@ -441,6 +489,14 @@ class InHandEnv:
             stiffness.append(props.GetProperty("material", "point_contact_stiffness"))
         return np.array(friction), np.array(stiffness)
 
+    def _encode(self, X_HO: np.ndarray) -> np.ndarray:
+        """Shape encodings (N, 192) of every copy's object at the poses (N, 4, 4)."""
+        if self._single_object:
+            return self._copies[0].encoder.encode(X_HO)
+        return np.concatenate(
+            [c.encoder.encode(X_HO[k : k + 1]) for k, c in enumerate(self._copies)]
+        )
+
     def _new_goal(self, k: np.ndarray, R_HO: np.ndarray) -> None:
         self._R_HG[k] = rotations_within(self._rng, R_HO, self._max_goal_angle)
         self._goal_time[k] = 0.0
@@ -451,7 +507,7 @@ class InHandEnv:
         X_seen = np.where(self._use_true_pose[:, None, None], X_HO, X_hat)
         sigma = np.where(self._use_true_pose[:, None], 0.0, self._sigma)
         policy = policy_observation(
-            self._z, X_seen, self._R_HG, sigma, self._encoder.encode(X_seen)
+            self._z, X_seen, self._R_HG, sigma, self._encode(X_seen)
         )
         return policy, critic_observation(policy, X_HO, self._R_HG, V_HO)
 
@@ -528,7 +584,7 @@ class InHandEnv:
         # Estimator update (inputs recorded for its supervised training).
         X_hat = pose_matrices(self._pose_hat)
         z_flat = self._z.reshape(self.num_envs, -1).astype(np.float32)
-        shape_hat = self._encoder.encode(X_hat).astype(np.float32)
+        shape_hat = self._encode(X_hat).astype(np.float32)
         info["estimator/z"], info["estimator/shape"] = z_flat, shape_hat
         info["estimator/pose_before"] = self._pose_hat.astype(np.float32)
         info["estimator/state_before"] = self._latent.copy()

@@ -81,6 +81,7 @@ class _EnvFactory:
             schema=InHandEnvConfig, data=yaml_dump_typed(self.config), defaults=InHandEnvConfig()
         )
         env_config.seed = seed * 1000 + worker_index
+        env_config.copy_offset = worker_index * env_config.num_copies  # shapes: other objects
         return InHandEnv(env_config)
 
 

@@ -8,13 +8,19 @@ not depend on how many workers ran or in which order they finished.
 import multiprocessing as mp
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from drake_dex.objects import ObjectSpec, get_object
-from drake_dex.planning.grasp import Grasp
-from drake_dex.planning.grasp_planner import AnalyticalGraspPlanner, GraspPlannerConfig, _similar
+from drake_dex.objects import ObjectSpec, get_object, random_primitive_object
+from drake_dex.planning.grasp import Grasp, save_grasp_object
+from drake_dex.planning.grasp_planner import (
+    AnalyticalGraspPlanner,
+    GraspPlannerConfig,
+    _similar,
+    check_object_fits_hand,
+)
 from drake_dex.planning.stability import StabilityConfig, StabilityTester
 
 
@@ -131,3 +137,45 @@ def plan_candidate_set(
         "seed": seed,
     }
     return kept, stats
+
+
+def shape_pool_object(seed: int, index: int) -> ObjectSpec:
+    """Shape `index` of the pool `seed`: a random primitive named shape_<index>."""
+    return random_primitive_object(np.random.default_rng([seed, index]), name=f"shape_{index:03d}")
+
+
+def plan_shape_pool(
+    num_shapes: int,
+    num_stable: int,
+    seed: int,
+    out_dir: Path,
+    workers: int = 2,
+    progress: bool = True,
+) -> list[dict]:
+    """Candidate sets for a pool of random primitives (the shape agent's training objects).
+
+    Writes `out_dir/shape_<i>.npz` with the object stored in the file (`save_grasp_object`)
+    for every shape that gets at least one stable grasp; returns each shape's statistics
+    (shapes the hand cannot hold are reported with the reason, not written).
+    """
+    if num_shapes < 1:
+        raise ValueError(f"num_shapes={num_shapes} must be >= 1")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summary = []
+    for index in tqdm(range(num_shapes), desc="shape pool", disable=not progress):
+        spec = shape_pool_object(seed, index)
+        try:
+            check_object_fits_hand(spec)
+        except ValueError as error:
+            summary.append({"object": spec.name, "stable_grasps": 0, "skipped": str(error)})
+            continue
+        grasps, stats = plan_candidate_set(
+            spec, num_stable, seed, workers=workers, progress=False
+        )
+        if stats["stable_grasps"] > 0:
+            save_grasp_object(out_dir / f"{spec.name}.npz", grasps, spec, seed=seed)
+        else:
+            stats["skipped"] = "no stable grasp found"
+        summary.append(stats)
+    return summary

@@ -4,9 +4,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.math import RigidTransform
 
 from drake_dex.io import atomic_write
+from drake_dex.objects import ObjectSpec
 
 
 @dataclass
@@ -77,3 +79,20 @@ def load_grasps(path: Path | str, stable_only: bool = False) -> list[Grasp]:
         if not stable_only or grasp.stable:
             grasps.append(grasp)
     return grasps
+
+
+def save_grasp_object(path: Path | str, grasps: list[Grasp], spec: ObjectSpec, **metadata) -> Path:
+    """`save_grasps` that also stores the object itself (YAML), for objects not registered
+    by name (the shape pool, meshes); `load_grasp_object` reads it back."""
+    return save_grasps(path, grasps, metadata={**metadata, "object_spec": yaml_dump_typed(spec)})
+
+
+def load_grasp_object(path: Path | str) -> ObjectSpec:
+    """The object stored by `save_grasp_object` in a grasp file."""
+    with np.load(Path(path)) as data:
+        if "meta_object_spec" not in data:
+            raise ValueError(
+                f"grasp file {path} does not hold its object (write it with save_grasp_object)"
+            )
+        text = str(data["meta_object_spec"])
+    return yaml_load_typed(schema=ObjectSpec, data=text, defaults=ObjectSpec())

@@ -112,3 +112,31 @@ def test_dropping_never_pays_more_than_holding_with_default_weights():
     w = InHandEnvConfig().reward
     worst_step = w.position * 0.02 + w.joint * 12 * 0.3**2 + w.action * 12
     assert w.drop > worst_step / (1 - 0.99)
+
+
+def test_shape_pool_env_gives_each_copy_its_own_object(tmp_path):
+    from dataclasses import replace
+
+    from drake_dex.objects import get_object
+    from drake_dex.planning.candidates import shape_pool_object
+    from drake_dex.planning.grasp import load_grasps, save_grasp_object
+
+    assert shape_pool_object(0, 3) == shape_pool_object(0, 3) != shape_pool_object(1, 3)
+    # A two-object pool from committed sets (planning one takes a minute): renamed, so
+    # the env must build them from the specs stored in the files.
+    for index, name in enumerate(["cube", "sphere"]):
+        spec = replace(get_object(name), name=f"shape_{index:03d}")
+        grasps = [replace(g, object_name=spec.name) for g in load_grasps(models_dir() / "grasps" / f"{name}.npz")]
+        save_grasp_object(tmp_path / f"{spec.name}.npz", grasps, spec)
+    env = InHandEnv(InHandEnvConfig(object="shapes", grasps=str(tmp_path), num_copies=3, seed=0))
+    assert [c.spec.name for c in env._copies] == ["shape_000", "shape_001", "shape_000"]
+    batch = env.reset(0)
+    batch = env.step(np.zeros((3, 12)))
+    assert np.all(np.isfinite(batch.policy_obs)) and not batch.terminated.any()
+    # The shape encodings differ between the cube and the sphere copies.
+    shape = batch.info["estimator/shape"]
+    assert np.abs(shape[0] - shape[1]).max() > 1e-3
+    with pytest.raises(ValueError, match="one object"):
+        env.set_trials([(0, np.eye(3))])
+    with pytest.raises(ValueError, match="grasps pool"):
+        InHandEnv(InHandEnvConfig(object="shapes", grasps=str(tmp_path / "none")))
