@@ -110,15 +110,17 @@ def _inhand(args: argparse.Namespace) -> None:
     else:
         from drake_dex.learning.evaluation import evaluate_agent
 
-        _emit(evaluate_agent(args.agent, args.trials, args.seed, **_parallel_options(args)), args.json)
+        _emit(evaluate_agent(args.agent, args.trials, args.seed, _trial_options(args)), args.json)
 
 
-def _parallel_options(args: argparse.Namespace) -> dict:
-    return {
-        "workers": args.workers,
-        "backend": "ray" if args.ray else "processes",
-        "ray_address": args.ray_address,
-    }
+def _trial_options(args: argparse.Namespace):
+    from drake_dex.learning.evaluation import TrialRunOptions
+
+    return TrialRunOptions(
+        workers=args.workers,
+        backend="ray" if args.ray else "processes",
+        ray_address=args.ray_address,
+    )
 
 
 def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
@@ -139,7 +141,7 @@ def _experiment(args: argparse.Namespace) -> None:
 
         objects = evaluation_object_names() if args.objects == "all" else args.objects.split(",")
         result = experiments.strategies_experiment(
-            args.agent, objects, args.trials, args.seed, Path(args.out), **_parallel_options(args)
+            args.agent, objects, args.trials, args.seed, Path(args.out), _trial_options(args)
         )
         _emit({k: result[k] for k in ("agent", "objects", "trials", "strategies")}, args.json)
     else:
@@ -150,7 +152,7 @@ def _experiment(args: argparse.Namespace) -> None:
             Path(args.out),
             pairs=args.pairs,
             repeats=args.repeats,
-            **_parallel_options(args),
+            options=_trial_options(args),
         )
         _emit({k: result[k] for k in ("pearson_r", "pearson_ci95", "pairs", "repeats")}, args.json)
 
@@ -159,8 +161,9 @@ def _perception(args: argparse.Namespace) -> None:
     from drake_dex.perception.evaluation import perception_eval_command
 
     objects = args.objects if args.objects == "all" else args.objects.split(",")
-    summary = perception_eval_command(objects, args.trials, args.seed, args.json, args.out,
-                                      config_path=args.config)
+    summary = perception_eval_command(
+        objects, args.trials, args.seed, args.json, args.out, config_path=args.config
+    )
     _emit(summary, None)
 
 

@@ -229,7 +229,69 @@ def _worker_main(
             connection.send(("ok", result))
 
 
-class SubprocessBatchedEnv:
+class ConcatenatedWorkers:
+    """What every multi-worker `BatchedEnv` shares: worker w's envs follow worker w - 1's,
+    worker w is reset with a seed derived from (seed, w), and the workers' dimensions agree.
+    Subclasses move the calls (processes and pipes, or Ray actors)."""
+
+    _envs_per_worker: list[int]
+    _policy_obs_dim: int
+    _critic_obs_dim: int
+    _action_dim: int
+
+    def _adopt_dims(self, dims: list[tuple[int, int, int, int]]) -> None:
+        """Checks and keeps the workers' (num_envs, policy_obs, critic_obs, action) sizes;
+        on a mismatch, closes the workers and raises ValueError naming the worker."""
+        for worker_index, worker_dims in enumerate(dims):
+            if worker_dims[1:] != dims[0][1:]:
+                self.close()
+                raise ValueError(
+                    f"worker {worker_index} has (policy_obs_dim, critic_obs_dim, action_dim) = "
+                    f"{worker_dims[1:]}; worker 0 has {dims[0][1:]}"
+                )
+        self._envs_per_worker = [worker_dims[0] for worker_dims in dims]
+        self._policy_obs_dim, self._critic_obs_dim, self._action_dim = dims[0][1:]
+
+    @property
+    def num_envs(self) -> int:
+        """N, the total over all workers."""
+        return sum(self._envs_per_worker)
+
+    @property
+    def policy_obs_dim(self) -> int:
+        """P, the size of one policy observation."""
+        return self._policy_obs_dim
+
+    @property
+    def critic_obs_dim(self) -> int:
+        """C, the size of one critic observation."""
+        return self._critic_obs_dim
+
+    @property
+    def action_dim(self) -> int:
+        """A, the size of one action."""
+        return self._action_dim
+
+    def _worker_seeds(self, seed: int) -> list[int]:
+        """Worker w's reset seed for the batch seed `seed`."""
+        return [
+            int(np.random.SeedSequence([seed, w]).generate_state(1)[0])
+            for w in range(len(self._envs_per_worker))
+        ]
+
+    def _split_actions(self, actions: np.ndarray) -> list[np.ndarray]:
+        """Each worker's rows of `actions` (N, A); ValueError on a wrong shape."""
+        expected_shape = (self.num_envs, self.action_dim)
+        if actions.shape != expected_shape:
+            raise ValueError(f"actions have shape {actions.shape}; expected {expected_shape}")
+        bounds = np.cumsum([0, *self._envs_per_worker])
+        return [actions[bounds[w] : bounds[w + 1]] for w in range(len(self._envs_per_worker))]
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+
+class SubprocessBatchedEnv(ConcatenatedWorkers):
     """A `BatchedEnv` that runs one `BatchedEnv` per worker process and concatenates them.
 
     Worker w builds its env with `env_factory(w, seed)`; with 2 workers of 4 environments each,
@@ -283,35 +345,7 @@ class SubprocessBatchedEnv:
         except BaseException:
             self.close()
             raise
-        for worker_index, worker_dims in enumerate(dims):
-            if worker_dims[1:] != dims[0][1:]:
-                self.close()
-                raise ValueError(
-                    f"worker {worker_index} has (policy_obs_dim, critic_obs_dim, action_dim) = "
-                    f"{worker_dims[1:]}; worker 0 has {dims[0][1:]}"
-                )
-        self._envs_per_worker = [worker_dims[0] for worker_dims in dims]
-        self._policy_obs_dim, self._critic_obs_dim, self._action_dim = dims[0][1:]
-
-    @property
-    def num_envs(self) -> int:
-        """N, the total over all workers."""
-        return sum(self._envs_per_worker)
-
-    @property
-    def policy_obs_dim(self) -> int:
-        """P, the size of one policy observation."""
-        return self._policy_obs_dim
-
-    @property
-    def critic_obs_dim(self) -> int:
-        """C, the size of one critic observation."""
-        return self._critic_obs_dim
-
-    @property
-    def action_dim(self) -> int:
-        """A, the size of one action."""
-        return self._action_dim
+        self._adopt_dims(dims)
 
     def reset(self, seed: int) -> StepBatch:
         """Resets every worker; worker w is reset with a seed derived from (seed, w).
@@ -322,8 +356,9 @@ class SubprocessBatchedEnv:
         Returns:
             The concatenated first observations.
         """
-        for worker_index, connection in enumerate(self._connections):
-            worker_seed = int(np.random.SeedSequence([seed, worker_index]).generate_state(1)[0])
+        for connection, worker_seed in zip(
+            self._connections, self._worker_seeds(seed), strict=True
+        ):
             self._send(connection, ("reset", worker_seed))
         return StepBatch.concatenate(self._receive_all())
 
@@ -336,13 +371,8 @@ class SubprocessBatchedEnv:
         Returns:
             The concatenated batch.
         """
-        expected_shape = (self.num_envs, self.action_dim)
-        if actions.shape != expected_shape:
-            raise ValueError(f"actions have shape {actions.shape}; expected {expected_shape}")
-        start = 0
-        for connection, count in zip(self._connections, self._envs_per_worker, strict=True):
-            self._send(connection, ("step", actions[start : start + count]))
-            start += count
+        for connection, rows in zip(self._connections, self._split_actions(actions), strict=True):
+            self._send(connection, ("step", rows))
         return StepBatch.concatenate(self._receive_all())
 
     def call(self, method_name: str, *args: Any, **kwargs: Any) -> list[Any]:

@@ -15,8 +15,8 @@ import numpy as np
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from tqdm import tqdm
 
-from drake_dex.learning.agent import InHandAgent
 from drake_dex.geometry import uniform_rotations
+from drake_dex.learning.agent import InHandAgent
 from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
 from drake_dex.parallel import parallel_map
 from drake_dex.planning.grasp import load_grasps
@@ -137,45 +137,58 @@ def run_trial_chunk(chunk: TrialChunk) -> dict[str, np.ndarray]:
     return run_scripted(env, policy, list(chunk.trials), chunk.seed, progress=False)
 
 
+@dataclass(frozen=True)
+class TrialRunOptions:
+    """How trials are run: env copies, chunking, and where the chunks go."""
+
+    num_copies: int = 8  # env copies per worker
+    chunk_size: int = 32  # trials per chunk (fixes which trials share an env and a seed)
+    workers: int = 2  # processes, or a local Ray instance's CPUs
+    backend: str = "processes"  # processes | ray
+    ray_address: str | None = None  # Ray cluster (None: RAY_ADDRESS or local)
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("num_copies", "chunk_size", "workers"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1; got {getattr(self, name)}")
+
+
+DEFAULT_TRIAL_OPTIONS = TrialRunOptions()
+
+
 def run_trials_parallel(
     agent: InHandAgent,
     object_name: str,
     scripted: list[tuple[int, np.ndarray]],
     seed: int,
-    *,
+    options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
     hold_still: bool = False,
-    num_copies: int = 8,
-    chunk_size: int = 32,
-    workers: int = 2,
-    backend: str = "processes",
-    ray_address: str | None = None,
-    progress: bool = True,
 ) -> dict[str, np.ndarray]:
-    """Scripted trials split into chunks of `chunk_size`, run by `parallel_map`; outcomes in
-    the order of `scripted` (see `run_scripted`), identical for any `workers` and `backend`."""
-    if chunk_size < 1:
-        raise ValueError(f"chunk_size must be at least 1; got {chunk_size}")
+    """Scripted trials split into chunks, run by `parallel_map`; outcomes in the order of
+    `scripted` (see `run_scripted`), identical for any `workers` and `backend`."""
     if not scripted:
         raise ValueError("no trials to run")
+    size = options.chunk_size
     chunks = [
         TrialChunk(
             agent=str(agent.folder),
             object_name=object_name,
-            num_copies=num_copies,
+            num_copies=options.num_copies,
             seed=int(np.random.SeedSequence([seed, index]).generate_state(1)[0]),
-            trials=tuple(scripted[start : start + chunk_size]),
+            trials=tuple(scripted[start : start + size]),
             hold_still=hold_still,
         )
-        for index, start in enumerate(range(0, len(scripted), chunk_size))
+        for index, start in enumerate(range(0, len(scripted), size))
     ]
     results = parallel_map(
         run_trial_chunk,
         chunks,
-        workers=workers,
-        backend=backend,
-        ray_address=ray_address,
+        workers=options.workers,
+        backend=options.backend,
+        ray_address=options.ray_address,
         description=f"{object_name} {'hold-still ' if hold_still else ''}trials",
-        progress=progress,
+        progress=options.progress,
     )
     return {key: np.concatenate([r[key] for r in results]) for key in results[0]}
 
@@ -199,14 +212,7 @@ def summarize(outcomes: dict[str, np.ndarray]) -> dict:
 
 
 def evaluate_agent(
-    agent_name: str,
-    trials: int,
-    seed: int,
-    num_copies: int = 8,
-    progress: bool = True,
-    workers: int = 2,
-    backend: str = "processes",
-    ray_address: str | None = None,
+    agent_name: str, trials: int, seed: int, options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS
 ) -> dict:
     """The issue's metrics for an agent and for holding still, on the same trials: a random
     stable grasp of the agent's object and a goal uniform on SO(3) each."""
@@ -216,18 +222,11 @@ def evaluate_agent(
     grasps = load_grasps(agent.config.env.grasp_path(), stable_only=True)
     rng = np.random.default_rng(seed)
     chosen = rng.integers(len(grasps), size=trials)
-    scripted = [(int(g), R_HG) for g, R_HG in zip(chosen, uniform_rotations(rng, trials), strict=True)]
-    options = dict(
-        num_copies=num_copies,
-        workers=workers,
-        backend=backend,
-        ray_address=ray_address,
-        progress=progress,
-    )
-    policy = run_trials_parallel(agent, agent.object_name, scripted, seed, **options)
-    hold = run_trials_parallel(
-        agent, agent.object_name, scripted, seed, hold_still=True, **options
-    )
+    scripted = [
+        (int(g), R_HG) for g, R_HG in zip(chosen, uniform_rotations(rng, trials), strict=True)
+    ]
+    policy = run_trials_parallel(agent, agent.object_name, scripted, seed, options)
+    hold = run_trials_parallel(agent, agent.object_name, scripted, seed, options, hold_still=True)
     summary = summarize(policy)
     held = summarize(hold)
     summary["hold_still_success_rate"] = held["success_rate"]

@@ -107,7 +107,9 @@ class InHandEnvConfig:
     """The in-hand task."""
 
     object: str = "cuboid"  # a registered object, or "shapes": the random-primitive pool
-    grasps: str = ""  # .npz of candidate grasps (shapes: their folder); "" = models/grasps/<object>[.npz]
+    grasps: str = (
+        ""  # .npz of candidate grasps (shapes: their folder); "" = models/grasps/<object>[.npz]
+    )
     copy_offset: int = 0  # shapes: copy k holds pool object (copy_offset + k) mod pool size
     num_copies: int = 4
     seed: int = 0
@@ -475,9 +477,9 @@ class InHandEnv:
     def contact_parameters(self) -> tuple[np.ndarray, np.ndarray]:
         """(combined hand-object friction (N,), object point-contact stiffness (N,) [N/m]) of
         the current episodes, read back from the Context's geometry properties."""
-        inspector = self._scene_graph.get_query_output_port().Eval(
-            self._scene_graph_context
-        ).inspector()
+        inspector = (
+            self._scene_graph.get_query_output_port().Eval(self._scene_graph_context).inspector()
+        )
         mu_h = self.config.hand_friction
         friction, stiffness = [], []
         for body in self._object_bodies:
@@ -506,9 +508,7 @@ class InHandEnv:
         X_hat = pose_matrices(self._pose_hat)
         X_seen = np.where(self._use_true_pose[:, None, None], X_HO, X_hat)
         sigma = np.where(self._use_true_pose[:, None], 0.0, self._sigma)
-        policy = policy_observation(
-            self._z, X_seen, self._R_HG, sigma, self._encode(X_seen)
-        )
+        policy = policy_observation(self._z, X_seen, self._R_HG, sigma, self._encode(X_seen))
         return policy, critic_observation(policy, X_HO, self._R_HG, V_HO)
 
     # --- BatchedEnv -----------------------------------------------------------------

@@ -12,7 +12,12 @@ from typing import Any
 
 import numpy as np
 
-from drake_dex.learning.batched_env import BatchedEnvFactory, StepBatch, WorkerError
+from drake_dex.learning.batched_env import (
+    BatchedEnvFactory,
+    ConcatenatedWorkers,
+    StepBatch,
+    WorkerError,
+)
 from drake_dex.parallel import init_ray
 
 __all__ = ["RayBatchedEnv"]
@@ -38,7 +43,7 @@ class _EnvActor:
         return getattr(self._env, method_name)(*args, **kwargs)
 
 
-class RayBatchedEnv:
+class RayBatchedEnv(ConcatenatedWorkers):
     """A `BatchedEnv` over `num_workers` Ray actors, concatenated in worker order."""
 
     def __init__(
@@ -63,56 +68,20 @@ class RayBatchedEnv:
         actor_class = self._ray.remote(num_cpus=1)(_EnvActor)
         self._actors = [actor_class.remote(env_factory, w, seed) for w in range(num_workers)]
         self._closed = False
-        dims = self._get([actor.dims.remote() for actor in self._actors])
-        for worker_index, worker_dims in enumerate(dims):
-            if worker_dims[1:] != dims[0][1:]:
-                self.close()
-                raise ValueError(
-                    f"worker {worker_index} has (policy_obs_dim, critic_obs_dim, action_dim) = "
-                    f"{worker_dims[1:]}; worker 0 has {dims[0][1:]}"
-                )
-        self._envs_per_worker = [worker_dims[0] for worker_dims in dims]
-        self._policy_obs_dim, self._critic_obs_dim, self._action_dim = dims[0][1:]
-
-    @property
-    def num_envs(self) -> int:
-        return sum(self._envs_per_worker)
-
-    @property
-    def policy_obs_dim(self) -> int:
-        return self._policy_obs_dim
-
-    @property
-    def critic_obs_dim(self) -> int:
-        return self._critic_obs_dim
-
-    @property
-    def action_dim(self) -> int:
-        return self._action_dim
+        self._adopt_dims(self._get([actor.dims.remote() for actor in self._actors]))
 
     def reset(self, seed: int) -> StepBatch:
         """Resets every worker with the seed `SubprocessBatchedEnv` derives from (seed, w)."""
-        seeds = [
-            int(np.random.SeedSequence([seed, w]).generate_state(1)[0])
-            for w in range(len(self._actors))
-        ]
+        seeds = self._worker_seeds(seed)
         return StepBatch.concatenate(
             self._get([actor.reset.remote(s) for actor, s in zip(self._actors, seeds, strict=True)])
         )
 
     def step(self, actions: np.ndarray) -> StepBatch:
         """Steps every worker with its slice of `actions` (N, A)."""
-        expected_shape = (self.num_envs, self.action_dim)
-        if actions.shape != expected_shape:
-            raise ValueError(f"actions have shape {actions.shape}; expected {expected_shape}")
-        bounds = np.cumsum([0, *self._envs_per_worker])
+        rows = self._split_actions(actions)
         return StepBatch.concatenate(
-            self._get(
-                [
-                    actor.step.remote(actions[bounds[w] : bounds[w + 1]])
-                    for w, actor in enumerate(self._actors)
-                ]
-            )
+            self._get([a.step.remote(r) for a, r in zip(self._actors, rows, strict=True)])
         )
 
     def call(self, method_name: str, *args: Any, **kwargs: Any) -> list[Any]:

@@ -176,9 +176,9 @@ class EstimatorCoupling(TrainCallback):
 def _sequences_to_tensors(sequences: PoseSequences) -> dict[str, torch.Tensor | None]:
     """Checkpoints load with weights_only=True: tensors, not numpy arrays."""
     return {
-        f.name: None if getattr(sequences, f.name) is None else torch.from_numpy(
-            np.ascontiguousarray(getattr(sequences, f.name))
-        )
+        f.name: None
+        if getattr(sequences, f.name) is None
+        else torch.from_numpy(np.ascontiguousarray(getattr(sequences, f.name)))
         for f in fields(PoseSequences)
     }
 

@@ -93,7 +93,9 @@ def plan_candidate_set(
     def consume(grasps: list[Grasp], stats: dict) -> None:
         totals["samples"] += stats["samples"]
         totals["closed"] += stats["closed"]
-        totals["geometry_errors"] = totals.get("geometry_errors", 0) + stats.get("geometry_errors", 0)
+        totals["geometry_errors"] = totals.get("geometry_errors", 0) + stats.get(
+            "geometry_errors", 0
+        )
         for g in grasps:
             if sum(k.stable for k in kept) >= num_stable:
                 return
@@ -170,9 +172,7 @@ def plan_shape_pool(
         except ValueError as error:
             summary.append({"object": spec.name, "stable_grasps": 0, "skipped": str(error)})
             continue
-        grasps, stats = plan_candidate_set(
-            spec, num_stable, seed, workers=workers, progress=False
-        )
+        grasps, stats = plan_candidate_set(spec, num_stable, seed, workers=workers, progress=False)
         if stats["stable_grasps"] > 0:
             save_grasp_object(out_dir / f"{spec.name}.npz", grasps, spec, seed=seed)
         else:

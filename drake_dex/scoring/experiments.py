@@ -18,17 +18,17 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import trimesh  # noqa: E402
 from pydrake.math import RigidTransform, RotationMatrix  # noqa: E402
-from tqdm import tqdm  # noqa: E402
 
 from drake_dex.geometry import uniform_rotations  # noqa: E402
 from drake_dex.io import atomic_write, write_json, write_text  # noqa: E402
 from drake_dex.learning.agent import InHandAgent  # noqa: E402
 from drake_dex.learning.evaluation import (  # noqa: E402
+    DEFAULT_TRIAL_OPTIONS,
+    TrialRunOptions,
     mean_interval,
     run_trials_parallel,
     wilson_interval,
 )
-from drake_dex.learning.inhand_env import InHandEnv  # noqa: E402
 from drake_dex.objects import get_object  # noqa: E402
 from drake_dex.observation import ShapeEncoder  # noqa: E402
 from drake_dex.planning.grasp import Grasp, load_grasps  # noqa: E402
@@ -130,11 +130,7 @@ def strategies_experiment(
     trials: int,
     seed: int,
     out_dir: Path,
-    num_copies: int = 8,
-    progress: bool = True,
-    workers: int = 2,
-    backend: str = "processes",
-    ray_address: str | None = None,
+    options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
 ) -> dict:
     """Runs every strategy on the same trials per object; writes Markdown, CSV, PNG, JSON.
 
@@ -163,17 +159,7 @@ def strategies_experiment(
                 _, X_WH_final = hand_poses(grasps[g], trial.X_WO, yaw)
                 # In-hand phase palm-down: the goal seen from the final hand frame.
                 scripted.append((g, goal_in_hand(X_WH_final, trial.R_WG).matrix()))
-        outcomes = run_trials_parallel(
-            agent,
-            name,
-            scripted,
-            seed,
-            num_copies=num_copies,
-            workers=workers,
-            backend=backend,
-            ray_address=ray_address,
-            progress=progress,
-        )
+        outcomes = run_trials_parallel(agent, name, scripted, seed, options)
         per_object[name] = {}
         for k, strategy in enumerate(STRATEGIES):
             part = {key: value[k * trials : (k + 1) * trials] for key, value in outcomes.items()}
@@ -255,11 +241,7 @@ def correlation_experiment(
     out_dir: Path,
     pairs: int = 40,
     repeats: int = 10,
-    num_copies: int = 8,
-    progress: bool = True,
-    workers: int = 2,
-    backend: str = "processes",
-    ray_address: str | None = None,
+    options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
 ) -> dict:
     """v_s(0) against success rate over (R_o(0), R_g) pairs, each repeated `repeats` times
     under domain randomisation (repeats share R_o(0) exactly, inside the paper's 0.3 rad bins)."""
@@ -280,17 +262,7 @@ def correlation_experiment(
         )
         scores.append(table.best_value)
         scripted += [(int(g), R_WG)] * repeats
-    outcomes = run_trials_parallel(
-        agent,
-        object_name,
-        scripted,
-        seed,
-        num_copies=num_copies,
-        workers=workers,
-        backend=backend,
-        ray_address=ray_address,
-        progress=progress,
-    )
+    outcomes = run_trials_parallel(agent, object_name, scripted, seed, options)
     success_rate = outcomes["success"].reshape(pairs, repeats).mean(axis=1)
     r, ci = pearson_with_ci(np.array(scores), success_rate)
     result = {

@@ -71,7 +71,9 @@ def test_friction_and_contact_stiffness_are_drawn_per_episode_in_the_context():
     low, high = config.randomization.friction
     assert np.all((friction >= low - 1e-12) & (friction <= high + 1e-12))
     assert np.ptp(friction) > 0.01 and np.ptp(stiffness) > 100.0
-    s_low, s_high = np.array(config.randomization.contact_stiffness_scale) * config.contact_stiffness
+    s_low, s_high = (
+        np.array(config.randomization.contact_stiffness_scale) * config.contact_stiffness
+    )
     assert np.all((stiffness >= s_low) & (stiffness <= s_high))
     env.reset(1)
     assert not np.allclose(env.contact_parameters()[0], friction)
@@ -126,7 +128,10 @@ def test_shape_pool_env_gives_each_copy_its_own_object(tmp_path):
     # the env must build them from the specs stored in the files.
     for index, name in enumerate(["cube", "sphere"]):
         spec = replace(get_object(name), name=f"shape_{index:03d}")
-        grasps = [replace(g, object_name=spec.name) for g in load_grasps(models_dir() / "grasps" / f"{name}.npz")]
+        grasps = [
+            replace(g, object_name=spec.name)
+            for g in load_grasps(models_dir() / "grasps" / f"{name}.npz")
+        ]
         save_grasp_object(tmp_path / f"{spec.name}.npz", grasps, spec)
     env = InHandEnv(InHandEnvConfig(object="shapes", grasps=str(tmp_path), num_copies=3, seed=0))
     assert [c.spec.name for c in env._copies] == ["shape_000", "shape_001", "shape_000"]

@@ -107,8 +107,7 @@ def test_wilson_and_pearson_intervals():
 
 def test_parallel_trials_are_identical_for_any_workers_and_backend(tiny_agent):
     from drake_dex.learning.agent import InHandAgent
-    from drake_dex.learning.evaluation import run_trials_parallel
-
+    from drake_dex.learning.evaluation import TrialRunOptions, run_trials_parallel
     from drake_dex.planning.grasp import load_grasps
 
     agent = InHandAgent.load(tiny_agent)
@@ -120,10 +119,9 @@ def test_parallel_trials_are_identical_for_any_workers_and_backend(tiny_agent):
         for k, g in enumerate(rng.integers(10, size=5))
     ]
 
-    def run(**options):
-        return run_trials_parallel(
-            agent, "cuboid", scripted, 3, num_copies=2, chunk_size=2, progress=False, **options
-        )
+    def run(hold_still: bool = False, **options):
+        options = TrialRunOptions(num_copies=2, chunk_size=2, progress=False, **options)
+        return run_trials_parallel(agent, "cuboid", scripted, 3, options, hold_still)
 
     serial = run(workers=1)
     assert serial["success"].shape == (5,) and 0 < serial["success"].sum() < 5
