@@ -11,9 +11,11 @@ env:
     # sum (about 100 steps at gamma 0.99), or dropping the object ends the penalties early
     # and becomes the best policy: the 150k-step run of 2026-12-12 learned exactly that
     # with drop 5, position 2, joint 0.05, action 0.002.
-    rotation: 1.0
+    # Rotation 10 / joint 0.002 (was 1 / 0.02): the penalties drowned the rotation term
+    # (-0.001 against -0.07 per step in two runs, which never learned to turn the object).
+    rotation: 10.0
     position: 1.0
-    joint: 0.02
+    joint: 0.002
     action: 0.001
     drop: 20.0
     success: 1.0

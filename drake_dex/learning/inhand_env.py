@@ -66,9 +66,12 @@ SHAPES = "shapes"  # the `object` of the shape-conditioned agent: the random-pri
 class RewardConfig:
     """Dense reward terms (scaled, logged separately) and the sparse success reward."""
 
-    rotation: float = 1.0  # per rad of progress toward the goal
+    # Rotation must outweigh the penalties: at rotation 1 / joint 0.02 two runs logged
+    # -0.001 rotation against -0.05 joint and -0.02 position per step and never learned to
+    # turn the object (success flat at the hold-still level).
+    rotation: float = 10.0  # per rad of progress toward the goal
     position: float = 1.0  # per m of object offset from its start in the hand
-    joint: float = 0.02  # per rad^2 of joint deviation from the grasp's angles
+    joint: float = 0.002  # per rad^2 of joint deviation from the grasp's angles
     action: float = 0.001  # per squared action
     # Must exceed the discounted sum of the per-step penalties, or dropping pays.
     drop: float = 20.0  # penalty when the object drops
