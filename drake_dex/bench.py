@@ -1,5 +1,7 @@
 """Benchmarks: figures printed and written with `--json PATH`; never timed tests."""
 
+import numpy as np
+
 from drake_dex.hold import HoldScenario, run_hold
 
 
@@ -27,13 +29,17 @@ def bench_grasps(
 
     _, stats = plan_candidate_set(object_name, num_stable, seed, workers=workers)
     per_cpu_s = measure_quality_throughput()
+    # This machine's speed drifts by about +-25 % between runs of the same work: report the
+    # median of five measurements, with the range.
+    rates = quality_throughput_on_cores(workers, repeats=5)
     return {
         "stable_grasps": stats["stable_grasps"],
         "planned_grasps": stats["planned_grasps"],
         "stable_fraction": stats["stable_fraction"],
         "wall_s": stats["wall_s"],
         "workers": workers,
-        "quality_evals_per_s": quality_throughput_on_cores(workers),
+        "quality_evals_per_s": float(np.median(rates)),
+        "quality_evals_per_s_range": [float(min(rates)), float(max(rates))],
         "quality_evals_per_cpu_s": per_cpu_s,
     }
 
@@ -47,14 +53,17 @@ def _quality_rate(seed: int) -> float:
     return measure_quality_throughput(num_grasps=2000, seed=seed, clock=time.perf_counter)
 
 
-def quality_throughput_on_cores(workers: int = 2) -> float:
+def quality_throughput_on_cores(workers: int = 2, repeats: int = 1) -> list[float]:
     """Torque-budget quality evaluations per wall second over `workers` processes that
-    evaluate at the same time (one per core): the sum of their rates."""
+    evaluate at the same time (one per core): the sum of their rates, `repeats` times."""
     import multiprocessing as mp
 
     with mp.get_context("forkserver").Pool(workers) as pool:
         pool.map(_quality_rate, range(workers))  # warm-up: imports, caches
-        return float(sum(pool.map(_quality_rate, range(workers, 2 * workers), chunksize=1)))
+        return [
+            float(sum(pool.map(_quality_rate, range(k * workers, (k + 1) * workers), chunksize=1)))
+            for k in range(1, repeats + 1)
+        ]
 
 
 def bench_env(steps: int = 100, workers: int = 2, config_path: str | None = None) -> dict:

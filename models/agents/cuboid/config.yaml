@@ -1,6 +1,7 @@
 env:
   object: cuboid
   grasps: ''
+  copy_offset: 0
   num_copies: 8
   seed: 0
   time_step: 0.016666666666666666
@@ -12,7 +13,16 @@ env:
   max_goals: 5
   drop_distance: 0.05
   privileged_policy: false
+  hand_friction: 0.9
+  contact_stiffness: 20000.0
+  impedance:
+    kp: 5.0
+    kd: 0.36
+    torque_limit: 1.0
+    gravity_compensation: true
+    reflected_inertia: 0.0
   estimator:
+    num_joints: 12
     joint_data_dim: 144
     shape_dim: 192
     encoding_dim: 32
@@ -20,26 +30,32 @@ env:
     encoder_hidden_sizes: [256, 256]
     transition_hidden_sizes: [256, 256]
     sigma_hidden_sizes: [256, 256]
-    learning_rate: 0.0005
+    max_position_step: 0.005
+    max_rotation_step: 0.1
+    joint_error_scale: 0.05
+    learning_rate: 0.0001
     adam_beta1: 0.9
     adam_beta2: 0.99
     weight_decay: 1.0e-05
     max_grad_norm: 1.0
-    minibatch_size: 1024
+    minibatch_size: 32
+    replay_rollouts: 8
     num_epochs: 1
     bptt_length: 32
     position_scale: 0.05
     rho_0: 1.0
     delta_rho: 0.0005
   reward:
-    rotation: 1.0
+    rotation: 10.0
     position: 1.0
-    joint: 0.02
+    joint: 0.002
     action: 0.001
     drop: 20.0
     success: 1.0
   randomization:
     mass_scale: [0.8, 1.2]
+    friction: [0.7, 1.1]
+    contact_stiffness_scale: [0.5, 2.0]
     q_noise_std: 0.004
     initial_pose_noise: [0.003, 0.03]
   curriculum:
@@ -71,10 +87,12 @@ ppo:
   max_grad_norm: 1.0
   actor_hidden_sizes: [256, 256, 128]
   critic_hidden_sizes: [256, 128, 64]
-  init_log_std: 0.0
+  init_log_std: -1.0
   action_bound: 1.0
   obs_clip: 5.0
   torch_num_threads: 1
   checkpoint_every: 20
   tensorboard: false
 workers: 2
+backend: processes
+ray_address: ''
