@@ -110,7 +110,12 @@ def _inhand(args: argparse.Namespace) -> None:
     else:
         from drake_dex.learning.evaluation import evaluate_agent
 
-        _emit(evaluate_agent(args.agent, args.trials, args.seed, _trial_options(args)), args.json)
+        _emit(
+            evaluate_agent(
+                args.agent, args.trials, args.seed, _trial_options(args), args.object
+            ),
+            args.json,
+        )
 
 
 def _trial_options(args: argparse.Namespace):
@@ -229,6 +234,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--agent", default="cuboid", help="agent name under models/agents (export, eval)"
     )
     inhand.add_argument("--trials", type=int, default=200, help="evaluation trials (eval)")
+    inhand.add_argument(
+        "--object", default=None, help="evaluate on this object (eval; default: the agent's)"
+    )
     inhand.add_argument("--seed", type=int, default=0)
     inhand.add_argument("--json", default=None, help="write the figures here (eval)")
     inhand.add_argument(

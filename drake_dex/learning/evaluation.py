@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from drake_dex.geometry import uniform_rotations
 from drake_dex.learning.agent import InHandAgent
-from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
+from drake_dex.learning.inhand_env import SHAPES, InHandEnv, InHandEnvConfig
 from drake_dex.parallel import parallel_map
 from drake_dex.planning.grasp import load_grasps
 
@@ -212,25 +212,33 @@ def summarize(outcomes: dict[str, np.ndarray]) -> dict:
 
 
 def evaluate_agent(
-    agent_name: str, trials: int, seed: int, options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS
+    agent_name: str,
+    trials: int,
+    seed: int,
+    options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
+    object_name: str | None = None,
 ) -> dict:
     """The issue's metrics for an agent and for holding still, on the same trials: a random
-    stable grasp of the agent's object and a goal uniform on SO(3) each."""
+    stable grasp of the object (default: the agent's) and a goal uniform on SO(3) each."""
     if trials < 1:
         raise ValueError(f"trials must be at least 1; got {trials}")
     agent = InHandAgent.load(agent_name)
-    grasps = load_grasps(agent.config.env.grasp_path(), stable_only=True)
+    name = object_name or agent.object_name
+    if name == SHAPES:
+        raise ValueError("the shape agent is evaluated on one named object: give --object NAME")
+    grasps = load_grasps(agent.config.env.grasp_path().parent / f"{name}.npz", stable_only=True)
     rng = np.random.default_rng(seed)
     chosen = rng.integers(len(grasps), size=trials)
     scripted = [
         (int(g), R_HG) for g, R_HG in zip(chosen, uniform_rotations(rng, trials), strict=True)
     ]
-    policy = run_trials_parallel(agent, agent.object_name, scripted, seed, options)
-    hold = run_trials_parallel(agent, agent.object_name, scripted, seed, options, hold_still=True)
+    policy = run_trials_parallel(agent, name, scripted, seed, options)
+    hold = run_trials_parallel(agent, name, scripted, seed, options, hold_still=True)
     summary = summarize(policy)
     held = summarize(hold)
     summary["hold_still_success_rate"] = held["success_rate"]
     summary["hold_still_success_rate_ci95"] = held["success_rate_ci95"]
     summary["agent"] = agent.name
+    summary["object"] = name
     summary["seed"] = seed
     return summary
