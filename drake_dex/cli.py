@@ -111,9 +111,7 @@ def _inhand(args: argparse.Namespace) -> None:
         from drake_dex.learning.evaluation import evaluate_agent
 
         _emit(
-            evaluate_agent(
-                args.agent, args.trials, args.seed, _trial_options(args), args.object
-            ),
+            evaluate_agent(args.agent, args.trials, args.seed, _trial_options(args), args.object),
             args.json,
         )
 

@@ -18,7 +18,7 @@ import torch  # noqa: E402
 from pydrake.common.yaml import yaml_load_typed  # noqa: E402
 
 from drake_dex.assets import models_dir  # noqa: E402
-from drake_dex.io import atomic_write  # noqa: E402
+from drake_dex.io import atomic_write, write_text  # noqa: E402
 from drake_dex.learning.checkpoints import (  # noqa: E402
     load_agent_export,
     load_checkpoint,
@@ -126,9 +126,16 @@ def export_agent(run_dir: Path, out_dir: Path) -> Path:
     save_agent_export(out_dir / "agent.pt", actor=actor, critic=critic, config=ppo)
     atomic_write(out_dir / "estimator.pt", lambda f: torch.save(estimator_state, f), binary=True)
     shutil.copyfile(run_dir / "train_config.yaml", out_dir / "config.yaml")
-    shutil.copyfile(run_dir / "progress.csv", out_dir / "progress.csv")
+    _copy_progress_until(run_dir / "progress.csv", out_dir / "progress.csv", progress.iteration)
     plot_learning_curve(out_dir / "progress.csv", out_dir / "learning_curve.png")
     return out_dir
+
+
+def _copy_progress_until(source: Path, target: Path, iterations: int) -> None:
+    """The training log's rows of the exported checkpoint's first `iterations` iterations
+    (a run that went on after its last checkpoint logged rows the weights never saw)."""
+    lines = source.read_text().splitlines(keepends=True)
+    write_text(target, "".join(lines[: 1 + iterations]))
 
 
 def plot_learning_curve(progress_csv: Path, path: Path) -> Path:
@@ -152,7 +159,8 @@ def plot_learning_curve(progress_csv: Path, path: Path) -> Path:
             ("charts/reward_dense", "mean dense reward per step"),
             ("charts/goal_max_angle", "curriculum: max goal angle [rad]"),
             ("estimator/rotation_error", "estimator rotation error [rad]"),
-        ], strict=False,
+        ],
+        strict=False,
     ):
         values = column(name)
         ax.plot(steps, values, ".", ms=2, alpha=0.4)

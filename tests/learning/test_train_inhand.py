@@ -46,3 +46,15 @@ def test_resumed_training_repeats_the_uninterrupted_run(tmp_path: Path) -> None:
     for x, y in zip(straight.state_dict().values(), resumed.state_dict().values(), strict=True):
         assert torch.equal(x, y)
     assert (tmp_path / "a" / "estimator.pt").is_file()
+
+    # The export is a loadable agent whose log ends at its checkpoint.
+    from drake_dex.learning.agent import InHandAgent, export_agent
+
+    folder = export_agent(tmp_path / "a", tmp_path / "agents" / "tiny")
+    agent = InHandAgent.load(folder)
+    assert agent.object_name == "cuboid" and (folder / "learning_curve.png").stat().st_size > 0
+    assert [row["iteration"] for row in rows(folder)] == ["0", "1", "2", "3"]
+    for x, y in zip(
+        agent.estimator.state_dict().values(), straight.state_dict().values(), strict=True
+    ):
+        assert torch.equal(x, y)
