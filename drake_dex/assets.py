@@ -6,7 +6,7 @@ from pathlib import Path
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.tree import ModelInstanceIndex
 
-from drake_dex.objects import OBJECTS, ObjectSpec, get_object
+from drake_dex.objects import ObjectSpec, get_object, is_registered
 
 HAND_URL = "package://drake_dex/hand/dlr_hand_ii.urdf"
 ARM_URL = "package://drake_dex/arm/iiwa14.urdf"
@@ -58,7 +58,7 @@ def add_object(
         raise ValueError(f"model instance name {name!r} is already in the plant")
     renaming = parser.GetAutoRenaming()
     parser.SetAutoRenaming(True)
-    if spec.name in OBJECTS and OBJECTS[spec.name] == spec:
+    if is_registered(spec):
         (instance,) = parser.AddModels(url=object_url(spec.name))
     else:
         (instance,) = parser.AddModelsFromString(spec.sdf(), "sdf")

@@ -241,6 +241,11 @@ def get_object(name: str) -> ObjectSpec:
     return OBJECTS[name]
 
 
+def is_registered(spec: ObjectSpec) -> bool:
+    """Whether `spec` is a registered object, unmodified (its shipped files then apply)."""
+    return OBJECTS.get(spec.name) == spec
+
+
 def evaluation_object_names() -> list[str]:
     """The 13 evaluation objects in the paper's order (0-7 in distribution, 8-12 out)."""
     return list(EVALUATION_OBJECTS)

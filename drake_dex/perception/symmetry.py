@@ -16,7 +16,7 @@ import open3d as o3d
 import trimesh
 from pydrake.math import RigidTransform, RotationMatrix
 
-from drake_dex.objects import ObjectSpec, get_object
+from drake_dex.objects import ObjectSpec, get_object, is_registered
 
 
 @dataclass
@@ -161,11 +161,9 @@ def _registered_object_group(name: str) -> SymmetryGroup:
 
 def object_symmetry_group(spec: ObjectSpec) -> SymmetryGroup:
     """The symmetry group of an object (cached for registered, unmodified objects)."""
-    try:
-        registered = get_object(spec.name) == spec
-    except ValueError:
-        registered = False
-    return _registered_object_group(spec.name) if registered else symmetry_group(spec.mesh())
+    return (
+        _registered_object_group(spec.name) if is_registered(spec) else symmetry_group(spec.mesh())
+    )
 
 
 def _angle(R: np.ndarray) -> float:

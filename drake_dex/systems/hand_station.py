@@ -42,7 +42,7 @@ from drake_dex.assets import ARM_URL, HAND_URL, TABLE_URL, ConfigureParser, add_
 from drake_dex.config_io import load_config
 from drake_dex.modelgen.arm import arm_joint_names
 from drake_dex.modelgen.hand import FINGER_NAMES, actuated_joint_names
-from drake_dex.objects import OBJECTS, WOOD_DENSITY, ObjectSpec, Primitive, get_object
+from drake_dex.objects import WOOD_DENSITY, ObjectSpec, Primitive, get_object, is_registered
 from drake_dex.systems.impedance import (
     ImpedanceConfig,
     ImpedanceController,
@@ -85,7 +85,7 @@ class ObjectConfig:
     @classmethod
     def for_spec(cls, spec: ObjectSpec, friction: float = 0.9) -> "ObjectConfig":
         """The config of any object: by name if registered and unmodified, else inline."""
-        registered = OBJECTS.get(spec.name) == spec
+        registered = is_registered(spec)
         return cls(
             name=spec.name,
             primitives=[] if registered else list(spec.primitives),
