@@ -46,6 +46,10 @@ class InHandAgent:
     def object_name(self) -> str:
         return self.config.env.object
 
+    def grasp_file(self, object_name: str) -> Path:
+        """The candidate grasps of `object_name`, beside those the agent trained on."""
+        return self.config.env.grasp_path().parent / f"{object_name}.npz"
+
     @classmethod
     def load(cls, name_or_dir: str | Path) -> "InHandAgent":
         """Loads `models/agents/<name>/` (or a folder path); errors list the known agents."""

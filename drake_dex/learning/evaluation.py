@@ -128,7 +128,7 @@ def run_trial_chunk(chunk: TrialChunk) -> dict[str, np.ndarray]:
         agent = InHandAgent.load(chunk.agent)
         env_config = evaluation_env_config(agent, chunk.num_copies, 0)
         env_config.object = chunk.object_name
-        env_config.grasps = str(agent.config.env.grasp_path().parent / f"{chunk.object_name}.npz")
+        env_config.grasps = str(agent.grasp_file(chunk.object_name))
         env = InHandEnv(env_config)
         env.set_estimator_state(agent.estimator.state_dict())
         _CHUNK_ENVIRONMENTS[key] = (agent, env)
@@ -226,7 +226,7 @@ def evaluate_agent(
     name = object_name or agent.object_name
     if name == SHAPES:
         raise ValueError("the shape agent is evaluated on one named object: give --object NAME")
-    grasps = load_grasps(agent.config.env.grasp_path().parent / f"{name}.npz", stable_only=True)
+    grasps = load_grasps(agent.grasp_file(name), stable_only=True)
     rng = np.random.default_rng(seed)
     chosen = rng.integers(len(grasps), size=trials)
     scripted = [

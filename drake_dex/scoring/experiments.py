@@ -149,7 +149,7 @@ def strategies_experiment(
         s: {"success": [], "drop": [], "time_to_goal": []} for s in STRATEGIES
     }
     for name in objects:
-        grasps = load_grasps(agent.config.env.grasp_path().parent / f"{name}.npz", stable_only=True)
+        grasps = load_grasps(agent.grasp_file(name), stable_only=True)
         encoder = ShapeEncoder(get_object(name))
         setups = sample_trials(grasps, name, trials, rng)
         scripted = []
@@ -247,9 +247,7 @@ def correlation_experiment(
     under domain randomisation (repeats share R_o(0) exactly, inside the paper's 0.3 rad bins)."""
     agent = InHandAgent.load(agent_name)
     rng = np.random.default_rng(seed)
-    grasps = load_grasps(
-        agent.config.env.grasp_path().parent / f"{object_name}.npz", stable_only=True
-    )
+    grasps = load_grasps(agent.grasp_file(object_name), stable_only=True)
     encoder = ShapeEncoder(get_object(object_name))
     chosen = rng.integers(len(grasps), size=pairs)
     goals = uniform_rotations(rng, pairs)
