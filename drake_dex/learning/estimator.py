@@ -60,6 +60,7 @@ from torch import nn
 from drake_dex.learning.networks import MLP
 
 __all__ = [
+    "FIT_STAT_NAMES",
     "POSE_DIM",
     "EstimatorConfig",
     "PoseEstimator",
@@ -70,6 +71,18 @@ __all__ = [
     "pose_errors",
     "unroll",
 ]
+
+FIT_STAT_NAMES = (
+    "estimator/loss",
+    "estimator/position_loss",
+    "estimator/rotation_loss",
+    "estimator/sigma_nll",
+    "estimator/position_error",
+    "estimator/rotation_error",
+    "estimator/sigma_position",
+    "estimator/sigma_rotation",
+)
+"""What `fit_sequences` returns, in this order."""
 
 POSE_DIM = 9
 """Position (3) + first two columns of the rotation matrix (6)."""
@@ -551,16 +564,16 @@ def fit_sequences(
                 optimizer.step()
                 carried = (carried[0].detach(), carried[1].detach())
 
-                chunk_stats = {
-                    "estimator/loss": loss,
-                    "estimator/position_loss": position_loss,
-                    "estimator/rotation_loss": rotation_loss,
-                    "estimator/sigma_nll": sigma_nll,
-                    "estimator/position_error": position_error.mean(),
-                    "estimator/rotation_error": rotation_error.mean(),
-                    "estimator/sigma_position": sigma_position.mean(),
-                    "estimator/sigma_rotation": sigma_rotation.mean(),
-                }
-                for name, value in chunk_stats.items():
+                chunk_stats = (
+                    loss,
+                    position_loss,
+                    rotation_loss,
+                    sigma_nll,
+                    position_error.mean(),
+                    rotation_error.mean(),
+                    sigma_position.mean(),
+                    sigma_rotation.mean(),
+                )
+                for name, value in zip(FIT_STAT_NAMES, chunk_stats, strict=True):
                     stats[name].append(value.item())
     return {name: float(np.mean(values)) for name, values in stats.items()}

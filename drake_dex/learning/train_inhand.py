@@ -19,6 +19,7 @@ from drake_dex.config_io import load_config
 from drake_dex.io import atomic_write, write_text
 from drake_dex.learning.batched_env import SubprocessBatchedEnv
 from drake_dex.learning.estimator import (
+    FIT_STAT_NAMES,
     PoseEstimator,
     PoseSequences,
     coupling_rho,
@@ -96,17 +97,6 @@ class EstimatorCoupling(TrainCallback):
     resumed from a checkpoint continues exactly as the uninterrupted run does.
     """
 
-    _STAT_NAMES = (
-        "estimator/loss",
-        "estimator/position_loss",
-        "estimator/rotation_loss",
-        "estimator/sigma_nll",
-        "estimator/position_error",
-        "estimator/rotation_error",
-        "estimator/sigma_position",
-        "estimator/sigma_rotation",
-    )
-
     def __init__(
         self, env: "SubprocessBatchedEnv | RayBatchedEnv", config: InHandEnvConfig, seed: int
     ):
@@ -126,7 +116,7 @@ class EstimatorCoupling(TrainCallback):
     def _finish_fit(self) -> dict[str, float]:
         """Waits for the running fit, sends its weights to the envs; its statistics."""
         if self._fit is None:
-            return {name: float("nan") for name in self._STAT_NAMES}
+            return {name: float("nan") for name in FIT_STAT_NAMES}
         stats = self._fit.result()
         self._fit = None
         self._env.call(
