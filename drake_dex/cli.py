@@ -54,15 +54,12 @@ def _bench(args: argparse.Namespace) -> None:
         _emit(bench.bench_grasps(args.object, num_stable=args.num, seed=args.seed), args.json)
 
 
-_DEFAULT_GRASP_OUT = "out/grasps/cuboid.npz"
-
-
 def _grasps(args: argparse.Namespace) -> None:
     from drake_dex.objects import ObjectSpec, Primitive, get_object
     from drake_dex.planning.candidates import plan_candidate_set, plan_shape_pool
 
     if args.action == "pool":
-        out = Path(args.out if args.out != _DEFAULT_GRASP_OUT else "models/grasps/shapes")
+        out = Path(args.out or "models/grasps/shapes")
         summary = plan_shape_pool(args.num_shapes, args.num, args.seed, out, args.workers)
         written = sum(1 for s in summary if "skipped" not in s)
         _emit({"shapes": summary, "written": written, "out": str(out)}, args.json)
@@ -71,14 +68,14 @@ def _grasps(args: argparse.Namespace) -> None:
     from drake_dex.planning.grasp_figures import grasps_meshcat_html, plot_grasps
 
     if args.mesh:
-        name = args.object if args.object != "cuboid" else Path(args.mesh).stem
+        name = args.object or Path(args.mesh).stem
         spec = ObjectSpec(name, [Primitive("mesh", [args.mesh_scale], file=args.mesh)])
     else:
-        spec = get_object(args.object)
+        spec = get_object(args.object or "cuboid")
     grasps, stats = plan_candidate_set(spec, args.num, args.seed, workers=args.workers)
     if not grasps:
         raise ValueError(f"no grasp found for {spec.name!r}: {stats}")
-    out = Path(args.out)
+    out = Path(args.out or "out/grasps/cuboid.npz")
     save_grasps(out, grasps, metadata={"seed": args.seed, "command": " ".join(sys.argv)})
     stable = [g for g in grasps if g.stable]
     shown = sorted(stable or grasps, key=lambda g: -g.quality)[
@@ -207,7 +204,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     grasps = sub.add_parser("grasps", help="candidate grasp sets")
     grasps.add_argument("action", choices=["plan", "pool"], help="pool: random-primitive sets")
-    grasps.add_argument("--object", default="cuboid", help="registered object name")
+    grasps.add_argument(
+        "--object", default=None, help="registered object name (default cuboid), or the mesh's"
+    )
     grasps.add_argument(
         "--mesh", default=None, help="plan for this watertight mesh file instead (OBJ, STL, ...)"
     )
@@ -220,8 +219,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     grasps.add_argument(
         "--out",
-        default=_DEFAULT_GRASP_OUT,
-        help=".npz path, PNG/HTML beside it (plan); folder (pool: models/grasps/shapes)",
+        default=None,
+        help=".npz path, PNG/HTML beside it (plan: out/grasps/cuboid.npz); folder (pool: "
+        "models/grasps/shapes)",
     )
     grasps.add_argument("--json", default=None, help="also write the statistics here")
     grasps.set_defaults(func=_grasps)
