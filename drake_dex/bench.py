@@ -68,20 +68,28 @@ def quality_throughput_on_cores(workers: int = 2, repeats: int = 1) -> list[floa
 
 def bench_env(steps: int = 100, workers: int = 2, config_path: str | None = None) -> dict:
     """Policy steps per second of the in-hand env over `workers` processes, with the policy
-    (the shipped training config's actor size) run on every step in the main process."""
+    run on every step in the main process: the committed cuboid agent's actor, sampled as in
+    training rollouts, when present (an untrained actor's biased means drive the joints to
+    their limits, a contact state no trained policy stays in), else an untrained actor of the
+    shipped training config's size."""
     import time
 
     import numpy as np
     import torch
 
-    from drake_dex.assets import sims_dir
+    from drake_dex.assets import models_dir, sims_dir
     from drake_dex.learning.batched_env import SubprocessBatchedEnv
     from drake_dex.learning.networks import Actor
     from drake_dex.learning.train_inhand import _EnvFactory, load_train_config
     from drake_dex.observation import POLICY_OBS_DIM
 
     config = load_train_config(config_path or sims_dir() / "train_cuboid.yaml")
+    policy = "untrained"
     actor = Actor(POLICY_OBS_DIM, 12, config.ppo.actor_hidden_sizes)
+    if config_path is None and (models_dir() / "agents" / "cuboid" / "agent.pt").is_file():
+        from drake_dex.learning.agent import InHandAgent
+
+        actor, policy = InHandAgent.load("cuboid").actor, "models/agents/cuboid"
     torch.set_num_threads(1)
     with SubprocessBatchedEnv(_EnvFactory(config.env), workers, seed=0) as env:
         batch = env.reset(0)
@@ -100,6 +108,7 @@ def bench_env(steps: int = 100, workers: int = 2, config_path: str | None = None
         "copies_per_worker": config.env.num_copies,
         "time_step": config.env.time_step,
         "steps": steps,
+        "policy": policy,
     }
 
 

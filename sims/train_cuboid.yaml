@@ -31,6 +31,11 @@ ppo:
   # Exploration noise 0.37 (not 1.0): with std 1 the joint targets random-walk ~0.2 rad/s;
   # two runs (260k and 643k steps) kept std near 1, success flat at ~0.3 and dropped often.
   init_log_std: -1.0
+  # The success reward weighs 10x in the policy advantage (v_sparse stays in units of
+  # discounted successes, which is what scoring reads): with weight 1 an episode's ~0.3
+  # successes were worth less than a tenth of its dense terms (~ -5), and four runs never
+  # learned to turn the object.
+  sparse_weight: 10.0
   checkpoint_every: 20
   tensorboard: false
   torch_num_threads: 1

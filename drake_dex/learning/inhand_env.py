@@ -53,6 +53,7 @@ from drake_dex.systems.hand_station import palm_down_X_WH, set_contact_propertie
 from drake_dex.systems.impedance import (
     ImpedanceConfig,
     ImpedanceController,
+    add_gravity_compensation,
     configure_pd_actuators,
 )
 
@@ -258,6 +259,7 @@ class InHandEnv:
         self._plant = plant
         self._scene_graph = scene_graph
         self._desired_ports = []
+        gravity_forces = add_gravity_compensation(builder, plant)
         for hand in self._hands:
             impedance = builder.AddSystem(
                 ImpedanceController(
@@ -267,7 +269,7 @@ class InHandEnv:
                     coupled_joints={f"{f}_distal": f"{f}_middle" for f in FINGER_NAMES},
                 )
             )
-            builder.Connect(plant.get_state_output_port(), impedance.plant_state_input)
+            builder.Connect(gravity_forces, impedance.gravity_forces_input)
             builder.Connect(
                 impedance.desired_state_output, plant.get_desired_state_input_port(hand)
             )

@@ -46,6 +46,7 @@ from drake_dex.objects import WOOD_DENSITY, ObjectSpec, Primitive, get_object, i
 from drake_dex.systems.impedance import (
     ImpedanceConfig,
     ImpedanceController,
+    add_gravity_compensation,
     actuator_joint_names,
     configure_pd_actuators,
 )
@@ -330,7 +331,8 @@ def add_hand_station_to_builder(
             coupled_joints={f"{f}_distal": f"{f}_middle" for f in FINGER_NAMES},
         ),
     )
-    builder.Connect(plant.get_state_output_port(), impedance.plant_state_input)
+    gravity_forces = add_gravity_compensation(builder, plant, f"{prefix}gravity_compensation")
+    builder.Connect(gravity_forces, impedance.gravity_forces_input)
     builder.Connect(impedance.desired_state_output, plant.get_desired_state_input_port(hand))
     builder.Connect(impedance.feedforward_torque_output, plant.get_actuation_input_port(hand))
 
@@ -357,7 +359,7 @@ def add_hand_station_to_builder(
             f"{prefix}arm_impedance",
             ImpedanceController(plant, arm, config.arm_impedance.gravity_compensation),
         )
-        builder.Connect(plant.get_state_output_port(), arm_impedance.plant_state_input)
+        builder.Connect(gravity_forces, arm_impedance.gravity_forces_input)
         builder.Connect(arm_impedance.desired_state_output, plant.get_desired_state_input_port(arm))
         builder.Connect(
             arm_impedance.feedforward_torque_output, plant.get_actuation_input_port(arm)

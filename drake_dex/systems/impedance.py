@@ -6,7 +6,14 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JointActuatorIndex, ModelInstanceIndex, PdControllerGains
 from pydrake.systems.controllers import InverseDynamics
-from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import (
+    BasicVector,
+    Context,
+    Diagram,
+    DiagramBuilder,
+    LeafSystem,
+    OutputPort,
+)
 from pydrake.systems.primitives import ConstantVectorSource, MatrixGain, Multiplexer
 
 
@@ -81,14 +88,16 @@ class ImpedanceController(Diagram):
     Kd = 0.36 Nms/rad on their inertia is unstable at any step above a few microseconds,
     whereas the implicit PD is stable at the 10 ms step. Drake clamps the total actuation,
     PD plus feed-forward, at each actuator's effort limit, so torques saturate as on the
-    real hand. This diagram clips the targets to the joint limits and, when enabled,
-    computes the gravity feed-forward (Drake's InverseDynamics in gravity-compensation
-    mode); the passive coupled distal joint's gravity torque is added to the middle joint
-    that drives it. It is built from Drake's C++ primitives only: no Python runs per step.
+    real hand. This diagram clips the targets to the joint limits and, when enabled, maps
+    the plant's gravity-compensation forces (from `add_gravity_compensation`, computed
+    once per plant however many controllers share it) to the instance's actuators; the
+    passive coupled distal joint's gravity torque is added to the middle joint that drives
+    it. It is built from Drake's C++ primitives only: no Python runs per step.
 
     Input ports:
         q_desired: targets of the instance's actuated joints (actuator order).
-        plant_state: the full plant state, for gravity compensation.
+        gravity_forces: the plant's generalized gravity-compensation forces (num_velocities);
+            unused when gravity compensation is disabled.
     Output ports:
         desired_state: [q_d, 0] for `plant.get_desired_state_input_port(instance)`.
         feedforward_torque: gravity compensation (zeros when disabled), for the plant's
@@ -126,31 +135,32 @@ class ImpedanceController(Diagram):
             for follower, leader in coupled_joints.items():
                 if leader == joint.name():
                     B[k, plant.GetJointByName(follower, instance).velocity_start()] = 1.0
-        if gravity_compensation:
-            gravity = builder.AddNamedSystem(
-                "gravity_compensation",
-                InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation),
-            )
-            to_actuators = builder.AddNamedSystem("to_actuators", MatrixGain(B))
-            builder.Connect(gravity.get_output_port(), to_actuators.get_input_port())
-            builder.ExportInput(gravity.get_input_port_estimated_state(), "plant_state")
-            builder.ExportOutput(to_actuators.get_output_port(), "feedforward_torque")
-        else:
-            # Keeps the same ports; the state input is then unused.
-            ignore_state = builder.AddNamedSystem(
-                "no_feedforward", MatrixGain(np.zeros((n, plant.num_multibody_states())))
-            )
-            builder.ExportInput(ignore_state.get_input_port(), "plant_state")
-            builder.ExportOutput(ignore_state.get_output_port(), "feedforward_torque")
+        to_actuators = builder.AddNamedSystem(
+            "to_actuators", MatrixGain(B if gravity_compensation else np.zeros_like(B))
+        )
+        builder.ExportInput(to_actuators.get_input_port(), "gravity_forces")
+        builder.ExportOutput(to_actuators.get_output_port(), "feedforward_torque")
         builder.BuildInto(self)
         self.q_desired_input = self.GetInputPort("q_desired")
-        self.plant_state_input = self.GetInputPort("plant_state")
+        self.gravity_forces_input = self.GetInputPort("gravity_forces")
         self.desired_state_output = self.GetOutputPort("desired_state")
         self.feedforward_torque_output = self.GetOutputPort("feedforward_torque")
 
     @property
     def num_actuated(self) -> int:
         return self._num_actuated
+
+
+def add_gravity_compensation(
+    builder: DiagramBuilder, plant: MultibodyPlant, name: str = "gravity_compensation"
+) -> OutputPort:
+    """Adds Drake's InverseDynamics in gravity-compensation mode for the whole plant (once,
+    for every `ImpedanceController` of it) and returns its generalized-force output."""
+    gravity = builder.AddNamedSystem(
+        name, InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation)
+    )
+    builder.Connect(plant.get_state_output_port(), gravity.get_input_port_estimated_state())
+    return gravity.get_output_port()
 
 
 def actuator_joint_names(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list[str]:
