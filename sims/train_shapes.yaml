@@ -31,6 +31,7 @@ ppo:
   # Exploration noise 0.37 (not 1.0): with std 1 the joint targets random-walk ~0.2 rad/s;
   # two runs (260k and 643k steps) kept std near 1, success flat at ~0.3 and dropped often.
   init_log_std: -1.0
+  sparse_weight: 10.0  # as sims/train_cuboid.yaml: the success advantage weighs 10x
   checkpoint_every: 20
   tensorboard: false
   torch_num_threads: 1

@@ -71,3 +71,66 @@ def test_bad_impedance_values_are_named():
 
     with pytest.raises(ValueError, match="kp=-1"):
         ImpedanceConfig(kp=-1.0)
+
+
+def test_one_gravity_compensation_serves_every_hand_of_a_plant():
+    """Two hands in one plant, tilted differently so their gravity torques differ, share one
+    gravity feed-forward: each must still hold its own targets (a controller fed the other
+    hand's, or the whole plant's unmapped, forces sags by tau_g / Kp)."""
+    from pydrake.math import RigidTransform, RollPitchYaw
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_dex.assets import HAND_URL, ConfigureParser
+    from drake_dex.modelgen.hand import FINGER_NAMES
+    from drake_dex.systems.impedance import (
+        ImpedanceConfig,
+        ImpedanceController,
+        add_gravity_compensation,
+        configure_pd_actuators,
+    )
+
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlant(
+        MultibodyPlantConfig(time_step=0.01, discrete_contact_approximation="sap"), builder
+    )
+    parser = Parser(plant)
+    ConfigureParser(parser)
+    parser.SetAutoRenaming(True)
+    gains = ImpedanceConfig()
+    hands = []
+    for k, rpy in enumerate([(np.pi, 0.0, 0.0), (0.0, np.pi / 2, 0.0)]):
+        (hand,) = parser.AddModels(url=HAND_URL)
+        plant.WeldFrames(
+            plant.world_frame(),
+            plant.GetFrameByName("hand_base", hand),
+            RigidTransform(RollPitchYaw(*rpy), [k * 1.0, 0.0, 0.0]),
+        )
+        configure_pd_actuators(plant, hand, gains.kp, gains.kd, gains.torque_limit)
+        hands.append(hand)
+    plant.Finalize()
+    gravity_forces = add_gravity_compensation(builder, plant)
+    ports = []
+    for hand in hands:
+        controller = builder.AddSystem(
+            ImpedanceController(
+                plant, hand, True, coupled_joints={f"{f}_distal": f"{f}_middle" for f in FINGER_NAMES}
+            )
+        )
+        builder.Connect(gravity_forces, controller.gravity_forces_input)
+        builder.Connect(controller.desired_state_output, plant.get_desired_state_input_port(hand))
+        builder.Connect(controller.feedforward_torque_output, plant.get_actuation_input_port(hand))
+        ports.append(builder.ExportInput(controller.q_desired_input))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    q_target = np.tile([0.2, 0.6, 0.8], 4)
+    for port in ports:
+        diagram.get_input_port(port).FixValue(context, q_target)
+    simulator.AdvanceTo(2.0)
+    plant_context = plant.GetMyContextFromRoot(context)
+    for hand in hands:
+        q = plant.GetPositions(plant_context, hand)
+        actuated = np.concatenate([q[4 * f : 4 * f + 3] for f in range(4)])
+        np.testing.assert_allclose(actuated, q_target, atol=2e-3)
