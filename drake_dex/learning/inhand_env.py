@@ -49,10 +49,13 @@ from drake_dex.observation import (
     pose_matrices,
 )
 from drake_dex.planning.grasp import load_grasp_object, load_grasps
-from drake_dex.systems.hand_station import palm_down_X_WH, set_contact_properties
+from drake_dex.systems.hand_station import (
+    add_hand_impedance,
+    palm_down_X_WH,
+    set_contact_properties,
+)
 from drake_dex.systems.impedance import (
     ImpedanceConfig,
-    ImpedanceController,
     add_gravity_compensation,
     configure_pd_actuators,
 )
@@ -241,10 +244,7 @@ class InHandEnv:
             (hand,) = parser.AddModels(url=HAND_URL)
             X_WH = RigidTransform([k * COPY_SPACING, 0, 0]) @ palm_down_X_WH()
             plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("hand_base", hand), X_WH)
-            gains = config.impedance
-            configure_pd_actuators(
-                plant, hand, gains.kp, gains.kd, gains.torque_limit, gains.reflected_inertia
-            )
+            configure_pd_actuators(plant, hand, config.impedance)
             obj = add_object(parser, self._copies[k].spec, f"object_{k}")
             set_contact_properties(
                 plant, scene_graph, hand, config.hand_friction, config.contact_stiffness
@@ -260,26 +260,12 @@ class InHandEnv:
         self._scene_graph = scene_graph
         self._desired_ports = []
         gravity_forces = add_gravity_compensation(builder, plant)
-        for hand in self._hands:
-            impedance = builder.AddSystem(
-                ImpedanceController(
-                    plant,
-                    hand,
-                    config.impedance.gravity_compensation,
-                    coupled_joints={f"{f}_distal": f"{f}_middle" for f in FINGER_NAMES},
-                )
-            )
-            builder.Connect(gravity_forces, impedance.gravity_forces_input)
-            builder.Connect(
-                impedance.desired_state_output, plant.get_desired_state_input_port(hand)
-            )
-            builder.Connect(
-                impedance.feedforward_torque_output, plant.get_actuation_input_port(hand)
+        for k, hand in enumerate(self._hands):
+            impedance = add_hand_impedance(
+                builder, plant, hand, config.impedance, gravity_forces, f"hand_impedance_{k}"
             )
             self._desired_ports.append(
-                builder.ExportInput(
-                    impedance.q_desired_input, f"q_desired_{len(self._desired_ports)}"
-                )
+                builder.ExportInput(impedance.q_desired_input, f"q_desired_{k}")
             )
         self._diagram = builder.Build()
         self._desired_ports = [self._diagram.get_input_port(i) for i in self._desired_ports]
@@ -378,6 +364,10 @@ class InHandEnv:
         self._max_goal_angle = float(angle)
 
     # --- simulation helpers ---------------------------------------------------------
+    def _read_q(self) -> np.ndarray:
+        """(N, 12) actuated joint angles (the 60 Hz samples need nothing else)."""
+        return self._plant.GetPositions(self._plant_context)[self._q_index]
+
     def _read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q (N,12), X_HO (N,4,4), V_HO (N,6)) from the plant state."""
         x = self._plant.GetPositions(self._plant_context)
@@ -581,8 +571,7 @@ class InHandEnv:
         t0 = self._root.get_time()
         for s in range(1, int(round(c.policy_period / c.sensor_period)) + 1):
             self._simulator.AdvanceTo(t0 + s * c.sensor_period)
-            q, _, _ = self._read()
-            self._sample(all_k, q)
+            self._sample(all_k, self._read_q())
         q, X_HO, V_HO = self._read()
         info = self._info_template()
 

@@ -35,7 +35,7 @@ from pydrake.multibody.plant import (
     MultibodyPlantConfig,
 )
 from pydrake.multibody.tree import BodyIndex, ModelInstanceIndex
-from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem, OutputPort
 from pydrake.systems.primitives import MatrixGain, PassThrough
 
 from drake_dex.assets import ARM_URL, HAND_URL, TABLE_URL, ConfigureParser, add_object
@@ -46,9 +46,10 @@ from drake_dex.objects import WOOD_DENSITY, ObjectSpec, Primitive, get_object, i
 from drake_dex.systems.impedance import (
     ImpedanceConfig,
     ImpedanceController,
-    add_gravity_compensation,
     actuator_joint_names,
+    add_gravity_compensation,
     configure_pd_actuators,
+    connect_impedance,
 )
 from drake_dex.systems.sensing import JointSensor, SensorConfig
 
@@ -245,6 +246,26 @@ def set_contact_properties(
                 )
 
 
+def add_hand_impedance(
+    builder: DiagramBuilder,
+    plant: MultibodyPlant,
+    hand: ModelInstanceIndex,
+    gains: ImpedanceConfig,
+    gravity_forces: OutputPort,
+    name: str = "hand_impedance",
+) -> ImpedanceController:
+    """Adds the hand's `ImpedanceController` (each passive distal joint driven with its
+    middle joint) and connects it to the plant and to the plant's gravity feed-forward
+    (`add_gravity_compensation`); its `q_desired` input is left to the caller."""
+    controller = ImpedanceController(
+        plant,
+        hand,
+        gains.gravity_compensation,
+        coupled_joints={f"{f}_distal": f"{f}_middle" for f in FINGER_NAMES},
+    )
+    return connect_impedance(builder, plant, hand, controller, gravity_forces, name)
+
+
 def add_hand_station_to_builder(
     builder: DiagramBuilder, config: HandStationConfig, *, prefix: str = ""
 ) -> StationHandles:
@@ -278,23 +299,10 @@ def add_hand_station_to_builder(
         plant.WeldFrames(
             plant.GetFrameByName("iiwa_flange", arm), plant.GetFrameByName("hand_base", hand)
         )
-        configure_pd_actuators(
-            plant,
-            arm,
-            config.arm_impedance.kp,
-            config.arm_impedance.kd,
-            config.arm_impedance.torque_limit,
-        )
+        configure_pd_actuators(plant, arm, config.arm_impedance)
     elif config.base == "welded":
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("hand_base", hand), X_WH)
-    configure_pd_actuators(
-        plant,
-        hand,
-        config.impedance.kp,
-        config.impedance.kd,
-        config.impedance.torque_limit,
-        config.impedance.reflected_inertia,
-    )
+    configure_pd_actuators(plant, hand, config.impedance)
     if config.table:
         (table,) = parser.AddModels(url=TABLE_URL)
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table_top", table))
@@ -322,19 +330,10 @@ def add_hand_station_to_builder(
         )
     hand_bodies = set(plant.GetBodyIndices(hand))
 
-    impedance = builder.AddNamedSystem(
-        f"{prefix}hand_impedance",
-        ImpedanceController(
-            plant,
-            hand,
-            config.impedance.gravity_compensation,
-            coupled_joints={f"{f}_distal": f"{f}_middle" for f in FINGER_NAMES},
-        ),
-    )
     gravity_forces = add_gravity_compensation(builder, plant, f"{prefix}gravity_compensation")
-    builder.Connect(gravity_forces, impedance.gravity_forces_input)
-    builder.Connect(impedance.desired_state_output, plant.get_desired_state_input_port(hand))
-    builder.Connect(impedance.feedforward_torque_output, plant.get_actuation_input_port(hand))
+    impedance = add_hand_impedance(
+        builder, plant, hand, config.impedance, gravity_forces, f"{prefix}hand_impedance"
+    )
 
     # Selects the 12 actuated joints' (q, v) from the full plant state.
     joints = [plant.GetJointByName(n, hand) for n in joint_names]
@@ -355,14 +354,13 @@ def add_hand_station_to_builder(
     builder.Connect(plant.get_net_actuation_output_port(hand), sensor.tau_input)
 
     if arm is not None:
-        arm_impedance = builder.AddNamedSystem(
-            f"{prefix}arm_impedance",
+        connect_impedance(
+            builder,
+            plant,
+            arm,
             ImpedanceController(plant, arm, config.arm_impedance.gravity_compensation),
-        )
-        builder.Connect(gravity_forces, arm_impedance.gravity_forces_input)
-        builder.Connect(arm_impedance.desired_state_output, plant.get_desired_state_input_port(arm))
-        builder.Connect(
-            arm_impedance.feedforward_torque_output, plant.get_actuation_input_port(arm)
+            gravity_forces,
+            f"{prefix}arm_impedance",
         )
     return StationHandles(
         plant=plant,

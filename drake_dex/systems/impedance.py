@@ -35,23 +35,18 @@ class ImpedanceConfig:
 
 
 def configure_pd_actuators(
-    plant: MultibodyPlant,
-    instance: ModelInstanceIndex,
-    kp: float,
-    kd: float,
-    torque_limit: float,
-    reflected_inertia: float = 0.0,
+    plant: MultibodyPlant, instance: ModelInstanceIndex, gains: ImpedanceConfig
 ) -> None:
-    """Gives every actuator of `instance` PD gains, an effort limit and a reflected rotor
-    inertia [kg m^2] (before Finalize)."""
+    """Gives every actuator of `instance` the PD gains, effort limit and reflected rotor
+    inertia of `gains` (before Finalize)."""
     # GetJointActuatorIndices(instance) is only populated at Finalize, so scan all.
     for i in range(plant.num_actuators()):
         actuator = plant.get_mutable_joint_actuator(JointActuatorIndex(i))
         if actuator.model_instance() != instance:
             continue
-        actuator.set_controller_gains(PdControllerGains(p=kp, d=kd))
-        actuator.set_effort_limit(torque_limit)
-        actuator.set_default_rotor_inertia(reflected_inertia)
+        actuator.set_controller_gains(PdControllerGains(p=gains.kp, d=gains.kd))
+        actuator.set_effort_limit(gains.torque_limit)
+        actuator.set_default_rotor_inertia(gains.reflected_inertia)
         actuator.set_default_gear_ratio(1.0)
 
 
@@ -161,6 +156,23 @@ def add_gravity_compensation(
     )
     builder.Connect(plant.get_state_output_port(), gravity.get_input_port_estimated_state())
     return gravity.get_output_port()
+
+
+def connect_impedance(
+    builder: DiagramBuilder,
+    plant: MultibodyPlant,
+    instance: ModelInstanceIndex,
+    controller: ImpedanceController,
+    gravity_forces: OutputPort,
+    name: str,
+) -> ImpedanceController:
+    """Adds `controller` to `builder` as `name` and connects it to `instance`'s desired-state
+    and actuation inputs and to the gravity feed-forward; returns it."""
+    builder.AddNamedSystem(name, controller)
+    builder.Connect(gravity_forces, controller.gravity_forces_input)
+    builder.Connect(controller.desired_state_output, plant.get_desired_state_input_port(instance))
+    builder.Connect(controller.feedforward_torque_output, plant.get_actuation_input_port(instance))
+    return controller
 
 
 def actuator_joint_names(plant: MultibodyPlant, instance: ModelInstanceIndex) -> list[str]:

@@ -83,10 +83,9 @@ def test_one_gravity_compensation_serves_every_hand_of_a_plant():
     from pydrake.systems.framework import DiagramBuilder
 
     from drake_dex.assets import HAND_URL, ConfigureParser
-    from drake_dex.modelgen.hand import FINGER_NAMES
+    from drake_dex.systems.hand_station import add_hand_impedance
     from drake_dex.systems.impedance import (
         ImpedanceConfig,
-        ImpedanceController,
         add_gravity_compensation,
         configure_pd_actuators,
     )
@@ -107,21 +106,18 @@ def test_one_gravity_compensation_serves_every_hand_of_a_plant():
             plant.GetFrameByName("hand_base", hand),
             RigidTransform(RollPitchYaw(*rpy), [k * 1.0, 0.0, 0.0]),
         )
-        configure_pd_actuators(plant, hand, gains.kp, gains.kd, gains.torque_limit)
+        configure_pd_actuators(plant, hand, gains)
         hands.append(hand)
     plant.Finalize()
     gravity_forces = add_gravity_compensation(builder, plant)
-    ports = []
-    for hand in hands:
-        controller = builder.AddSystem(
-            ImpedanceController(
-                plant, hand, True, coupled_joints={f"{f}_distal": f"{f}_middle" for f in FINGER_NAMES}
-            )
+    ports = [
+        builder.ExportInput(
+            add_hand_impedance(
+                builder, plant, hand, gains, gravity_forces, f"impedance_{k}"
+            ).q_desired_input
         )
-        builder.Connect(gravity_forces, controller.gravity_forces_input)
-        builder.Connect(controller.desired_state_output, plant.get_desired_state_input_port(hand))
-        builder.Connect(controller.feedforward_torque_output, plant.get_actuation_input_port(hand))
-        ports.append(builder.ExportInput(controller.q_desired_input))
+        for k, hand in enumerate(hands)
+    ]
     diagram = builder.Build()
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
