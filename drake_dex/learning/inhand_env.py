@@ -24,6 +24,7 @@ import torch
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
@@ -89,8 +90,9 @@ class RandomizationConfig:
     mass_scale: list[float] = field(default_factory=lambda: [0.8, 1.2])
     friction: list[float] = field(default_factory=lambda: [0.7, 1.1])
     """Range of the hand-object Coulomb friction (the combined coefficient SAP uses)."""
-    # Controller gains are not randomised: pydrake 1.51 binds JointActuator's
-    # set_controller_gains only for the model, not its per-Context overload.
+    gain_scale: list[float] = field(default_factory=lambda: [0.8, 1.25])
+    """Range of the factor on the hand's impedance gains Kp and Kd (log-uniform, one factor
+    per copy and episode: a stiffer or softer hand)."""
     contact_stiffness_scale: list[float] = field(default_factory=lambda: [0.5, 2.0])
     """Range of the factor on the object's point-contact stiffness (log-uniform)."""
     q_noise_std: float = 0.004  # [rad] joint angle measurement noise
@@ -151,7 +153,7 @@ class InHandEnvConfig:
                 f"0 < low <= high < 2 x hand_friction = {2 * self.hand_friction} (the combined "
                 "coefficient 2 mu_h mu_o / (mu_h + mu_o) cannot reach that)"
             )
-        for name in ("mass_scale", "contact_stiffness_scale"):
+        for name in ("mass_scale", "gain_scale", "contact_stiffness_scale"):
             low, high = getattr(self.randomization, name)
             if not 0 < low <= high:
                 raise ValueError(
@@ -285,6 +287,10 @@ class InHandEnv:
                 for h in self._hands
             ]
         )
+        self._actuators = [
+            [plant.get_mutable_joint_actuator(a) for a in plant.GetJointActuatorIndices(h)]
+            for h in self._hands
+        ]
         self._object_bodies = [plant.GetBodyByName("object", o) for o in self._objects]
         self._object_q_start = np.array([b.floating_positions_start() for b in self._object_bodies])
         self._object_v_start = np.array(
@@ -449,6 +455,7 @@ class InHandEnv:
             self._latent[i] = 0.0
             self._use_true_pose[i] = c.privileged_policy or rng.uniform() < self._rho
             self._randomize_contact(i, rng)
+            self._randomize_gains(i, rng)
 
     def _randomize_contact(self, i: int, rng: np.random.Generator) -> None:
         """Copy i's friction and object contact stiffness for an episode, in the Context.
@@ -467,6 +474,29 @@ class InHandEnv:
             mu_object,
             stiffness,
             self._scene_graph_context,
+        )
+
+    def _randomize_gains(self, i: int, rng: np.random.Generator) -> None:
+        """Copy i's impedance gains for an episode.
+
+        pydrake 1.51 binds JointActuator.set_controller_gains only for the model, not its
+        per-Context overload; the model's gains are what the plant's discrete update reads,
+        so setting them changes the running simulation (tested). Each copy has its own
+        actuators, and each env its own plant, so this is per copy.
+        """
+        gains = self.config.impedance
+        scale = np.exp(rng.uniform(*np.log(self.config.randomization.gain_scale)))
+        pd = PdControllerGains(p=gains.kp * scale, d=gains.kd * scale)
+        for actuator in self._actuators[i]:
+            actuator.set_controller_gains(pd)
+
+    def controller_gains(self) -> np.ndarray:
+        """(N, 2): every copy's current (Kp, Kd) of its hand's actuators."""
+        return np.array(
+            [
+                [actuators[0].get_controller_gains().p, actuators[0].get_controller_gains().d]
+                for actuators in self._actuators
+            ]
         )
 
     def contact_parameters(self) -> tuple[np.ndarray, np.ndarray]:

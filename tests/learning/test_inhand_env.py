@@ -81,6 +81,48 @@ def test_friction_and_contact_stiffness_are_drawn_per_episode_in_the_context():
         InHandEnvConfig(randomization=RandomizationConfig(friction=[0.5, 2.0])).validate()
 
 
+def test_impedance_gains_are_drawn_per_episode():
+    config = InHandEnvConfig(num_copies=4, seed=3)
+    env = InHandEnv(config)
+    env.reset(0)
+    gains = env.controller_gains()
+    scale = gains[:, 0] / config.impedance.kp
+    low, high = config.randomization.gain_scale
+    assert np.all((scale >= low - 1e-12) & (scale <= high + 1e-12)) and np.ptp(scale) > 0.01
+    np.testing.assert_allclose(gains[:, 1] / config.impedance.kd, scale)  # Kp, Kd together
+    env.reset(1)
+    assert not np.allclose(env.controller_gains(), gains)
+
+
+def test_model_level_gains_change_a_running_simulation():
+    """The env randomises gains through JointActuator.set_controller_gains on the model
+    (pydrake binds no per-Context overload); this holds only while the plant reads the
+    model's gains at each discrete update, which this 1-DoF joint checks."""
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import PdControllerGains, RevoluteJoint, SpatialInertia
+    from pydrake.systems.analysis import Simulator
+
+    def q_after(kp_late: float) -> float:
+        plant = MultibodyPlant(0.01)
+        body = plant.AddRigidBody("b", SpatialInertia.SolidSphereWithMass(1.0, 0.1))
+        joint = plant.AddJoint(
+            RevoluteJoint("j", plant.world_frame(), body.body_frame(), [0, 0, 1])
+        )
+        actuator = plant.AddJointActuator("a", joint)
+        actuator.set_controller_gains(PdControllerGains(p=1.0, d=0.1))
+        plant.Finalize()
+        simulator = Simulator(plant)
+        context = simulator.get_mutable_context()
+        plant.get_desired_state_input_port(joint.model_instance()).FixValue(context, [1.0, 0.0])
+        plant.get_actuation_input_port().FixValue(context, [0.0])
+        simulator.AdvanceTo(0.05)
+        actuator.set_controller_gains(PdControllerGains(p=kp_late, d=0.1))
+        simulator.AdvanceTo(0.1)
+        return plant.GetPositions(context)[0]
+
+    assert q_after(1.0) < 0.6 < 0.95 < q_after(100.0)  # stiff after the change: at the target
+
+
 def test_bad_config_and_actions_are_named():
     with pytest.raises(ValueError, match="'cubiod' not found"):
         InHandEnv(InHandEnvConfig(object="cubiod"))

@@ -54,6 +54,7 @@ env:
     success: 1.0
   randomization:
     mass_scale: [0.8, 1.2]
+    gain_scale: [1.0, 1.0]  # trained before gain randomisation existed
     friction: [0.7, 1.1]
     contact_stiffness_scale: [0.5, 2.0]
     q_noise_std: 0.004
