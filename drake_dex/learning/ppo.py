@@ -7,8 +7,8 @@ lambda; the policy advantage is the normalised `adv_dense + sparse_weight * adv_
 entropy bonus and a bounds loss on the action means, with Adam and a learning rate adapted to
 the measured KL (rl_games' "adaptive" schedule, checked after every epoch).
 
-Actions are sampled from the Gaussian policy with the trainer's own torch generator and
-clipped to +-action_bound before the env sees them; the stored log-probability is that of the
+Actions are sampled from the Gaussian policy with the trainer's own torch generator (the
+noise optionally AR(1)-correlated over an env's steps, `noise_correlation`) and clipped to +-action_bound before the env sees them; the stored log-probability is that of the
 unclipped sample (as with gymnasium's ClipAction wrapper in CleanRL). Observation normalisers
 are updated from each rollout after that iteration's update, so a rollout and the update that
 consumes it see the same normalisation (the PPO ratio starts at 1).
@@ -135,6 +135,11 @@ class PPOConfig:
     """D2RL hidden widths of the critic."""
     init_log_std: float = 0.0
     """Initial log standard deviation of the policy."""
+    noise_correlation: float = 0.0
+    """Lag-1 correlation c of each env's exploration noise over policy steps (see
+    `correlated_noise`); 0 is CleanRL's independent noise. Joint-target deltas with
+    independent noise random-walk, whereas turning an object in the grasp takes a motion
+    sustained over a second or so."""
     action_bound: float = 1.0
     """Actions are clipped to [-action_bound, action_bound] before the env sees them."""
     obs_clip: float = 5.0
@@ -161,6 +166,7 @@ class PPOConfig:
             ("clip_coef", self.clip_coef > 0, "positive"),
             ("value_coef", self.value_coef >= 0, "non-negative"),
             ("entropy_coef", self.entropy_coef >= 0, "non-negative"),
+            ("noise_correlation", 0 <= self.noise_correlation < 1, "in [0, 1)"),
             ("bounds_loss_coef", self.bounds_loss_coef >= 0, "non-negative"),
             ("learning_rate", self.learning_rate > 0, "positive"),
             ("min_learning_rate", 0 < self.min_learning_rate <= self.learning_rate,
@@ -252,6 +258,24 @@ class TrainResult:
     """Completed iterations."""
     env_steps: int
     """Environment transitions collected (over all `train` calls of this run)."""
+
+
+def correlated_noise(
+    previous: torch.Tensor | None, fresh: torch.Tensor, correlation: float, restart: np.ndarray
+) -> torch.Tensor:
+    """AR(1) exploration noise: c * previous + sqrt(1 - c^2) * fresh, and `fresh` where there
+    is no previous noise or `restart` (N,) marks an env whose episode just ended.
+
+    Each element stays N(0, 1) marginally, so the action is still a sample of the Gaussian
+    policy N(mean, std) and PPO's log-probabilities and ratios are unchanged; only successive
+    actions of an env are correlated (correlation time about 1 / (1 - c) steps).
+    """
+    if previous is None or correlation == 0.0:
+        return fresh
+    restart = torch.from_numpy(np.asarray(restart, dtype=bool))[:, None]
+    return torch.where(
+        restart, fresh, correlation * previous + np.sqrt(1.0 - correlation**2) * fresh
+    )
 
 
 def compute_gae(
@@ -506,6 +530,7 @@ def train(
         if iteration == first_iteration or iteration % config.checkpoint_every == 0:
             batch = env.reset(seed=_env_reset_seed(config.seed, iteration))
             batch.check(num_envs, policy_obs_dim, critic_obs_dim)
+            noise, restart = None, np.zeros(num_envs, dtype=bool)
             episode_return[:] = 0.0
             episode_length[:] = 0
 
@@ -533,7 +558,12 @@ def train(
             critic_obs[step] = batch.critic_obs
             with torch.no_grad():
                 distribution = actor(torch.from_numpy(policy_obs[step]))
-                noise = torch.randn(distribution.mean.shape, generator=generator)
+                noise = correlated_noise(
+                    noise,
+                    torch.randn(distribution.mean.shape, generator=generator),
+                    config.noise_correlation,
+                    restart,
+                )
                 action = distribution.mean + distribution.stddev * noise
                 log_probs[step] = distribution.log_prob(action).sum(dim=-1).numpy()
                 values_dense, values_sparse = critic(torch.from_numpy(critic_obs[step]))
@@ -554,6 +584,7 @@ def train(
                 )
             step_infos.append(batch.info)
             done = terminated[step] | truncated[step]
+            restart = done
             if "final_critic_obs" in batch.info and truncated[step].any():
                 final_obs = np.asarray(batch.info["final_critic_obs"], dtype=np.float32)
                 with torch.no_grad():

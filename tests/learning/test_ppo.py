@@ -230,8 +230,11 @@ class CountingCallback(TrainCallback):
         self.rollouts_seen = state["rollouts_seen"]
 
 
-def test_resume_after_kill_repeats_the_uninterrupted_run_exactly(tmp_path: Path) -> None:
-    config = small_config(num_iterations=6, checkpoint_every=2)
+@pytest.mark.parametrize("noise_correlation", [0.0, 0.9])
+def test_resume_after_kill_repeats_the_uninterrupted_run_exactly(
+    tmp_path: Path, noise_correlation: float
+) -> None:
+    config = small_config(num_iterations=6, checkpoint_every=2, noise_correlation=noise_correlation)
     uninterrupted = train(
         config,
         PointReachEnv(16),
@@ -270,7 +273,7 @@ def test_resume_after_kill_repeats_the_uninterrupted_run_exactly(tmp_path: Path)
 
     # Training further continues from iteration 6.
     train(
-        small_config(num_iterations=7, checkpoint_every=2),
+        small_config(num_iterations=7, checkpoint_every=2, noise_correlation=noise_correlation),
         PointReachEnv(16),
         tmp_path / "b",
         callbacks=[CountingCallback()],
@@ -386,3 +389,24 @@ def test_env_batch_with_nan_is_reported(tmp_path: Path) -> None:
 
     with pytest.raises(ValueError, match=r"reward_dense is not finite in envs \[3\]"):
         train(small_config(num_iterations=1), NaNEnv(16), tmp_path, progress_bar=False)
+
+
+def test_correlated_noise_keeps_unit_variance_has_the_lag_one_correlation_and_restarts():
+    from drake_dex.learning.ppo import correlated_noise
+
+    generator = torch.Generator().manual_seed(0)
+    correlation, steps = 0.9, 20000
+    noise, samples = None, []
+    for _ in range(steps):
+        noise = correlated_noise(
+            noise, torch.randn((2, 3), generator=generator), correlation, np.zeros(2, bool)
+        )
+        samples.append(noise.numpy().copy())
+    x = np.stack(samples)  # (T, 2, 3)
+    assert abs(x.var() - 1.0) < 0.1  # still N(0, 1): the Gaussian policy's log-probs hold
+    lag1 = np.mean(x[1:] * x[:-1]) / x.var()
+    assert abs(lag1 - correlation) < 0.02
+    fresh = torch.randn((2, 3), generator=generator)
+    restarted = correlated_noise(noise, fresh, correlation, np.array([True, False]))
+    assert torch.equal(restarted[0], fresh[0]) and not torch.equal(restarted[1], fresh[1])
+    assert correlated_noise(noise, fresh, 0.0, np.zeros(2, bool)) is fresh  # CleanRL's noise
