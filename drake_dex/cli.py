@@ -8,6 +8,7 @@ Commands:
   inhand train         train (or resume) the in-hand agent: PPO + ECRL estimator
   inhand export        write a run's checkpoint as models/agents/<name>/ (weights, log, curve)
   inhand eval          success, drop, time to goal vs holding still (--json PATH)
+  inhand compare       several training runs' logs against environment steps in one PNG
   bench scoring        200 grasps x 90 yaws scored by the critic, factored vs naive
   experiment strategies  All / Most Robust / Highest Scoring (+ move base) / Lowest Scoring
   experiment correlation v_s(0) against success rate, Pearson r
@@ -99,6 +100,18 @@ def _inhand(args: argparse.Namespace) -> None:
         print(
             f"trained to iteration {result.iteration}, {result.env_steps} env steps in {args.run_dir}"
         )
+    elif args.action == "compare":
+        from drake_dex.learning.agent import plot_training_runs
+
+        runs = {}
+        for item in args.runs or []:
+            label, sep, path = item.partition("=")
+            path = Path(path) if sep else Path(label)
+            runs[label if sep else path.stem] = path / "progress.csv" if path.is_dir() else path
+        missing = [str(p) for p in runs.values() if not p.is_file()]
+        if not runs or missing:
+            raise SystemExit(f"compare needs --runs LABEL=RUN_DIR_OR_CSV ...; missing: {missing}")
+        print(plot_training_runs(runs, Path(args.out)))
     elif args.action == "export":
         from drake_dex.assets import models_dir
         from drake_dex.learning.agent import export_agent
@@ -227,7 +240,10 @@ def build_parser() -> argparse.ArgumentParser:
     grasps.set_defaults(func=_grasps)
 
     inhand = sub.add_parser("inhand", help="the tactile in-hand agent")
-    inhand.add_argument("action", choices=["train", "export", "eval"])
+    inhand.add_argument("action", choices=["train", "export", "eval", "compare"])
+    inhand.add_argument(
+        "--runs", nargs="+", help="LABEL=RUN_DIR or LABEL=progress.csv, one per run (compare)"
+    )
     inhand.add_argument(
         "--agent", default="cuboid", help="agent name under models/agents (export, eval)"
     )
@@ -242,6 +258,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     inhand.add_argument("--overrides", default=None, help="YAML text applied after the file")
     inhand.add_argument("--run-dir", default="runs/cuboid", help="checkpoints, logs, curves")
+    inhand.add_argument("--out", default="training_runs.png", help="PNG path (compare)")
     _add_parallel_arguments(inhand)  # eval: trial workers; train: --ray rollout actors
     inhand.set_defaults(func=_inhand)
 

@@ -142,19 +142,27 @@ def _copy_progress_until(source: Path, target: Path, iterations: int) -> None:
     write_text(target, "".join(lines[: 1 + iterations]))
 
 
-def plot_learning_curve(progress_csv: Path, path: Path) -> Path:
-    """Success rate, returns and estimator error against environment steps."""
+def read_progress(progress_csv: Path) -> dict[str, np.ndarray]:
+    """A training log's columns as float arrays (NaN where a row has no value)."""
     import csv
 
     with open(progress_csv) as f:
         rows = list(csv.DictReader(f))
     if not rows:
         raise ValueError(f"{progress_csv} has no rows")
+    return {name: np.array([float(r[name] or "nan") for r in rows]) for name in rows[0]}
 
-    def column(name: str) -> np.ndarray:
-        return np.array([float(r.get(name, "nan") or "nan") for r in rows])
 
-    steps = column("charts/env_steps")
+def _smoothed(values: np.ndarray, window: int = 10) -> np.ndarray:
+    """Moving average over `window` rows (NaNs replaced by the mean), length len - window + 1."""
+    finite = np.where(np.isfinite(values), values, np.nanmean(values))
+    return np.convolve(finite, np.ones(window) / window, mode="valid")
+
+
+def plot_learning_curve(progress_csv: Path, path: Path) -> Path:
+    """Success rate, returns and estimator error against environment steps."""
+    log = read_progress(progress_csv)
+    steps = log["charts/env_steps"]
     fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
     for ax, (name, label) in zip(
         axes.ravel(),
@@ -166,16 +174,45 @@ def plot_learning_curve(progress_csv: Path, path: Path) -> Path:
         ],
         strict=False,
     ):
-        values = column(name)
+        values = log.get(name, np.full(len(steps), np.nan))
         ax.plot(steps, values, ".", ms=2, alpha=0.4)
         if len(values) >= 10:
-            kernel = np.ones(10) / 10
-            finite = np.where(np.isfinite(values), values, np.nanmean(values))
-            ax.plot(steps[9:], np.convolve(finite, kernel, mode="valid"), lw=1.5)
+            ax.plot(steps[9:], _smoothed(values), lw=1.5)
         ax.set_title(label, fontsize=10)
         ax.grid(alpha=0.3)
     for ax in axes[1]:
         ax.set_xlabel("environment steps")
+    fig.tight_layout()
+    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=100), binary=True)
+    plt.close(fig)
+    return Path(path)
+
+
+TRAINING_RUN_COLUMNS = (
+    ("charts/success_rate", "success rate per judged goal"),
+    ("info/drop", "drops per step"),
+    ("reward/rotation", "rotation reward per step"),
+    ("estimator/rotation_error", "estimator rotation error (fit) [rad]"),
+)
+
+
+def plot_training_runs(runs: dict[str, Path], path: Path, window: int = 40) -> Path:
+    """Several runs' training logs against environment steps, each smoothed over `window`
+    iterations: success, drops, rotation reward and the estimator's fitted error."""
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    for label, progress_csv in runs.items():
+        log = read_progress(progress_csv)
+        steps = log["charts/env_steps"]
+        if len(steps) < window:
+            raise ValueError(f"run {label!r} has {len(steps)} rows; smoothing needs {window}")
+        for ax, (name, _) in zip(axes.ravel(), TRAINING_RUN_COLUMNS, strict=True):
+            ax.plot(steps[window - 1 :], _smoothed(log[name], window), lw=1.2, label=label)
+    for ax, (_, title) in zip(axes.ravel(), TRAINING_RUN_COLUMNS, strict=True):
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("environment steps")
+    axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
     atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=100), binary=True)
     plt.close(fig)

@@ -4,6 +4,8 @@ run that repeats the uninterrupted one exactly."""
 import csv
 from pathlib import Path
 
+import numpy as np
+import pytest
 import torch
 
 from drake_dex.learning.train_inhand import InHandTrainConfig, train_inhand
@@ -58,3 +60,22 @@ def test_resumed_training_repeats_the_uninterrupted_run(tmp_path: Path) -> None:
         agent.estimator.state_dict().values(), straight.state_dict().values(), strict=True
     ):
         assert torch.equal(x, y)
+
+
+def test_training_runs_plot_overlays_logs_and_names_a_short_one(tmp_path):
+    from drake_dex.learning.agent import TRAINING_RUN_COLUMNS, plot_training_runs, read_progress
+
+    header = ["charts/env_steps", *(name for name, _ in TRAINING_RUN_COLUMNS)]
+    paths = {}
+    for label, rows in (("long", 50), ("short", 5)):
+        paths[label] = tmp_path / f"{label}.csv"
+        with open(paths[label], "w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(header)
+            writer.writerows([[1024 * (i + 1), 0.3, "", -0.01, 0.25] for i in range(rows)])
+    log = read_progress(paths["long"])
+    assert log["charts/env_steps"][-1] == 1024 * 50 and np.isnan(log["info/drop"]).all()
+    out = plot_training_runs({"long": paths["long"]}, tmp_path / "runs.png")
+    assert out.stat().st_size > 0
+    with pytest.raises(ValueError, match="run 'short' has 5 rows"):
+        plot_training_runs(paths, tmp_path / "both.png")
