@@ -66,10 +66,13 @@ def quality_throughput_on_cores(workers: int = 2, repeats: int = 1) -> list[floa
         ]
 
 
-def bench_env(steps: int = 100, workers: int = 2, config_path: str | None = None) -> dict:
-    """Policy steps per second of the in-hand env over `workers` processes, with the policy
-    run on every step in the main process: the committed cuboid agent's actor, sampled as in
-    training rollouts, when present (an untrained actor's biased means drive the joints to
+def bench_env(
+    steps: int = 100, workers: int = 2, config_path: str | None = None, repeats: int = 5
+) -> dict:
+    """Policy steps per second of the in-hand env over `workers` processes (the median, and
+    the range, of `repeats` windows of `steps` policy steps: this machine drifts by up to
+    +-25 % between runs), with the policy run on every step in the main process: the
+    committed cuboid agent's actor, sampled as in training rollouts, when present (an untrained actor's biased means drive the joints to
     their limits, a contact state no trained policy stays in), else an untrained actor of the
     shipped training config's size."""
     import time
@@ -95,14 +98,19 @@ def bench_env(steps: int = 100, workers: int = 2, config_path: str | None = None
         batch = env.reset(0)
         for _ in range(5):  # warm-up: first contacts settle, caches fill
             batch = env.step(np.zeros((env.num_envs, 12)))
-        start = time.perf_counter()
-        for _ in range(steps):
-            with torch.no_grad():
-                actions = actor(torch.as_tensor(batch.policy_obs)).sample().clamp(-1, 1).numpy()
-            batch = env.step(actions)
-        wall = time.perf_counter() - start
+        rates = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            for _ in range(steps):
+                with torch.no_grad():
+                    observation = torch.as_tensor(batch.policy_obs)
+                    actions = actor(observation).sample().clamp(-1, 1).numpy()
+                batch = env.step(actions)
+            rates.append(steps * env.num_envs / (time.perf_counter() - start))
     return {
-        "policy_steps_per_s": steps * env.num_envs / wall,
+        "policy_steps_per_s": float(np.median(rates)),
+        "policy_steps_per_s_range": [float(min(rates)), float(max(rates))],
+        "repeats": repeats,
         "num_envs": env.num_envs,
         "workers": workers,
         "copies_per_worker": config.env.num_copies,
