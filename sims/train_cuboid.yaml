@@ -36,10 +36,9 @@ ppo:
   # successes were worth less than a tenth of its dense terms (~ -5), and four runs never
   # learned to turn the object.
   sparse_weight: 10.0
-  # Exploration noise correlated over ~10 policy steps (0.5 s): scripted synergies turn the
-  # grasped cuboid 0.2-1.2 rad in 1.5 s, whereas independent noise on joint-target deltas
-  # only random-walks the joints (the 550k-step run with c = 0 stayed at the hold-still level).
-  noise_correlation: 0.9
+  # noise_correlation: 0.9 (AR(1) exploration noise over ~10 steps) was tried for 450k steps
+  # on 2026-12-13: no better than independent noise, and the KL-adapted learning rate fell
+  # to 5e-5 (1.2e-4 without). See docs/results/cuboid/README.md.
   checkpoint_every: 20
   tensorboard: false
   torch_num_threads: 1
