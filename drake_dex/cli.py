@@ -166,8 +166,10 @@ def _experiment(args: argparse.Namespace) -> None:
             pairs=args.pairs,
             repeats=args.repeats,
             options=_trial_options(args),
+            goals=args.goals,
         )
-        _emit({k: result[k] for k in ("pearson_r", "pearson_ci95", "pairs", "repeats")}, args.json)
+        keys = ("goals", "pearson_r", "pearson_ci95", "pairs", "repeats")
+        _emit({k: result[k] for k in keys}, args.json)
 
 
 def _perception(args: argparse.Namespace) -> None:
@@ -276,6 +278,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--pairs", type=int, default=40, help="(R_o(0), R_g) pairs (correlation)"
     )
     experiment.add_argument("--repeats", type=int, default=10, help="trials per pair (correlation)")
+    experiment.add_argument(
+        "--goals",
+        choices=["uniform", "stratified"],
+        default="uniform",
+        help="pair goals uniform on SO(3), or at angles spread over [0, pi] (correlation)",
+    )
     experiment.add_argument("--seed", type=int, default=0)
     experiment.add_argument("--out", default="out/experiments", help="output folder")
     experiment.add_argument("--json", default=None)

@@ -57,9 +57,18 @@ def rotations_within(rng: np.random.Generator, R_center: np.ndarray, max_angle) 
     for _ in range(30):  # Newton on f(theta) = theta - sin(theta) - target
         f = theta - np.sin(theta) - target
         theta = np.clip(theta - f / np.maximum(1.0 - np.cos(theta), 1e-12), 0.0, np.pi)
-    axis = rng.normal(size=(n, 3))
+    return rotations_at_angles(rng, R_center, theta)
+
+
+def rotations_at_angles(
+    rng: np.random.Generator, R_center: np.ndarray, angles: np.ndarray
+) -> np.ndarray:
+    """Rotations R_center[k] @ exp(angles[k] u_k), each u_k a uniformly random axis: (N, 3, 3)
+    at exactly the given angles [rad] from R_center (N, 3, 3)."""
+    angles = np.asarray(angles, float)
+    axis = rng.normal(size=(len(angles), 3))
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    return R_center @ Rotation.from_rotvec(axis * theta[:, None]).as_matrix()
+    return np.asarray(R_center) @ Rotation.from_rotvec(axis * angles[:, None]).as_matrix()
 
 
 def octahedral_group() -> np.ndarray:

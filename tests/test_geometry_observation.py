@@ -8,6 +8,7 @@ from drake_dex.geometry import (
     octahedral_group,
     rotation_angle,
     rotation_distance,
+    rotations_at_angles,
     rotations_within,
     to_6d,
     uniform_rotations,
@@ -84,3 +85,11 @@ def test_observation_layout():
     np.testing.assert_allclose(obs[:, 12:24], z[:, 0, 12:] - z[:, 0, :12], atol=1e-6)
     critic = critic_observation(obs, X, R_HG, np.zeros((n, 6)))
     assert critic.shape == (n, CRITIC_OBS_DIM)
+
+
+def test_rotations_at_angles_are_exactly_that_far_from_their_centers():
+    rng = np.random.default_rng(0)
+    centers = uniform_rotations(rng, 5)
+    angles = np.array([0.0, 0.3, 1.0, 2.0, 3.1])
+    R = rotations_at_angles(rng, centers, angles)
+    np.testing.assert_allclose(rotation_distance(centers, R), angles, atol=1e-9)

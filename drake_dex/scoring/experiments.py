@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 import trimesh  # noqa: E402
 from pydrake.math import RigidTransform, RotationMatrix  # noqa: E402
 
-from drake_dex.geometry import uniform_rotations  # noqa: E402
+from drake_dex.geometry import rotations_at_angles, uniform_rotations  # noqa: E402
 from drake_dex.io import atomic_write, write_json, write_text  # noqa: E402
 from drake_dex.learning.agent import InHandAgent  # noqa: E402
 from drake_dex.learning.evaluation import (  # noqa: E402
@@ -242,18 +242,31 @@ def correlation_experiment(
     pairs: int = 40,
     repeats: int = 10,
     options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
+    goals: str = "uniform",
 ) -> dict:
     """v_s(0) against success rate over (R_o(0), R_g) pairs, each repeated `repeats` times
-    under domain randomisation (repeats share R_o(0) exactly, inside the paper's 0.3 rad bins)."""
+    under domain randomisation (repeats share R_o(0) exactly, inside the paper's 0.3 rad bins).
+
+    `goals`: "uniform" draws R_g uniformly on SO(3) (the paper); "stratified" puts pair k's
+    goal at exactly (k + 1/2) pi / pairs rad from its R_o(0), about a random axis, so the pairs
+    span easy to hard goals and the success rates vary even for an agent that reaches only
+    near goals (with uniform goals, most of which lie beyond 1.5 rad, r is then undefined).
+    """
+    if goals not in ("uniform", "stratified"):
+        raise ValueError(f"goals={goals!r} unknown; use uniform or stratified")
     agent = InHandAgent.load(agent_name)
     rng = np.random.default_rng(seed)
     grasps = load_grasps(agent.grasp_file(object_name), stable_only=True)
     encoder = ShapeEncoder(get_object(object_name))
     chosen = rng.integers(len(grasps), size=pairs)
-    goals = uniform_rotations(rng, pairs)
+    if goals == "uniform":
+        goal_rotations = uniform_rotations(rng, pairs)
+    else:  # hand frame = world frame below, so R_o(0) = R_HO of the grasp
+        R_HO = np.stack([grasps[g].X_HO.rotation().matrix() for g in chosen])
+        goal_rotations = rotations_at_angles(rng, R_HO, (np.arange(pairs) + 0.5) * np.pi / pairs)
     scores = []
     scripted = []
-    for g, R_WG in zip(chosen, goals, strict=False):
+    for g, R_WG in zip(chosen, goal_rotations, strict=True):
         X_WO = RigidTransform(grasps[g].X_HO.rotation(), [0, 0, 0])  # hand frame = world frame
         table = score_grasps(
             agent.critic, encoder, [grasps[g]], X_WO, RotationMatrix(R_WG), np.zeros(1)
@@ -267,6 +280,7 @@ def correlation_experiment(
         "agent": agent.name,
         "object": object_name,
         "seed": seed,
+        "goals": goals,
         "pearson_r": r,
         "pearson_ci95": ci,
         "pairs": pairs,

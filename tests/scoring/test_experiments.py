@@ -55,6 +55,8 @@ def test_strategies_and_correlation_commands_write_their_outputs(tiny_agent, tmp
                 "4",
                 "--repeats",
                 "1",
+                "--goals",
+                "stratified",
                 "--out",
                 str(out),
                 "--json",
@@ -63,7 +65,8 @@ def test_strategies_and_correlation_commands_write_their_outputs(tiny_agent, tmp
         )
         == 0
     )
-    assert json.loads((tmp_path / "c.json").read_text())["pairs"] == 4
+    summary = json.loads((tmp_path / "c.json").read_text())
+    assert summary["pairs"] == 4 and summary["goals"] == "stratified"
 
 
 def test_inhand_eval_command(tiny_agent, tmp_path):
