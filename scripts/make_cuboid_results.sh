@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Remakes the committed results of the cuboid agent (models/agents/cuboid) in
 # docs/results/cuboid/: the evaluation against holding still, the grasp-selection strategies
-# (1,000 trials each) and the critic-score correlation (uniform and stratified goals). About 32 minutes on 2
-# cores.
+# (1,000 trials each) and the critic-score correlation (uniform and stratified goals). About
+# 32 minutes on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=docs/results/cuboid
