@@ -2,11 +2,11 @@
 # Remakes the committed results of the shape-conditioned agent (models/agents/shapes) in
 # docs/results/shapes/: its evaluation on the cuboid against holding still, and the
 # grasp-selection strategies on the 13 evaluation objects (0-7 in distribution, 8-12 out;
-# 100 trials per strategy and object, 1,300 per strategy pooled). About 30 minutes on 2 cores.
+# 50 trials per strategy and object, 650 per strategy pooled). About 20 minutes on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=docs/results/shapes
 mkdir -p "$out"
 drake-dex inhand eval --agent shapes --object cuboid --trials 400 --seed 0 --json "$out/eval_cuboid.json"
-drake-dex experiment strategies --agent shapes --objects all --trials 100 --seed 0 \
+drake-dex experiment strategies --agent shapes --objects all --trials 50 --seed 0 \
   --out "$out" --json "$out/strategies_summary.json"
