@@ -187,3 +187,37 @@ def test_shape_pool_env_gives_each_copy_its_own_object(tmp_path):
         env.set_trials([(0, np.eye(3))])
     with pytest.raises(ValueError, match="grasps pool"):
         InHandEnv(InHandEnvConfig(object="shapes", grasps=str(tmp_path / "none")))
+
+
+def test_a_sustained_finger_synergy_turns_the_grasped_object_and_holding_still_does_not():
+    """The task is feasible in this simulation: moving the joint targets in a coordinated
+    pattern for 1.5 s turns the grasped cuboid by more than 0.5 rad without dropping it (for
+    some of six synergies; which ones depends on the grasp), while holding still turns it
+    less than 0.1 rad. Every copy starts from the same grasp; copy k runs synergy k."""
+    from drake_dex.geometry import rotation_distance
+
+    f = np.array
+    synergies = np.stack(
+        [
+            np.tile([1.0, 0, 0], 4),  # abduct every finger
+            f([0, 1.0, 1.0] * 3 + [0, -1.0, -1.0]),  # flex the fingers, extend the thumb
+            f([0, -1.0, -1.0] * 3 + [0, 1.0, 1.0]),  # the reverse
+            f([0, 1.0, 1.0, 0, 0, 0, 0, -1.0, -1.0, 0, 0, 0]),  # f1 flexes, f3 extends
+            f([0, 1.0, 0, 0, 1.0, 0, 0, -1.0, 0, 0, 0, 0]),  # knuckles f1, f2 against f3
+            f([1.0, 0, 0] * 3 + [-1.0, 0, 0]),  # abduct the fingers against the thumb
+            np.zeros(12),  # hold still
+        ]
+    )
+    n = len(synergies)
+    env = InHandEnv(InHandEnvConfig(num_copies=n, seed=0, goal_timeout=100.0, drop_distance=0.08))
+    for grasp in (0, 5):
+        env.set_trials([(grasp, np.eye(3))] * n)
+        env.reset(0)
+        _, X_start, _ = env._read()
+        dropped = np.zeros(n, bool)
+        for _ in range(30):  # 1.5 s at 0.015 rad per step
+            dropped |= env.step(0.3 * synergies).terminated
+        _, X_end, _ = env._read()
+        turned = rotation_distance(X_start[:, :3, :3], X_end[:, :3, :3])
+        assert np.any((turned[:-1] > 0.5) & ~dropped[:-1]), (grasp, turned, dropped)
+        assert turned[-1] < 0.1 and not dropped[-1], (grasp, turned[-1])
