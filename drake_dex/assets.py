@@ -25,7 +25,9 @@ def sims_dir() -> Path:
     """The repository's scenario folder `sims/` (a source checkout or editable install)."""
     path = Path(__file__).resolve().parent.parent / "sims"
     if not path.is_dir():
-        raise FileNotFoundError(f"scenario folder {path} not found (sims/ ships with the repository)")
+        raise FileNotFoundError(
+            f"scenario folder {path} not found (sims/ ships with the repository)"
+        )
     return path
 
 

@@ -72,9 +72,9 @@ def bench_env(
     """Policy steps per second of the in-hand env over `workers` processes (the median, and
     the range, of `repeats` windows of `steps` policy steps: this machine drifts by up to
     +-25 % between runs), with the policy run on every step in the main process: the
-    committed cuboid agent's actor, sampled as in training rollouts, when present (an untrained actor's biased means drive the joints to
-    their limits, a contact state no trained policy stays in), else an untrained actor of the
-    shipped training config's size."""
+    committed cuboid agent's actor, sampled as in training rollouts, when present (an
+    untrained actor's biased means drive the joints to their limits, a contact state no
+    trained policy stays in), else an untrained actor of the shipped training config's size."""
     import time
 
     import numpy as np

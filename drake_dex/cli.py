@@ -98,7 +98,8 @@ def _inhand(args: argparse.Namespace) -> None:
             config.ray_address = args.ray_address or ""
         result, _ = train_inhand(config, Path(args.run_dir))
         print(
-            f"trained to iteration {result.iteration}, {result.env_steps} env steps in {args.run_dir}"
+            f"trained to iteration {result.iteration}, {result.env_steps} env steps "
+            f"in {args.run_dir}"
         )
     elif args.action == "compare":
         from drake_dex.learning.agent import plot_training_runs

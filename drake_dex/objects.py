@@ -150,8 +150,10 @@ class ObjectSpec:
         for i, p in enumerate(self.primitives):
             pose = " ".join(f"{v:.6g}" for v in [*p.xyz, *p.rpy])
             shapes.append(
-                f'<collision name="collision_{i}"><pose>{pose}</pose><geometry>{p.sdf_geometry()}</geometry></collision>'
-                f'<visual name="visual_{i}"><pose>{pose}</pose><geometry>{p.sdf_geometry()}</geometry>'
+                f'<collision name="collision_{i}"><pose>{pose}</pose>'
+                f"<geometry>{p.sdf_geometry()}</geometry></collision>"
+                f'<visual name="visual_{i}"><pose>{pose}</pose>'
+                f"<geometry>{p.sdf_geometry()}</geometry>"
                 f"<material><diffuse>{rgba}</diffuse></material></visual>"
             )
         com = " ".join(f"{v:.6g}" for v in p_OScm)
@@ -160,9 +162,8 @@ class ObjectSpec:
             f'<model name="{self.name}">\n<link name="object">\n'
             f"<inertial><pose>{com} 0 0 0</pose><mass>{mass:.6g}</mass><inertia>"
             f"<ixx>{I[0, 0]:.6g}</ixx><ixy>{I[0, 1]:.6g}</ixy><ixz>{I[0, 2]:.6g}</ixz>"
-            f"<iyy>{I[1, 1]:.6g}</iyy><iyz>{I[1, 2]:.6g}</iyz><izz>{I[2, 2]:.6g}</izz></inertia></inertial>\n"
-            + "\n".join(shapes)
-            + "\n</link>\n</model>\n</sdf>\n"
+            f"<iyy>{I[1, 1]:.6g}</iyy><iyz>{I[1, 2]:.6g}</iyz><izz>{I[2, 2]:.6g}</izz>"
+            "</inertia></inertial>\n" + "\n".join(shapes) + "\n</link>\n</model>\n</sdf>\n"
         )
 
     def max_radius(self) -> float:

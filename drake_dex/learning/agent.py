@@ -61,7 +61,8 @@ class InHandAgent:
                 p.name for p in (models_dir() / "agents").iterdir() if (p / "agent.pt").is_file()
             )
             raise ValueError(
-                f"agent {str(name_or_dir)!r} not found (no agent.pt); known agents: {', '.join(known) or 'none'}"
+                f"agent {str(name_or_dir)!r} not found (no agent.pt); "
+                f"known agents: {', '.join(known) or 'none'}"
             )
         export = load_agent_export(folder / "agent.pt")
         config = yaml_load_typed(
@@ -75,7 +76,8 @@ class InHandAgent:
         ):
             raise ValueError(
                 f"agent {folder} expects observations of sizes {export.actor.spec['obs_dim']} / "
-                f"{export.critic.spec['obs_dim']}; this code builds {POLICY_OBS_DIM} / {CRITIC_OBS_DIM}"
+                f"{export.critic.spec['obs_dim']}; this code builds "
+                f"{POLICY_OBS_DIM} / {CRITIC_OBS_DIM}"
             )
         estimator = PoseEstimator(config.env.estimator)
         estimator.load_state_dict(torch.load(folder / "estimator.pt", weights_only=True))

@@ -406,7 +406,10 @@ class PoseSequences:
             if all(value is None for value in values):
                 return None
             return np.concatenate(
-                [fill(part) if value is None else value for part, value in zip(parts, values)]
+                [
+                    fill(part) if value is None else value
+                    for part, value in zip(parts, values, strict=True)
+                ]
             )
 
         latent_dims = [p.state_before.shape[-1] for p in parts if p.state_before is not None]

@@ -157,7 +157,8 @@ class InHandEnvConfig:
             low, high = getattr(self.randomization, name)
             if not 0 < low <= high:
                 raise ValueError(
-                    f"randomization.{name}={getattr(self.randomization, name)} must be 0 < low <= high"
+                    f"randomization.{name}={getattr(self.randomization, name)} "
+                    "must be 0 < low <= high"
                 )
         steps = self.policy_period / self.sensor_period
         if abs(steps - round(steps)) > 1e-9:
@@ -592,7 +593,8 @@ class InHandEnv:
         actions = np.asarray(actions, float)
         if actions.shape != (self.num_envs, NUM_JOINTS) or not np.all(np.isfinite(actions)):
             raise ValueError(
-                f"actions must be finite with shape {(self.num_envs, NUM_JOINTS)}; got {actions.shape}"
+                f"actions must be finite with shape {(self.num_envs, NUM_JOINTS)}; "
+                f"got {actions.shape}"
             )
         a = np.clip(actions, -1.0, 1.0)
         self._q_d = np.clip(self._q_d + c.action_scale * a, self._q_lower, self._q_upper)

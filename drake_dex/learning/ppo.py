@@ -8,7 +8,8 @@ entropy bonus and a bounds loss on the action means, with Adam and a learning ra
 the measured KL (rl_games' "adaptive" schedule, checked after every epoch).
 
 Actions are sampled from the Gaussian policy with the trainer's own torch generator (the
-noise optionally AR(1)-correlated over an env's steps, `noise_correlation`) and clipped to +-action_bound before the env sees them; the stored log-probability is that of the
+noise optionally AR(1)-correlated over an env's steps, `noise_correlation`) and clipped to
++-action_bound before the env sees them; the stored log-probability is that of the
 unclipped sample (as with gymnasium's ClipAction wrapper in CleanRL). Observation normalisers
 are updated from each rollout after that iteration's update, so a rollout and the update that
 consumes it see the same normalisation (the PPO ratio starts at 1).

@@ -111,7 +111,8 @@ class UrdfWriter:
             f'  <joint name="{name}" type="revolute">',
             f'    <parent link="{parent}"/><child link="{child}"/>{_origin(X_PJ)}',
             f'    <axis xyz="{axis[0]:g} {axis[1]:g} {axis[2]:g}"/>',
-            f'    <limit lower="{limits[0]:.6g}" upper="{limits[1]:.6g}"{effort_attr} velocity="{velocity:g}"/>',
+            f'    <limit lower="{limits[0]:.6g}" upper="{limits[1]:.6g}"'
+            f'{effort_attr} velocity="{velocity:g}"/>',
             f'    <dynamics damping="{damping:g}"/>',
         ]
         if mimic is not None:
@@ -119,8 +120,10 @@ class UrdfWriter:
         self._lines.append("  </joint>")
         if effort is not None:
             self._lines += [
-                f'  <transmission name="{name}_transmission"><type>transmission_interface/SimpleTransmission</type>',
-                f'    <joint name="{name}"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>',
+                f'  <transmission name="{name}_transmission">'
+                "<type>transmission_interface/SimpleTransmission</type>",
+                f'    <joint name="{name}">'
+                "<hardwareInterface>EffortJointInterface</hardwareInterface></joint>",
                 f'    <actuator name="{name}_actuator"/></transmission>',
             ]
 

@@ -96,7 +96,10 @@ class TableCollisionFilter:
             set_hand_positions(plant, ctx, self._hand, q_open)
             d = self._min_distance(self._table_geometries | self._object_geometries)
             if d < self._margin:
-                return f"open hand collides on the approach at {s * self._approach_height:.3f} m above the grasp"
+                return (
+                    "open hand collides on the approach at "
+                    f"{s * self._approach_height:.3f} m above the grasp"
+                )
         return ""
 
     def __call__(self, grasps: list[Grasp], X_WO: RigidTransform) -> FilterResult:
@@ -137,7 +140,8 @@ class ReachabilityFilter:
         self._hand_frame = plant.GetFrameByName("hand_base", hand)
         self._context = self._diagram.CreateDefaultContext()
         self._q_nominal = np.zeros(plant.num_positions())
-        for name, value in zip(arm_joint_names(), [0.0, 0.6, 0.0, -1.4, 0.0, -0.4, 0.0], strict=False):
+        q_nominal = [0.0, 0.6, 0.0, -1.4, 0.0, -0.4, 0.0]
+        for name, value in zip(arm_joint_names(), q_nominal, strict=True):
             self._q_nominal[plant.GetJointByName(name, arm).position_start()] = value
         self._position_tolerance = position_tolerance
         self._angle_tolerance = angle_tolerance

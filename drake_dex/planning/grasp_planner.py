@@ -101,11 +101,13 @@ def check_object_fits_hand(spec: ObjectSpec) -> None:
     # The thumb and the fingers open to about 0.16 m apart; fingertips meet below 0.01 m.
     if extents[0] > 0.12:
         raise ObjectTooLargeError(
-            f"object {spec.name!r} is too large for the hand: its smallest extent is {extents[0]:.3f} m > 0.12 m"
+            f"object {spec.name!r} is too large for the hand: its smallest extent is "
+            f"{extents[0]:.3f} m > 0.12 m"
         )
     if extents[-1] < 0.015:
         raise ObjectTooLargeError(
-            f"object {spec.name!r} is too small for the hand: its largest extent is {extents[-1]:.3f} m < 0.015 m"
+            f"object {spec.name!r} is too small for the hand: its largest extent is "
+            f"{extents[-1]:.3f} m < 0.015 m"
         )
 
 

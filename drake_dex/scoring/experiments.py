@@ -185,13 +185,15 @@ def strategies_experiment(
 def _write_strategy_outputs(result: dict, out_dir: Path) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     lines = [
-        "| strategy | success vs All [pts] | success rate (95 % CI) | dropped [%] | time to goal [s] |",
+        "| strategy | success vs All [pts] | success rate (95 % CI) | dropped [%] "
+        "| time to goal [s] |",
         "|---|---|---|---|---|",
     ]
     for s, r in result["strategies"].items():
         lo, hi = r["ci95"]["success_rate"]
         lines.append(
-            f"| {s} | {r['improvement_vs_all_pts']:+.1f} | {r['success_rate']:.3f} ({lo:.3f}-{hi:.3f}) "
+            f"| {s} | {r['improvement_vs_all_pts']:+.1f} "
+            f"| {r['success_rate']:.3f} ({lo:.3f}-{hi:.3f}) "
             f"| {100 * r['drop_rate']:.1f} | {r['time_to_goal_s']:.2f} |"
         )
     write_text(

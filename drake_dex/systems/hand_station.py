@@ -126,7 +126,9 @@ class HandStationConfig:
     """Arm base pose (base = arm)."""
     arm_q0: list[float] = field(default_factory=lambda: [0.0, 0.6, 0.0, -1.4, 0.0, -0.4, 0.0])
     hand_friction: float = 0.9  # Coulomb coefficient of the hand links
-    sap_near_rigid_threshold: float = 0.01  # SAP near-rigid threshold; the default 1.0 softens contacts of the 25 g distal links to ~400 N/m
+    # SAP near-rigid threshold; the default 1.0 softens contacts of the 25 g distal links
+    # to ~400 N/m.
+    sap_near_rigid_threshold: float = 0.01
     point_contact_stiffness: float = 1e5  # [N/m] of hand and object geometries (combined in series)
     table: bool = False  # add the table, top surface at z = 0
     gravity: bool = True
@@ -142,7 +144,8 @@ class HandStationConfig:
             raise ValueError(f"time_step={self.time_step} must be positive")
         if self.contact_model not in ("point", "hydroelastic_with_fallback"):
             raise ValueError(
-                f"contact_model {self.contact_model!r} unknown; use point or hydroelastic_with_fallback"
+                f"contact_model {self.contact_model!r} unknown; "
+                "use point or hydroelastic_with_fallback"
             )
         if self.base not in ("welded", "floating", "arm"):
             raise ValueError(f"base {self.base!r} unknown; use welded, floating or arm")
