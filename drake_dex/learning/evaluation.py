@@ -33,13 +33,26 @@ def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float
     return (float(center - half), float(center + half))
 
 
-def mean_interval(values: np.ndarray, z: float = 1.96) -> tuple[float, float]:
-    """Normal-approximation 95 % interval of a mean."""
+def mean_interval(values: np.ndarray, resamples: int = 9999) -> tuple[float, float]:
+    """95 % percentile-bootstrap interval of a mean (scipy.stats.bootstrap, fixed seed).
+
+    Unlike the normal approximation it stays inside the values' range, so an interval of
+    times to goal is never negative when few trials reach the goal."""
+    from scipy.stats import bootstrap
+
     values = np.asarray(values, float)
     if len(values) < 2:
         return (float("nan"), float("nan"))
-    half = z * values.std(ddof=1) / np.sqrt(len(values))
-    return (float(values.mean() - half), float(values.mean() + half))
+    if np.all(values == values[0]):
+        return (float(values[0]), float(values[0]))
+    interval = bootstrap(
+        (values,),
+        np.mean,
+        n_resamples=resamples,
+        method="percentile",
+        rng=np.random.default_rng(0),
+    ).confidence_interval
+    return (float(interval.low), float(interval.high))
 
 
 def evaluation_env_config(agent: InHandAgent, num_copies: int, seed: int) -> InHandEnvConfig:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from drake_dex.cli import main
-from drake_dex.learning.evaluation import wilson_interval
+from drake_dex.learning.evaluation import mean_interval, wilson_interval
 from drake_dex.scoring.experiments import pearson_with_ci
 
 
@@ -106,6 +106,20 @@ def test_wilson_and_pearson_intervals():
     x = np.arange(20.0)
     r, (lo, hi) = pearson_with_ci(x, 2 * x + 1)
     assert r == pytest.approx(1.0) and lo > 0.99
+
+
+def test_mean_interval_is_the_normal_one_for_many_values_and_stays_in_range_for_few():
+    values = np.random.default_rng(0).normal(2.0, 1.0, 2000)
+    lo, hi = mean_interval(values)
+    half = 1.96 * values.std(ddof=1) / np.sqrt(len(values))
+    assert lo == pytest.approx(values.mean() - half, abs=0.1 * half)
+    assert hi == pytest.approx(values.mean() + half, abs=0.1 * half)
+    # Few skewed times to goal: the normal approximation's lower bound is negative here.
+    times = np.array([0.05, 0.05, 0.1, 0.05, 9.0, 0.2])
+    assert times.mean() - 1.96 * times.std(ddof=1) / np.sqrt(len(times)) < 0
+    lo, hi = mean_interval(times)
+    assert times.min() <= lo < times.mean() < hi <= times.max()
+    assert np.all(np.isnan(mean_interval(np.array([1.5]))))  # one value: no interval
 
 
 def test_parallel_trials_are_identical_for_any_workers_and_backend(tiny_agent):
