@@ -41,18 +41,23 @@ def uniform_rotations(rng: np.random.Generator, n: int) -> np.ndarray:
     return Rotation.random(n, random_state=rng).as_matrix()
 
 
-def rotations_within(rng: np.random.Generator, R_center: np.ndarray, max_angle) -> np.ndarray:
-    """Rotations R_center @ exp(theta k), uniform on SO(3) restricted to angle <= max_angle.
+def rotations_within(
+    rng: np.random.Generator, R_center: np.ndarray, max_angle, min_angle=0.0
+) -> np.ndarray:
+    """Rotations R_center @ exp(theta k), uniform on SO(3) restricted to
+    min_angle <= angle <= max_angle.
 
     The angle of a uniform rotation has density (1 - cos theta) / pi on [0, pi], so theta
     is drawn by inverting its CDF (theta - sin theta) / pi and the axis k uniformly; with
-    max_angle >= pi this is exactly uniform on SO(3), so a curriculum that grows
-    `max_angle` ends at the paper's uniform goals.
+    max_angle >= pi and min_angle 0 this is exactly uniform on SO(3), so a curriculum that
+    grows `max_angle` ends at the paper's uniform goals.
     """
     R_center = np.asarray(R_center, float)
     n = R_center.shape[0]
     max_angle = np.minimum(np.broadcast_to(np.asarray(max_angle, float), (n,)), np.pi)
-    target = rng.uniform(0.0, 1.0, n) * (max_angle - np.sin(max_angle))
+    min_angle = np.minimum(np.broadcast_to(np.asarray(min_angle, float), (n,)), max_angle)
+    cdf_low, cdf_high = min_angle - np.sin(min_angle), max_angle - np.sin(max_angle)
+    target = cdf_low + rng.uniform(0.0, 1.0, n) * (cdf_high - cdf_low)
     theta = np.cbrt(6.0 * target)  # theta - sin(theta) ~ theta^3 / 6 near 0
     for _ in range(30):  # Newton on f(theta) = theta - sin(theta) - target
         f = theta - np.sin(theta) - target

@@ -6,6 +6,10 @@ env:
   object: shapes  # the random-primitive pool, models/grasps/shapes (worker w: objects 8w..8w+7)
   num_copies: 8
   time_step: 0.016666666666666666
+  curriculum:
+    # Goals start outside the 0.4 rad success region (since 2026-12-15): in the runs before,
+    # about 13 % of the goals within 0.8 rad started inside it and succeeded at once.
+    min_angle: 0.4
   reward:
     # Every per-step term is a penalty, so the drop penalty must exceed their discounted
     # sum (about 100 steps at gamma 0.99), or dropping the object ends the penalties early

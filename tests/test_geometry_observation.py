@@ -43,6 +43,22 @@ def test_rotations_within_respect_the_bound_and_are_uniform_at_pi():
     assert rotation_distance(center, R).mean() == pytest.approx(np.pi / 2 + 2 / np.pi, abs=0.03)
 
 
+def test_rotations_within_a_band_respect_both_bounds_and_keep_the_uniform_density():
+    rng = np.random.default_rng(2)
+    center = uniform_rotations(rng, 4000)
+    angles = rotation_distance(center, rotations_within(rng, center, 0.8, 0.4))
+    assert angles.min() >= 0.4 - 1e-9 and angles.max() <= 0.8 + 1e-9
+    # The angle CDF restricted to the band: P(angle <= 0.6) = (F(0.6) - F(0.4)) / (F(0.8) -
+    # F(0.4)) with F(t) = t - sin t.
+    cdf = {t: t - np.sin(t) for t in (0.4, 0.6, 0.8)}
+    expected = (cdf[0.6] - cdf[0.4]) / (cdf[0.8] - cdf[0.4])
+    assert np.mean(angles <= 0.6) == pytest.approx(expected, abs=0.03)
+    # A zero lower bound draws exactly what the one-sided form draws.
+    a = rotations_within(np.random.default_rng(5), center[:10], 0.8)
+    b = rotations_within(np.random.default_rng(5), center[:10], 0.8, 0.0)
+    np.testing.assert_array_equal(a, b)
+
+
 def test_octahedral_group_has_24_rotations():
     G = octahedral_group()
     assert G.shape == (24, 3, 3)

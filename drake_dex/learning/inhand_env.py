@@ -106,6 +106,10 @@ class CurriculumConfig:
     """Goal-angle curriculum: goals within `max_angle` of the current orientation."""
 
     start_angle: float = 0.8  # [rad]
+    min_angle: float = 0.0
+    """[rad] Goals lie at least this far from the current orientation. At 0, about 13 % of
+    the goals within 0.8 rad start inside the 0.4 rad success region and succeed at once,
+    whatever the policy does; `success_angle` removes them."""
     step: float = 0.1  # growth when the recent success rate exceeds `threshold`
     threshold: float = 0.5
     window: int = 50  # goal attempts averaged (per worker; about 5 are judged per iteration)
@@ -160,6 +164,12 @@ class InHandEnvConfig:
                     f"randomization.{name}={getattr(self.randomization, name)} "
                     "must be 0 < low <= high"
                 )
+        cc = self.curriculum
+        if not 0.0 <= cc.min_angle < cc.start_angle:
+            raise ValueError(
+                f"curriculum.min_angle={cc.min_angle} must satisfy "
+                f"0 <= min_angle < curriculum.start_angle={cc.start_angle}"
+            )
         steps = self.policy_period / self.sensor_period
         if abs(steps - round(steps)) > 1e-9:
             raise ValueError(
@@ -436,7 +446,9 @@ class InHandEnv:
             self._q_default[i] = q
             self._z[i] = np.concatenate([q, self._q_d[i]])[None, :]
             self._p_HO_start[i] = X_HO[:3, 3]
-            self._R_HG[i] = rotations_within(rng, X_HO[None, :3, :3], self._max_goal_angle)[0]
+            self._R_HG[i] = rotations_within(
+                rng, X_HO[None, :3, :3], self._max_goal_angle, c.curriculum.min_angle
+            )[0]
             self._trial_of_copy[i] = -1
             if scripted:
                 self._R_HG[i] = self._trials[self._next_trial][1]
@@ -526,7 +538,9 @@ class InHandEnv:
         )
 
     def _new_goal(self, k: np.ndarray, R_HO: np.ndarray) -> None:
-        self._R_HG[k] = rotations_within(self._rng, R_HO, self._max_goal_angle)
+        self._R_HG[k] = rotations_within(
+            self._rng, R_HO, self._max_goal_angle, self.config.curriculum.min_angle
+        )
         self._goal_time[k] = 0.0
         self._prev_angle[k] = rotation_distance(R_HO, self._R_HG[k])
 

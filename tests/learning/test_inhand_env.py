@@ -123,9 +123,26 @@ def test_model_level_gains_change_a_running_simulation():
     assert q_after(1.0) < 0.6 < 0.95 < q_after(100.0)  # stiff after the change: at the target
 
 
+def test_goals_start_outside_the_curriculum_minimum_angle():
+    config = InHandEnvConfig(num_copies=4, seed=0)
+    config.curriculum.min_angle = config.success_angle
+    env = InHandEnv(config)
+    distances = []
+    for seed in range(3):
+        env.reset(seed)
+        distances.append(env.step(np.zeros((4, 12))).info["info/goal_distance"])
+    # One 50 ms step of holding still turns the object by far less than 0.05 rad.
+    assert np.min(distances) > config.success_angle - 0.05
+    assert np.max(distances) <= config.curriculum.start_angle + 0.05
+
+
 def test_bad_config_and_actions_are_named():
     with pytest.raises(ValueError, match="'cubiod' not found"):
         InHandEnv(InHandEnvConfig(object="cubiod"))
+    bad = InHandEnvConfig()
+    bad.curriculum.min_angle = 1.0
+    with pytest.raises(ValueError, match="curriculum.min_angle=1.0"):
+        InHandEnv(bad)
     with pytest.raises(FileNotFoundError, match="nope.npz"):
         InHandEnv(InHandEnvConfig(grasps=str(models_dir() / "grasps" / "nope.npz")))
 
