@@ -446,9 +446,7 @@ class InHandEnv:
             self._q_default[i] = q
             self._z[i] = np.concatenate([q, self._q_d[i]])[None, :]
             self._p_HO_start[i] = X_HO[:3, 3]
-            self._R_HG[i] = rotations_within(
-                rng, X_HO[None, :3, :3], self._max_goal_angle, c.curriculum.min_angle
-            )[0]
+            self._R_HG[i] = self._draw_goals(rng, X_HO[None, :3, :3])[0]
             self._trial_of_copy[i] = -1
             if scripted:
                 self._R_HG[i] = self._trials[self._next_trial][1]
@@ -537,10 +535,12 @@ class InHandEnv:
             [c.encoder.encode(X_HO[k : k + 1]) for k, c in enumerate(self._copies)]
         )
 
+    def _draw_goals(self, rng: np.random.Generator, R_HO: np.ndarray) -> np.ndarray:
+        """Goals (N, 3, 3) in the curriculum's band of angles from the orientations R_HO."""
+        return rotations_within(rng, R_HO, self._max_goal_angle, self.config.curriculum.min_angle)
+
     def _new_goal(self, k: np.ndarray, R_HO: np.ndarray) -> None:
-        self._R_HG[k] = rotations_within(
-            self._rng, R_HO, self._max_goal_angle, self.config.curriculum.min_angle
-        )
+        self._R_HG[k] = self._draw_goals(self._rng, R_HO)
         self._goal_time[k] = 0.0
         self._prev_angle[k] = rotation_distance(R_HO, self._R_HG[k])
 
