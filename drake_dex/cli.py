@@ -122,7 +122,14 @@ def _inhand(args: argparse.Namespace) -> None:
         from drake_dex.learning.evaluation import evaluate_agent
 
         _emit(
-            evaluate_agent(args.agent, args.trials, args.seed, _trial_options(args), args.object),
+            evaluate_agent(
+                args.agent,
+                args.trials,
+                args.seed,
+                _trial_options(args),
+                args.object,
+                tuple(args.goal_angles) if args.goal_angles else None,
+            ),
             args.json,
         )
 
@@ -253,6 +260,14 @@ def build_parser() -> argparse.ArgumentParser:
     inhand.add_argument("--trials", type=int, default=200, help="evaluation trials (eval)")
     inhand.add_argument(
         "--object", default=None, help="evaluate on this object (eval; default: the agent's)"
+    )
+    inhand.add_argument(
+        "--goal-angles",
+        nargs=2,
+        type=float,
+        metavar=("MIN", "MAX"),
+        default=None,
+        help="eval: goals this far [rad] from the grasp's orientation (default: uniform SO(3))",
     )
     inhand.add_argument("--seed", type=int, default=0)
     inhand.add_argument("--json", default=None, help="write the figures here (eval)")

@@ -15,11 +15,11 @@ import numpy as np
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from tqdm import tqdm
 
-from drake_dex.geometry import uniform_rotations
+from drake_dex.geometry import rotations_within, uniform_rotations
 from drake_dex.learning.agent import InHandAgent
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv, InHandEnvConfig
 from drake_dex.parallel import parallel_map
-from drake_dex.planning.grasp import load_grasps
+from drake_dex.planning.grasp import Grasp, load_grasps
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
@@ -224,15 +224,38 @@ def summarize(outcomes: dict[str, np.ndarray]) -> dict:
     }
 
 
+def draw_trials(
+    grasps: list[Grasp],
+    trials: int,
+    rng: np.random.Generator,
+    goal_angles: tuple[float, float] | None = None,
+) -> list[tuple[int, np.ndarray]]:
+    """(grasp index, R_HG) trials: a random grasp each and a goal uniform on SO(3), or, with
+    `goal_angles` (min, max) [rad], uniform among the rotations that far from the grasp's
+    object orientation R_HO."""
+    if goal_angles is not None and not 0.0 <= goal_angles[0] < goal_angles[1] <= np.pi:
+        raise ValueError(f"goal_angles={goal_angles} must satisfy 0 <= min < max <= pi")
+    chosen = rng.integers(len(grasps), size=trials)
+    if goal_angles is None:
+        goals = uniform_rotations(rng, trials)
+    else:
+        R_HO = np.stack([grasps[g].X_OH.inverse().rotation().matrix() for g in chosen])
+        goals = rotations_within(rng, R_HO, goal_angles[1], goal_angles[0])
+    return [(int(g), R_HG) for g, R_HG in zip(chosen, goals, strict=True)]
+
+
 def evaluate_agent(
     agent_name: str,
     trials: int,
     seed: int,
     options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
     object_name: str | None = None,
+    goal_angles: tuple[float, float] | None = None,
 ) -> dict:
     """The issue's metrics for an agent and for holding still, on the same trials: a random
-    stable grasp of the object (default: the agent's) and a goal uniform on SO(3) each."""
+    stable grasp of the object (default: the agent's) and a goal uniform on SO(3) each, or,
+    with `goal_angles` (min, max) [rad], uniform among the rotations that far from the
+    grasp's object orientation (the training curriculum's goals)."""
     if trials < 1:
         raise ValueError(f"trials must be at least 1; got {trials}")
     agent = InHandAgent.load(agent_name)
@@ -240,11 +263,7 @@ def evaluate_agent(
     if name == SHAPES:
         raise ValueError("the shape agent is evaluated on one named object: give --object NAME")
     grasps = load_grasps(agent.grasp_file(name), stable_only=True)
-    rng = np.random.default_rng(seed)
-    chosen = rng.integers(len(grasps), size=trials)
-    scripted = [
-        (int(g), R_HG) for g, R_HG in zip(chosen, uniform_rotations(rng, trials), strict=True)
-    ]
+    scripted = draw_trials(grasps, trials, np.random.default_rng(seed), goal_angles)
     policy = run_trials_parallel(agent, name, scripted, seed, options)
     hold = run_trials_parallel(agent, name, scripted, seed, options, hold_still=True)
     summary = summarize(policy)
@@ -254,4 +273,5 @@ def evaluate_agent(
     summary["agent"] = agent.name
     summary["object"] = name
     summary["seed"] = seed
+    summary["goals"] = "uniform" if goal_angles is None else list(goal_angles)
     return summary

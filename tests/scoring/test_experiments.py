@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from drake_dex.cli import main
-from drake_dex.learning.evaluation import mean_interval, wilson_interval
+from drake_dex.geometry import rotation_distance
+from drake_dex.learning.evaluation import draw_trials, mean_interval, wilson_interval
+from drake_dex.planning.grasp import load_grasps
 from drake_dex.scoring.experiments import pearson_with_ci
 
 
@@ -93,6 +95,27 @@ def test_inhand_eval_command(tiny_agent, tmp_path):
         "hold_still_success_rate",
         "estimator_rot_err_median_rad",
     } <= set(result)
+
+
+def test_trials_with_goal_angles_lie_in_the_band_from_their_grasp():
+    from drake_dex.assets import models_dir
+
+    grasps = load_grasps(models_dir() / "grasps" / "cuboid.npz", stable_only=True)
+    trials = draw_trials(grasps, 300, np.random.default_rng(0), goal_angles=(0.4, 0.8))
+    angles = np.array(
+        [
+            rotation_distance(grasps[g].X_OH.inverse().rotation().matrix(), R_HG)
+            for g, R_HG in trials
+        ]
+    )
+    assert np.all((angles >= 0.4 - 1e-9) & (angles <= 0.8 + 1e-9))
+    # Uniform in the band: the angle's density grows like 1 - cos(theta), so most lie high.
+    assert 0.55 < np.mean(angles > 0.6) < 0.75
+    uniform = draw_trials(grasps, 300, np.random.default_rng(0))
+    far = [rotation_distance(grasps[g].X_OH.inverse().rotation().matrix(), R) for g, R in uniform]
+    assert np.mean(np.array(far) > 0.8) > 0.8  # uniform SO(3): 0.8 rad or more 97 % of the time
+    with pytest.raises(ValueError, match="goal_angles"):
+        draw_trials(grasps, 3, np.random.default_rng(0), goal_angles=(0.8, 0.4))
 
 
 def test_unknown_agent_lists_the_known_ones():
