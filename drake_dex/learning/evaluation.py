@@ -15,10 +15,12 @@ import numpy as np
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from tqdm import tqdm
 
-from drake_dex.geometry import rotations_within, uniform_rotations
+from drake_dex.geometry import from_6d, rotations_within, uniform_rotations
 from drake_dex.learning.agent import InHandAgent
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv, InHandEnvConfig
+from drake_dex.objects import get_object
 from drake_dex.parallel import parallel_map
+from drake_dex.perception.symmetry import object_symmetry_group, rotation_error_modulo_symmetry
 from drake_dex.planning.grasp import Grasp, load_grasps
 
 
@@ -83,8 +85,9 @@ def run_scripted(
         progress: Show a tqdm bar.
 
     Returns:
-        Per-trial arrays "success", "drop", "time_to_goal" [s] (nan where not reached) and
-        "estimator_rotation_error" [rad] at the end of the trial.
+        Per-trial arrays "success", "drop", "time_to_goal" [s] (nan where not reached),
+        "estimator_rotation_error" [rad], and the true and estimated orientations "R_HO" and
+        "R_HO_estimate" (n, 3, 3), all at the end of the trial.
     """
     env.set_coupling(0.0)
     env.set_trials(scripted)
@@ -92,6 +95,7 @@ def run_scripted(
     n = len(scripted)
     success, drop, done = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool)
     time_to_goal, error = np.full(n, np.nan), np.full(n, np.nan)
+    R_HO, R_HO_estimate = np.zeros((n, 3, 3)), np.zeros((n, 3, 3))
     hold = np.zeros((env.num_envs, env.action_dim))
     bar = tqdm(total=n, desc="trials", disable=not progress)
     while not done.all():
@@ -103,6 +107,8 @@ def run_scripted(
                 success[t] = bool(batch.info["success"][i])
                 drop[t] = bool(batch.info["drop"][i])
                 error[t] = batch.info["info/estimator_rotation_error"][i]
+                R_HO[t] = from_6d(batch.info["estimator/true_pose"][i, 3:])
+                R_HO_estimate[t] = from_6d(batch.info["estimator/pose_after"][i, 3:])
                 if success[t]:
                     time_to_goal[t] = batch.info["info/goal_time"][i]
                 bar.update(1)
@@ -112,6 +118,8 @@ def run_scripted(
         "drop": drop,
         "time_to_goal": time_to_goal,
         "estimator_rotation_error": error,
+        "R_HO": R_HO,
+        "R_HO_estimate": R_HO_estimate,
     }
 
 
@@ -267,6 +275,15 @@ def evaluate_agent(
     policy = run_trials_parallel(agent, name, scripted, seed, options)
     hold = run_trials_parallel(agent, name, scripted, seed, options, hold_still=True)
     summary = summarize(policy)
+    group = object_symmetry_group(get_object(name))
+    summary["estimator_rot_err_modulo_symmetry_median_rad"] = float(
+        np.median(
+            [
+                rotation_error_modulo_symmetry(R, R_hat, group)
+                for R, R_hat in zip(policy["R_HO"], policy["R_HO_estimate"], strict=True)
+            ]
+        )
+    )
     held = summarize(hold)
     summary["hold_still_success_rate"] = held["success_rate"]
     summary["hold_still_success_rate_ci95"] = held["success_rate_ci95"]

@@ -598,6 +598,7 @@ class InHandEnv:
             "estimator/z": np.zeros((n, 6 * 24), np.float32),
             "estimator/shape": np.zeros((n, 192), np.float32),
             "estimator/pose_before": np.zeros((n, 9), np.float32),
+            "estimator/pose_after": np.zeros((n, 9), np.float32),
             "estimator/state_before": np.zeros((n, self.config.estimator.latent_dim), np.float32),
             "estimator/true_pose": np.zeros((n, 9), np.float32),
         }
@@ -634,6 +635,7 @@ class InHandEnv:
                 self._latent, z_flat, shape_hat, self._pose_hat
             )
         self._pose_hat, self._sigma = pose.astype(float), sigma.astype(float)
+        info["estimator/pose_after"] = self._pose_hat.astype(np.float32)
 
         # Rewards (true state).
         angle = rotation_distance(X_HO[:, :3, :3], self._R_HG)

@@ -95,6 +95,9 @@ def test_inhand_eval_command(tiny_agent, tmp_path):
         "hold_still_success_rate",
         "estimator_rot_err_median_rad",
     } <= set(result)
+    # The cuboid's turns by pi about its axes are symmetries: modulo them no error is larger.
+    modulo = result["estimator_rot_err_modulo_symmetry_median_rad"]
+    assert 0.0 <= modulo <= result["estimator_rot_err_median_rad"] + 1e-6
 
 
 def test_trials_with_goal_angles_lie_in_the_band_from_their_grasp():
