@@ -2,7 +2,8 @@
 goals from stable candidate grasps, against a hold-still policy on the same trials.
 
 One trial is one episode with one goal: success when the true orientation comes within
-0.4 rad of the goal within 10 s; a drop or the timeout ends it otherwise. The policy sees
+0.4 rad of the goal within 10 s (modulo the object's symmetry when the agent was trained
+with `success_modulo_symmetry`); a drop or the timeout ends it otherwise. The policy sees
 only the tactile estimate (rho = 0), initialised from a noisy vision pose. Trials are
 scripted (grasp, goal) pairs run in fixed, seeded chunks in worker processes or on Ray
 (`run_trials_parallel`); the experiments in `drake_dex.scoring.experiments` use the same.
@@ -291,4 +292,5 @@ def evaluate_agent(
     summary["object"] = name
     summary["seed"] = seed
     summary["goals"] = "uniform" if goal_angles is None else list(goal_angles)
+    summary["success_modulo_symmetry"] = agent.config.env.success_modulo_symmetry
     return summary

@@ -135,6 +135,10 @@ class InHandEnvConfig:
     max_goals: int = 5  # goals per episode
     drop_distance: float = 0.05  # [m]
     privileged_policy: bool = False  # baseline: the policy sees the true pose
+    success_modulo_symmetry: bool = False
+    """Measure the distance to the goal (success, rotation reward) to the nearest orientation
+    equivalent under the object's rotational symmetry group: a cylinder's twist about its
+    axis can neither be felt nor seen. Off: the paper's plain geodesic distance."""
     hand_friction: float = 0.9  # Coulomb coefficient of the hand links
     contact_stiffness: float = 2e4  # [N/m] point-contact stiffness of hand and object
     impedance: ImpedanceConfig = field(default_factory=ImpedanceConfig)
@@ -239,6 +243,12 @@ class InHandEnv:
         self.num_envs = n
         self._copies = _copy_objects(config)
         self._single_object = all(c is self._copies[0] for c in self._copies)
+        self._groups = None
+        if config.success_modulo_symmetry:
+            from drake_dex.perception.symmetry import object_symmetry_group
+
+            groups = {id(c): object_symmetry_group(c.spec) for c in self._copies}
+            self._groups = [groups[id(c)] for c in self._copies]
 
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlant(
@@ -453,7 +463,7 @@ class InHandEnv:
                 self._trial_of_copy[i] = self._next_trial
                 self._next_trial += 1
             self._goal_time[i] = 0.0
-            self._prev_angle[i] = rotation_distance(X_HO[:3, :3], self._R_HG[i])
+            self._prev_angle[i] = self._goal_distance(X_HO[None, :3, :3], np.array([i]))[0]
             self._goals_done[i] = 0
             # The vision estimate that initialises the tactile estimator.
             noisy = X_HO.copy()
@@ -542,7 +552,25 @@ class InHandEnv:
     def _new_goal(self, k: np.ndarray, R_HO: np.ndarray) -> None:
         self._R_HG[k] = self._draw_goals(self._rng, R_HO)
         self._goal_time[k] = 0.0
-        self._prev_angle[k] = rotation_distance(R_HO, self._R_HG[k])
+        self._prev_angle[k] = self._goal_distance(R_HO, k)
+
+    def _goal_distance(self, R_HO: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """Angles [rad] from the orientations R_HO (len(k), 3, 3) to the goals of copies k,
+        modulo the objects' symmetry with `success_modulo_symmetry`."""
+        if self._groups is None:
+            return rotation_distance(R_HO, self._R_HG[k])
+        from drake_dex.perception.symmetry import rotation_distances_modulo_symmetry
+
+        if self._single_object:
+            return rotation_distances_modulo_symmetry(R_HO, self._R_HG[k], self._groups[0])
+        return np.array(
+            [
+                rotation_distances_modulo_symmetry(
+                    R_HO[j : j + 1], self._R_HG[i : i + 1], self._groups[i]
+                )[0]
+                for j, i in enumerate(k)
+            ]
+        )
 
     def _observe(self, X_HO: np.ndarray, V_HO: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         X_hat = pose_matrices(self._pose_hat)
@@ -638,7 +666,7 @@ class InHandEnv:
         info["estimator/pose_after"] = self._pose_hat.astype(np.float32)
 
         # Rewards (true state).
-        angle = rotation_distance(X_HO[:, :3, :3], self._R_HG)
+        angle = self._goal_distance(X_HO[:, :3, :3], all_k)
         offset = np.linalg.norm(X_HO[:, :3, 3] - self._p_HO_start, axis=1)
         dropped = offset > c.drop_distance
         terms = {
@@ -651,7 +679,7 @@ class InHandEnv:
         reward_dense = sum(terms.values())
         success = (angle < c.success_angle) & ~dropped
         reward_sparse = w.success * success
-        self._prev_angle = angle
+        self._prev_angle = angle.copy()  # _new_goal writes into it; info keeps `angle`
         self._goal_time += c.policy_period
         timeout = (self._goal_time >= c.goal_timeout) & ~success & ~dropped
         info.update(terms)

@@ -166,10 +166,6 @@ def object_symmetry_group(spec: ObjectSpec) -> SymmetryGroup:
     )
 
 
-def _angle(R: np.ndarray) -> float:
-    return float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
-
-
 def _as_matrix(R: RotationMatrix | np.ndarray) -> np.ndarray:
     return R.matrix() if isinstance(R, RotationMatrix) else np.asarray(R, dtype=float)
 
@@ -194,18 +190,29 @@ def rotation_error_modulo_symmetry(
         The error in [0, pi].
     """
     group = spec if isinstance(spec, SymmetryGroup) else object_symmetry_group(spec)
+    return float(
+        rotation_distances_modulo_symmetry(
+            _as_matrix(R_true)[None], _as_matrix(R_est)[None], group
+        )[0]
+    )
+
+
+def rotation_distances_modulo_symmetry(
+    R_a: np.ndarray, R_b: np.ndarray, group: SymmetryGroup
+) -> np.ndarray:
+    """Batched `rotation_error_modulo_symmetry`: (N, 3, 3) orientations of the object in one
+    frame (R_a: the object, R_b: the goal or an estimate) -> (N,) angles [rad] in [0, pi]."""
+    R_a, R_b = np.asarray(R_a, float), np.asarray(R_b, float)
     if group.spherical:
-        return 0.0
-    R_delta = _as_matrix(R_true).T @ _as_matrix(R_est)
-    errors = []
-    for R_OS in group.rotations:
-        M = R_OS.T @ R_delta
-        if group.axis_O is None:
-            errors.append(_angle(M))
-        else:
-            a = group.axis_O
-            errors.append(float(np.arccos(np.clip(a @ (M @ a), -1.0, 1.0))))
-    return min(errors)
+        return np.zeros(len(R_a))
+    R_delta = np.swapaxes(R_a, -1, -2) @ R_b
+    M = np.einsum("gji,njk->ngik", np.stack(group.rotations), R_delta)  # R_OS^T R_delta
+    if group.axis_O is None:
+        cosine = (np.trace(M, axis1=-2, axis2=-1) - 1.0) / 2.0
+    else:
+        a = group.axis_O
+        cosine = np.einsum("i,ngij,j->ng", a, M, a)
+    return np.arccos(np.clip(cosine, -1.0, 1.0)).min(axis=1)
 
 
 def pose_error_modulo_symmetry(

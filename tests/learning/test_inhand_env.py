@@ -136,6 +136,24 @@ def test_goals_start_outside_the_curriculum_minimum_angle():
     assert np.max(distances) <= config.curriculum.start_angle + 0.05
 
 
+def test_success_modulo_symmetry_counts_a_half_turn_of_the_cuboid_as_reached():
+    """The cuboid's turn by pi about its long axis maps it onto itself: with
+    `success_modulo_symmetry` a goal there is reached at once; with the paper's plain
+    distance it is pi away."""
+    R_OS = np.diag([-1.0, -1.0, 1.0])  # pi about z (the cuboid's 20 cm axis)
+    outcomes = {}
+    for modulo in (False, True):
+        env = InHandEnv(InHandEnvConfig(num_copies=1, seed=0, success_modulo_symmetry=modulo))
+        R_HO = env._copies[0].X_HO[0, :3, :3]
+        env.set_trials([(0, R_HO @ R_OS)])
+        env.reset(0)
+        assert env._prev_angle[0] == pytest.approx(0.0 if modulo else np.pi, abs=1e-6)
+        batch = env.step(np.zeros((1, 12)))
+        outcomes[modulo] = batch.info["info/goal_distance"][0], batch.info["success"][0]
+    assert outcomes[True][0] < 0.05 and outcomes[True][1] == 1.0
+    assert outcomes[False][0] > np.pi - 0.05 and outcomes[False][1] == 0.0
+
+
 def test_bad_config_and_actions_are_named():
     with pytest.raises(ValueError, match="'cubiod' not found"):
         InHandEnv(InHandEnvConfig(object="cubiod"))
