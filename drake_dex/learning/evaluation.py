@@ -217,7 +217,8 @@ def run_trials_parallel(
 
 def summarize(outcomes: dict[str, np.ndarray]) -> dict:
     """Rates with 95 % Wilson intervals, mean time to goal with its interval, and the
-    estimator's median rotation error at the end of the trials."""
+    estimator's median rotation error at the end of the trials (all, and those that kept
+    the object: a dropped object falls away from the estimate)."""
     success, drop = outcomes["success"], outcomes["drop"]
     n = len(success)
     reached = outcomes["time_to_goal"][success]
@@ -230,6 +231,9 @@ def summarize(outcomes: dict[str, np.ndarray]) -> dict:
         "time_to_goal_s": float(reached.mean()) if len(reached) else float("nan"),
         "time_to_goal_s_ci95": mean_interval(reached),
         "estimator_rot_err_median_rad": float(np.median(outcomes["estimator_rotation_error"])),
+        "estimator_rot_err_median_rad_held": float(
+            np.median(outcomes["estimator_rotation_error"][~drop]) if (~drop).any() else np.nan
+        ),
     }
 
 
@@ -288,6 +292,7 @@ def evaluate_agent(
     held = summarize(hold)
     summary["hold_still_success_rate"] = held["success_rate"]
     summary["hold_still_success_rate_ci95"] = held["success_rate_ci95"]
+    summary["hold_still_drop_rate"] = held["drop_rate"]
     summary["agent"] = agent.name
     summary["object"] = name
     summary["seed"] = seed

@@ -93,7 +93,9 @@ def test_inhand_eval_command(tiny_agent, tmp_path):
         "drop_rate",
         "time_to_goal_s",
         "hold_still_success_rate",
+        "hold_still_drop_rate",
         "estimator_rot_err_median_rad",
+        "estimator_rot_err_median_rad_held",
     } <= set(result)
     # The cuboid's turns by pi about its axes are symmetries: modulo them no error is larger.
     modulo = result["estimator_rot_err_modulo_symmetry_median_rad"]
