@@ -70,11 +70,12 @@ def bench_env(
     steps: int = 100, workers: int = 2, config_path: str | None = None, repeats: int = 5
 ) -> dict:
     """Policy steps per second of the in-hand env over `workers` processes (the median, and
-    the range, of `repeats` windows of `steps` policy steps: this machine drifts by up to
-    +-25 % between runs), with the policy run on every step in the main process: the
-    committed cuboid agent's actor, sampled as in training rollouts, when present (an
-    untrained actor's biased means drive the joints to their limits, a contact state no
-    trained policy stays in), else an untrained actor of the shipped training config's size."""
+    the range, of `repeats` rollouts of `steps` policy steps: this machine drifts by up to
+    +-25 % between runs), collected as training collects them: inside the workers, each
+    sampling actions from its copy of the actor (policy inference included). The actor is
+    the committed cuboid agent's when present (an untrained actor's biased means drive the
+    joints to their limits, a contact state no trained policy stays in), else an untrained
+    actor of the shipped training config's size."""
     import time
 
     import numpy as np
@@ -95,17 +96,12 @@ def bench_env(
         actor, policy = InHandAgent.load("cuboid").actor, "models/agents/cuboid"
     torch.set_num_threads(1)
     with SubprocessBatchedEnv(_EnvFactory(config.env), workers, seed=0) as env:
-        batch = env.reset(0)
-        for _ in range(5):  # warm-up: first contacts settle, caches fill
-            batch = env.step(np.zeros((env.num_envs, 12)))
+        env.reset(0)
+        env.collect(actor, 5, seed=0)  # warm-up: first contacts settle, caches fill
         rates = []
-        for _ in range(repeats):
+        for repeat in range(repeats):
             start = time.perf_counter()
-            for _ in range(steps):
-                with torch.no_grad():
-                    observation = torch.as_tensor(batch.policy_obs)
-                    actions = actor(observation).sample().clamp(-1, 1).numpy()
-                batch = env.step(actions)
+            env.collect(actor, steps, seed=repeat + 1)
             rates.append(steps * env.num_envs / (time.perf_counter() - start))
     return {
         "policy_steps_per_s": float(np.median(rates)),

@@ -206,6 +206,9 @@ def _worker_main(
     except Exception:
         connection.send(("error", traceback.format_exc()))
         return
+    from drake_dex.learning.rollout import RolloutCollector
+
+    collector = RolloutCollector(env)
     connection.send(("ok", dims))
     while True:
         try:
@@ -217,9 +220,11 @@ def _worker_main(
             return
         try:
             if command == "reset":
-                result = env.reset(payload)
+                result = collector.reset(payload)
             elif command == "step":
-                result = env.step(payload)
+                result = collector.step(payload)
+            elif command == "collect":
+                result = collector.collect(*payload)
             else:
                 method_name, args, kwargs = payload
                 result = getattr(env, method_name)(*args, **kwargs)
@@ -286,6 +291,33 @@ class ConcatenatedWorkers:
             raise ValueError(f"actions have shape {actions.shape}; expected {expected_shape}")
         bounds = np.cumsum([0, *self._envs_per_worker])
         return [actions[bounds[w] : bounds[w + 1]] for w in range(len(self._envs_per_worker))]
+
+    def collect(
+        self,
+        actor: Any,
+        num_steps: int,
+        seed: int,
+        noise_correlation: float = 0.0,
+        action_bound: float = 1.0,
+    ) -> Any:
+        """A rollout of `num_steps` steps collected inside the workers (see
+        `drake_dex.learning.rollout`): worker w samples from a copy of `actor` with noise
+        seeded by the seed derived from (seed, w), as its reset seed is.
+
+        Returns:
+            The workers' `RolloutInfo`s side by side, in worker order.
+        """
+        from drake_dex.learning.rollout import RolloutInfo
+
+        requests = [
+            (actor, num_steps, worker_seed, noise_correlation, action_bound)
+            for worker_seed in self._worker_seeds(seed)
+        ]
+        return RolloutInfo.concatenate(self._each_worker("collect", requests))
+
+    def _each_worker(self, command: str, payloads: list[Any]) -> list[Any]:
+        """Worker w runs `command` with `payloads[w]`; the replies in worker order."""
+        raise NotImplementedError
 
     def close(self) -> None:
         raise NotImplementedError
@@ -388,6 +420,11 @@ class SubprocessBatchedEnv(ConcatenatedWorkers):
         """
         for connection in self._connections:
             self._send(connection, ("call", (method_name, args, kwargs)))
+        return self._receive_all()
+
+    def _each_worker(self, command: str, payloads: list[Any]) -> list[Any]:
+        for connection, payload in zip(self._connections, payloads, strict=True):
+            self._send(connection, (command, payload))
         return self._receive_all()
 
     def close(self) -> None:

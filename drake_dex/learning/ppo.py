@@ -7,10 +7,13 @@ lambda; the policy advantage is the normalised `adv_dense + sparse_weight * adv_
 entropy bonus and a bounds loss on the action means, with Adam and a learning rate adapted to
 the measured KL (rl_games' "adaptive" schedule, checked after every epoch).
 
-Actions are sampled from the Gaussian policy with the trainer's own torch generator (the
-noise optionally AR(1)-correlated over an env's steps, `noise_correlation`) and clipped to
-+-action_bound before the env sees them; the stored log-probability is that of the
-unclipped sample (as with gymnasium's ClipAction wrapper in CleanRL). Observation normalisers
+Rollouts come from `drake_dex.learning.rollout`: inside the workers of a
+`SubprocessBatchedEnv` / `RayBatchedEnv` (each with a copy of the actor), else in this
+process. Actions are samples of the Gaussian policy (the noise optionally AR(1)-correlated over
+an env's steps, `noise_correlation`), drawn from a generator seeded by (seed, iteration), and
+clipped to +-action_bound before the env sees them; the stored log-probability is that of the
+unclipped sample (as with gymnasium's ClipAction wrapper in CleanRL). Values are computed here,
+in one batch per rollout. Observation normalisers
 are updated from each rollout after that iteration's update, so a rollout and the update that
 consumes it see the same normalisation (the PPO ratio starts at 1).
 
@@ -61,13 +64,14 @@ from pydrake.common.yaml import yaml_dump_typed
 from tqdm import tqdm
 
 from drake_dex.io import atomic_write
-from drake_dex.learning.batched_env import BatchedEnv
+from drake_dex.learning.batched_env import BatchedEnv, ConcatenatedWorkers
 from drake_dex.learning.checkpoints import (
     TrainingProgress,
     load_checkpoint,
     save_checkpoint,
 )
 from drake_dex.learning.networks import DEFAULT_HIDDEN_SIZES, Actor, TwoHeadCritic
+from drake_dex.learning.rollout import RolloutCollector, RolloutInfo
 
 __all__ = [
     "PPOConfig",
@@ -193,33 +197,6 @@ class PPOConfig:
                 )
 
 
-@dataclass
-class RolloutInfo:
-    """One rollout as numpy arrays, T steps x N envs, handed to `TrainCallback`s.
-
-    Step t is: the env was in `policy_obs[t]` / `critic_obs[t]`, received `actions[t]` and
-    returned the rewards, done flags and `info[key][t]` of that transition (with auto-reset,
-    `policy_obs[t + 1]` is a new episode's first observation where `terminated[t] | truncated[t]`).
-    """
-
-    policy_obs: np.ndarray
-    """(T, N, P) float32."""
-    critic_obs: np.ndarray
-    """(T, N, C) float32."""
-    actions: np.ndarray
-    """(T, N, A) float32: the clipped actions the env received."""
-    reward_dense: np.ndarray
-    """(T, N) float32."""
-    reward_sparse: np.ndarray
-    """(T, N) float32."""
-    terminated: np.ndarray
-    """(T, N) bool."""
-    truncated: np.ndarray
-    """(T, N) bool."""
-    info: dict[str, np.ndarray]
-    """Every info array of `env.step`, stacked: (T, N, ...)."""
-
-
 class TrainCallback:
     """Hook into `train` between rollout and update (e.g. to train the ECRL pose estimator).
 
@@ -259,24 +236,6 @@ class TrainResult:
     """Completed iterations."""
     env_steps: int
     """Environment transitions collected (over all `train` calls of this run)."""
-
-
-def correlated_noise(
-    previous: torch.Tensor | None, fresh: torch.Tensor, correlation: float, restart: np.ndarray
-) -> torch.Tensor:
-    """AR(1) exploration noise: c * previous + sqrt(1 - c^2) * fresh, and `fresh` where there
-    is no previous noise or `restart` (N,) marks an env whose episode just ended.
-
-    Each element stays N(0, 1) marginally, so the action is still a sample of the Gaussian
-    policy N(mean, std) and PPO's log-probabilities and ratios are unchanged; only successive
-    actions of an env are correlated (correlation time about 1 / (1 - c) steps).
-    """
-    if previous is None or correlation == 0.0:
-        return fresh
-    restart = torch.from_numpy(np.asarray(restart, dtype=bool))[:, None]
-    return torch.where(
-        restart, fresh, correlation * previous + np.sqrt(1.0 - correlation**2) * fresh
-    )
 
 
 def compute_gae(
@@ -368,8 +327,11 @@ def _mean_or_nan(values: Sequence[float]) -> float:
     return float(np.mean(values)) if len(values) > 0 else math.nan
 
 
-def _env_reset_seed(seed: int, iteration: int) -> int:
-    return int(np.random.SeedSequence([seed, iteration]).generate_state(1)[0])
+ROLLOUT_STREAM = 1  # the rollout noise's seeds: (seed, iteration, 1); env resets: (seed, iteration)
+
+
+def _env_reset_seed(seed: int, iteration: int, *stream: int) -> int:
+    return int(np.random.SeedSequence([seed, iteration, *stream]).generate_state(1)[0])
 
 
 class _ProgressLog:
@@ -438,7 +400,7 @@ def train(
 
     Sets torch's thread count and deterministic mode and seeds python's, numpy's and torch's
     global generators (for code outside this module); this module draws only from its own
-    seeded torch generator.
+    seeded torch generators.
 
     Args:
         config: Hyper-parameters (validated here).
@@ -523,108 +485,62 @@ def train(
         dynamic_ncols=True,
     )
 
+    collector = env if isinstance(env, ConcatenatedWorkers) else RolloutCollector(env)
     episode_return = np.zeros(num_envs)
     episode_length = np.zeros(num_envs, dtype=np.int64)
     first_iteration = completed = progress.iteration
     for iteration in range(first_iteration, config.num_iterations):
         iteration_start = time.perf_counter()
         if iteration == first_iteration or iteration % config.checkpoint_every == 0:
-            batch = env.reset(seed=_env_reset_seed(config.seed, iteration))
-            batch.check(num_envs, policy_obs_dim, critic_obs_dim)
-            noise, restart = None, np.zeros(num_envs, dtype=bool)
+            collector.reset(seed=_env_reset_seed(config.seed, iteration))
             episode_return[:] = 0.0
             episode_length[:] = 0
 
-        # ---- Rollout: T steps of N envs. ----
-        policy_obs = np.zeros((num_steps, num_envs, policy_obs_dim), dtype=np.float32)
-        critic_obs = np.zeros((num_steps, num_envs, critic_obs_dim), dtype=np.float32)
-        sampled_actions = np.zeros((num_steps, num_envs, action_dim), dtype=np.float32)
-        env_actions = np.zeros((num_steps, num_envs, action_dim), dtype=np.float32)
-        log_probs = np.zeros((num_steps, num_envs), dtype=np.float32)
-        v_dense = np.zeros((num_steps, num_envs), dtype=np.float32)
-        v_sparse = np.zeros((num_steps, num_envs), dtype=np.float32)
-        reward_dense = np.zeros((num_steps, num_envs), dtype=np.float32)
-        reward_sparse = np.zeros((num_steps, num_envs), dtype=np.float32)
-        terminated = np.zeros((num_steps, num_envs), dtype=bool)
-        truncated = np.zeros((num_steps, num_envs), dtype=bool)
-        # Value of the ended episode's final state, standing in for the next obs where done.
-        done_v_dense = np.zeros((num_steps, num_envs), dtype=np.float32)
-        done_v_sparse = np.zeros((num_steps, num_envs), dtype=np.float32)
-        step_infos: list[dict[str, np.ndarray]] = []
+        # ---- Rollout: T steps of N envs, the actions sampled where the envs run. ----
+        rollout = collector.collect(
+            actor,
+            num_steps,
+            seed=_env_reset_seed(config.seed, iteration, ROLLOUT_STREAM),
+            noise_correlation=config.noise_correlation,
+            action_bound=config.action_bound,
+        )
+        env_steps += batch_size
+        dones = rollout.terminated | rollout.truncated
+        with torch.no_grad():
+            values = critic(torch.from_numpy(rollout.critic_obs.reshape(batch_size, -1)))
+            v_dense, v_sparse = (v.numpy().reshape(num_steps, num_envs) for v in values)
+            last_v_dense, last_v_sparse = critic(torch.from_numpy(rollout.last_critic_obs))
+            # Value of the ended episode's final state, standing in for the next obs where
+            # truncated (0 where terminated).
+            done_v_dense = np.zeros((num_steps, num_envs), dtype=np.float32)
+            done_v_sparse = np.zeros((num_steps, num_envs), dtype=np.float32)
+            if "final_critic_obs" in rollout.info and rollout.truncated.any():
+                final_obs = np.asarray(rollout.info["final_critic_obs"], dtype=np.float32)
+                final_dense, final_sparse = critic(torch.from_numpy(final_obs[rollout.truncated]))
+                done_v_dense[rollout.truncated] = final_dense.numpy()
+                done_v_sparse[rollout.truncated] = final_sparse.numpy()
+
         finished_returns: list[float] = []
         finished_lengths: list[int] = []
-        successes, evaluated_attempts = 0.0, 0
-        for step in range(num_steps):
-            policy_obs[step] = batch.policy_obs
-            critic_obs[step] = batch.critic_obs
-            with torch.no_grad():
-                distribution = actor(torch.from_numpy(policy_obs[step]))
-                noise = correlated_noise(
-                    noise,
-                    torch.randn(distribution.mean.shape, generator=generator),
-                    config.noise_correlation,
-                    restart,
-                )
-                action = distribution.mean + distribution.stddev * noise
-                log_probs[step] = distribution.log_prob(action).sum(dim=-1).numpy()
-                values_dense, values_sparse = critic(torch.from_numpy(critic_obs[step]))
-            sampled_actions[step] = action.numpy()
-            v_dense[step], v_sparse[step] = values_dense.numpy(), values_sparse.numpy()
-            env_actions[step] = np.clip(
-                sampled_actions[step], -config.action_bound, config.action_bound
-            )
-
-            batch = env.step(env_actions[step])
-            batch.check(num_envs, policy_obs_dim, critic_obs_dim)
-            reward_dense[step], reward_sparse[step] = batch.reward_dense, batch.reward_sparse
-            terminated[step], truncated[step] = batch.terminated, batch.truncated
-            if step_infos and set(batch.info) != set(step_infos[0]):
-                raise ValueError(
-                    f"env.step returned info keys {sorted(batch.info)} at rollout step {step}; "
-                    f"step 0 returned {sorted(step_infos[0])}"
-                )
-            step_infos.append(batch.info)
-            done = terminated[step] | truncated[step]
-            restart = done
-            if "final_critic_obs" in batch.info and truncated[step].any():
-                final_obs = np.asarray(batch.info["final_critic_obs"], dtype=np.float32)
-                with torch.no_grad():
-                    final_dense, final_sparse = critic(torch.from_numpy(final_obs[truncated[step]]))
-                done_v_dense[step, truncated[step]] = final_dense.numpy()
-                done_v_sparse[step, truncated[step]] = final_sparse.numpy()
-
-            episode_return += reward_dense[step] + reward_sparse[step]
+        for t in range(num_steps):
+            episode_return += rollout.reward_dense[t] + rollout.reward_sparse[t]
             episode_length += 1
-            finished_returns += episode_return[done].tolist()
-            finished_lengths += episode_length[done].tolist()
-            episode_return[done] = 0.0
-            episode_length[done] = 0
-            if "success" in batch.info:
-                evaluated = np.asarray(batch.info.get("success_evaluated", done), dtype=bool)
-                successes += float(np.sum(batch.info["success"][evaluated]))
-                evaluated_attempts += int(evaluated.sum())
-        with torch.no_grad():
-            last_v_dense, last_v_sparse = critic(
-                torch.from_numpy(batch.critic_obs.astype(np.float32))
-            )
-        env_steps += batch_size
+            finished_returns += episode_return[dones[t]].tolist()
+            finished_lengths += episode_length[dones[t]].tolist()
+            episode_return[dones[t]] = 0.0
+            episode_length[dones[t]] = 0
+        successes, evaluated_attempts = 0.0, 0
+        if "success" in rollout.info:
+            evaluated = np.asarray(rollout.info.get("success_evaluated", dones), dtype=bool)
+            successes = float(np.sum(rollout.info["success"][evaluated]))
+            evaluated_attempts = int(evaluated.sum())
+        reward_dense, reward_sparse = rollout.reward_dense, rollout.reward_sparse
 
-        rollout = RolloutInfo(
-            policy_obs=policy_obs,
-            critic_obs=critic_obs,
-            actions=env_actions,
-            reward_dense=reward_dense,
-            reward_sparse=reward_sparse,
-            terminated=terminated,
-            truncated=truncated,
-            info={key: np.stack([info[key] for info in step_infos]) for key in step_infos[0]},
-        )
         callback_scalars: dict[str, float] = {}
         for callback in callbacks:
             callback_scalars.update(callback.on_rollout_end(rollout, iteration))
 
         # ---- Advantages: one GAE per reward, each against its own value head. ----
-        dones = terminated | truncated
         adv_dense, returns_dense = compute_gae(
             reward_dense,
             v_dense,
@@ -649,10 +565,10 @@ def train(
         )
 
         # ---- PPO update: num_epochs passes of minibatches over the flattened rollout. ----
-        b_policy_obs = torch.from_numpy(policy_obs.reshape(batch_size, policy_obs_dim))
-        b_critic_obs = torch.from_numpy(critic_obs.reshape(batch_size, critic_obs_dim))
-        b_actions = torch.from_numpy(sampled_actions.reshape(batch_size, action_dim))
-        b_log_probs = torch.from_numpy(log_probs.reshape(-1))
+        b_policy_obs = torch.from_numpy(rollout.policy_obs.reshape(batch_size, policy_obs_dim))
+        b_critic_obs = torch.from_numpy(rollout.critic_obs.reshape(batch_size, critic_obs_dim))
+        b_actions = torch.from_numpy(rollout.sampled_actions.reshape(batch_size, action_dim))
+        b_log_probs = torch.from_numpy(rollout.log_probs.reshape(-1))
         b_advantages = torch.from_numpy(policy_advantages.reshape(-1))
         b_v_dense = torch.from_numpy(v_dense.reshape(-1))
         b_v_sparse = torch.from_numpy(v_sparse.reshape(-1))

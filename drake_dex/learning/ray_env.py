@@ -27,17 +27,23 @@ class _EnvActor:
     """Holds one worker's env; its methods are the worker protocol."""
 
     def __init__(self, env_factory: BatchedEnvFactory, worker_index: int, seed: int) -> None:
+        from drake_dex.learning.rollout import RolloutCollector
+
         self._env = env_factory(worker_index, seed)
+        self._collector = RolloutCollector(self._env)
 
     def dims(self) -> tuple[int, int, int, int]:
         env = self._env
         return env.num_envs, env.policy_obs_dim, env.critic_obs_dim, env.action_dim
 
     def reset(self, seed: int) -> StepBatch:
-        return self._env.reset(seed)
+        return self._collector.reset(seed)
 
     def step(self, actions: np.ndarray) -> StepBatch:
-        return self._env.step(actions)
+        return self._collector.step(actions)
+
+    def collect(self, *request: Any) -> Any:
+        return self._collector.collect(*request)
 
     def call(self, method_name: str, args: tuple, kwargs: dict) -> Any:
         return getattr(self._env, method_name)(*args, **kwargs)
@@ -87,6 +93,14 @@ class RayBatchedEnv(ConcatenatedWorkers):
     def call(self, method_name: str, *args: Any, **kwargs: Any) -> list[Any]:
         """Calls `method_name(*args, **kwargs)` on every worker's env; results in worker order."""
         return self._get([actor.call.remote(method_name, args, kwargs) for actor in self._actors])
+
+    def _each_worker(self, command: str, payloads: list[Any]) -> list[Any]:
+        return self._get(
+            [
+                getattr(actor, command).remote(*payload)
+                for actor, payload in zip(self._actors, payloads, strict=True)
+            ]
+        )
 
     def close(self) -> None:
         """Ends the actors (idempotent); the Ray connection stays for other users."""

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from drake_dex.learning.batched_env import StepBatch, SubprocessBatchedEnv, WorkerError
 
@@ -88,6 +89,36 @@ def test_workers_batches_are_concatenated_in_worker_order() -> None:
         assert batch.info["reward/term"].shape == (8,)
 
         assert len(set(env.call("process_id"))) == 2
+
+
+def test_rollouts_collected_in_the_workers_equal_in_process_ones_with_their_seeds() -> None:
+    """`collect` runs the sampling loop inside each worker with a copy of the actor; worker w's
+    part is what a `RolloutCollector` on the same env gives with the seed derived for w."""
+    from drake_dex.learning.networks import Actor
+    from drake_dex.learning.rollout import RolloutCollector
+
+    actor = Actor(4, 1, [8], init_log_std=-1.0, generator=torch.Generator().manual_seed(0))
+    with SubprocessBatchedEnv(make_tagged_env, num_workers=2, seed=7) as env:
+        env.reset(seed=3)
+        env.collect(actor, 3, seed=11)  # the workers keep their envs' state between rollouts
+        got = env.collect(actor, 5, seed=12, noise_correlation=0.5, action_bound=0.3)
+        reset_seeds, rollout_seeds = env._worker_seeds(3), env._worker_seeds(12)
+    assert got.policy_obs.shape == (5, 8, 4) and got.last_critic_obs.shape == (8, 5)
+    for w in range(2):
+        collector = RolloutCollector(TaggedEnv(w))
+        collector.reset(reset_seeds[w])
+        collector.collect(actor, 3, env._worker_seeds(11)[w])
+        want = collector.collect(
+            actor, 5, rollout_seeds[w], noise_correlation=0.5, action_bound=0.3
+        )
+        rows = slice(4 * w, 4 * w + 4)
+        np.testing.assert_array_equal(got.sampled_actions[:, rows], want.sampled_actions)
+        np.testing.assert_array_equal(got.log_probs[:, rows], want.log_probs)
+        np.testing.assert_array_equal(got.info["success"][:, rows], want.info["success"])
+    # The env saw the clipped actions (policy_obs[:, 2] echoes them) and steps counted on.
+    assert np.abs(got.actions).max() <= 0.3 + 1e-7
+    np.testing.assert_array_equal(got.policy_obs[1:, :, 2], got.actions[:-1, :, 0])
+    np.testing.assert_array_equal(got.policy_obs[0, :, 3], np.full(8, 3))
 
 
 def test_ppo_trains_on_workers_and_logs_their_info(tmp_path: Path) -> None:

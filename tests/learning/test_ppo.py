@@ -392,7 +392,7 @@ def test_env_batch_with_nan_is_reported(tmp_path: Path) -> None:
 
 
 def test_correlated_noise_keeps_unit_variance_has_the_lag_one_correlation_and_restarts():
-    from drake_dex.learning.ppo import correlated_noise
+    from drake_dex.learning.rollout import correlated_noise
 
     generator = torch.Generator().manual_seed(0)
     correlation, steps = 0.9, 20000
