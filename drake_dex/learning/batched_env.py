@@ -3,7 +3,8 @@
 A `BatchedEnv` steps N environments in lockstep and returns one `StepBatch` of numpy arrays.
 The trainer (`drake_dex.learning.ppo`) only ever sees this interface, so the Drake in-hand
 environment, a toy point mass in a test and a `SubprocessBatchedEnv` of several workers are
-interchangeable.
+interchangeable. The multi-worker envs also `collect` whole rollouts inside their workers
+(`drake_dex.learning.rollout`), which the trainer uses instead of stepping them in lockstep.
 
 Auto-reset semantics (gymnasium's `AutoresetMode.SAME_STEP`, not its default `NEXT_STEP`):
 `step(actions)` applies `actions[i]` to env i and returns, for that transition, its rewards and
