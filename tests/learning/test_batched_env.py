@@ -244,12 +244,19 @@ def test_ray_actors_give_the_same_batches_as_worker_processes() -> None:
 
     # Ray workers cannot import test modules: send this one's classes by value.
     ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    from drake_dex.learning.networks import Actor
+
+    actor = Actor(4, 1, [8], generator=torch.Generator().manual_seed(0))
     actions = np.arange(8, dtype=np.float32)[:, None]
     with SubprocessBatchedEnv(make_tagged_env, num_workers=2, seed=7) as env:
         expected = [env.reset(seed=3), env.step(actions)]
+        expected_rollout = env.collect(actor, 4, seed=5)
     with RayBatchedEnv(make_tagged_env, num_workers=2, seed=7) as env:
         assert (env.num_envs, env.policy_obs_dim, env.critic_obs_dim) == (8, 4, 5)
         got = [env.reset(seed=3), env.step(actions)]
+        rollout = env.collect(actor, 4, seed=5)
+        np.testing.assert_array_equal(rollout.sampled_actions, expected_rollout.sampled_actions)
+        np.testing.assert_array_equal(rollout.policy_obs, expected_rollout.policy_obs)
         assert len(set(env.call("process_id"))) == 2
         with pytest.raises(WorkerError, match="below -100"):
             env.step(np.full((8, 1), -200.0, np.float32))
