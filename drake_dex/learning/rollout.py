@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -89,6 +90,16 @@ def correlated_noise(
     )
 
 
+class _Step(NamedTuple):
+    """One rollout step: the batch acted in, the batch returned, and the action."""
+
+    before: StepBatch
+    after: StepBatch
+    sample: np.ndarray
+    clipped: np.ndarray
+    log_prob: np.ndarray
+
+
 class RolloutCollector:
     """Steps one `BatchedEnv` with actions sampled from an actor, keeping the observation
     and the exploration noise between rollouts (until the next `reset`)."""
@@ -126,40 +137,43 @@ class RolloutCollector:
         +-action_bound before the env sees them; the log-probability is the unclipped
         sample's, as with gymnasium's ClipAction wrapper in CleanRL.
         """
+        if num_steps < 1:
+            raise ValueError(f"num_steps must be at least 1; got {num_steps}")
         if self._batch is None:
             raise RuntimeError("RolloutCollector.collect before reset")
         generator = torch.Generator().manual_seed(int(seed))
-        if num_steps < 1:
-            raise ValueError(f"num_steps must be at least 1; got {num_steps}")
-        steps: list[tuple] = []  # (batch after, policy obs, critic obs, sample, clipped, log p)
-        for _ in range(num_steps):
-            batch = self._batch
+        steps: list[_Step] = []
+        for t in range(num_steps):
+            before = self._batch
             with torch.no_grad():
-                distribution = actor(torch.from_numpy(np.asarray(batch.policy_obs, np.float32)))
+                distribution = actor(torch.from_numpy(np.asarray(before.policy_obs, np.float32)))
                 fresh = torch.randn(distribution.mean.shape, generator=generator)
                 self._noise = correlated_noise(self._noise, fresh, noise_correlation, self._restart)
                 sample = distribution.mean + distribution.stddev * self._noise
                 log_prob = distribution.log_prob(sample).sum(dim=-1).numpy()
-            sample = sample.numpy()
-            clipped = np.clip(sample, -action_bound, action_bound)
+            clipped = np.clip(sample.numpy(), -action_bound, action_bound)
             after = self.step(clipped)
-            if steps and set(after.info) != set(steps[0][0].info):
+            if steps and set(after.info) != set(steps[0].after.info):
                 raise ValueError(
-                    f"env.step returned info keys {sorted(after.info)} at rollout step "
-                    f"{len(steps)}; step 0 returned {sorted(steps[0][0].info)}"
+                    f"env.step returned info keys {sorted(after.info)} at rollout step {t}; "
+                    f"step 0 returned {sorted(steps[0].after.info)}"
                 )
-            steps.append((after, batch.policy_obs, batch.critic_obs, sample, clipped, log_prob))
+            steps.append(_Step(before, after, sample.numpy(), clipped, log_prob))
+
+        def stacked(values, dtype=np.float32) -> np.ndarray:
+            return np.stack(list(values)).astype(dtype)
+
         return RolloutInfo(
-            policy_obs=np.stack([s[1] for s in steps]).astype(np.float32),
-            critic_obs=np.stack([s[2] for s in steps]).astype(np.float32),
-            actions=np.stack([s[4] for s in steps]).astype(np.float32),
-            sampled_actions=np.stack([s[3] for s in steps]).astype(np.float32),
-            log_probs=np.stack([s[5] for s in steps]).astype(np.float32),
-            reward_dense=np.stack([s[0].reward_dense for s in steps]).astype(np.float32),
-            reward_sparse=np.stack([s[0].reward_sparse for s in steps]).astype(np.float32),
-            terminated=np.stack([s[0].terminated for s in steps]).astype(bool),
-            truncated=np.stack([s[0].truncated for s in steps]).astype(bool),
-            info={k: np.stack([s[0].info[k] for s in steps]) for k in steps[0][0].info},
+            policy_obs=stacked(s.before.policy_obs for s in steps),
+            critic_obs=stacked(s.before.critic_obs for s in steps),
+            actions=stacked(s.clipped for s in steps),
+            sampled_actions=stacked(s.sample for s in steps),
+            log_probs=stacked(s.log_prob for s in steps),
+            reward_dense=stacked(s.after.reward_dense for s in steps),
+            reward_sparse=stacked(s.after.reward_sparse for s in steps),
+            terminated=stacked((s.after.terminated for s in steps), bool),
+            truncated=stacked((s.after.truncated for s in steps), bool),
+            info={k: np.stack([s.after.info[k] for s in steps]) for k in steps[0].after.info},
             last_critic_obs=np.asarray(self._batch.critic_obs, np.float32),
         )
 
