@@ -21,7 +21,10 @@ from drake_dex.learning.agent import InHandAgent
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv, InHandEnvConfig
 from drake_dex.objects import get_object
 from drake_dex.parallel import parallel_map
-from drake_dex.perception.symmetry import object_symmetry_group, rotation_error_modulo_symmetry
+from drake_dex.perception.symmetry import (
+    object_symmetry_group,
+    rotation_distances_modulo_symmetry,
+)
 from drake_dex.planning.grasp import Grasp, load_grasps
 
 
@@ -281,14 +284,10 @@ def evaluate_agent(
     hold = run_trials_parallel(agent, name, scripted, seed, options, hold_still=True)
     summary = summarize(policy)
     group = object_symmetry_group(get_object(name))
-    summary["estimator_rot_err_modulo_symmetry_median_rad"] = float(
-        np.median(
-            [
-                rotation_error_modulo_symmetry(R, R_hat, group)
-                for R, R_hat in zip(policy["R_HO"], policy["R_HO_estimate"], strict=True)
-            ]
-        )
+    errors_modulo = rotation_distances_modulo_symmetry(
+        policy["R_HO"], policy["R_HO_estimate"], group
     )
+    summary["estimator_rot_err_modulo_symmetry_median_rad"] = float(np.median(errors_modulo))
     held = summarize(hold)
     summary["hold_still_success_rate"] = held["success_rate"]
     summary["hold_still_success_rate_ci95"] = held["success_rate_ci95"]

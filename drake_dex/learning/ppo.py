@@ -327,10 +327,12 @@ def _mean_or_nan(values: Sequence[float]) -> float:
     return float(np.mean(values)) if len(values) > 0 else math.nan
 
 
-ROLLOUT_STREAM = 1  # the rollout noise's seeds: (seed, iteration, 1); env resets: (seed, iteration)
+# Rollout noise seeds derive from (seed, iteration, ROLLOUT_STREAM); env resets from
+# (seed, iteration).
+ROLLOUT_STREAM = 1
 
 
-def _env_reset_seed(seed: int, iteration: int, *stream: int) -> int:
+def _iteration_seed(seed: int, iteration: int, *stream: int) -> int:
     return int(np.random.SeedSequence([seed, iteration, *stream]).generate_state(1)[0])
 
 
@@ -492,7 +494,7 @@ def train(
     for iteration in range(first_iteration, config.num_iterations):
         iteration_start = time.perf_counter()
         if iteration == first_iteration or iteration % config.checkpoint_every == 0:
-            collector.reset(seed=_env_reset_seed(config.seed, iteration))
+            collector.reset(seed=_iteration_seed(config.seed, iteration))
             episode_return[:] = 0.0
             episode_length[:] = 0
 
@@ -500,7 +502,7 @@ def train(
         rollout = collector.collect(
             actor,
             num_steps,
-            seed=_env_reset_seed(config.seed, iteration, ROLLOUT_STREAM),
+            seed=_iteration_seed(config.seed, iteration, ROLLOUT_STREAM),
             noise_correlation=config.noise_correlation,
             action_bound=config.action_bound,
         )
@@ -534,7 +536,6 @@ def train(
             evaluated = np.asarray(rollout.info.get("success_evaluated", dones), dtype=bool)
             successes = float(np.sum(rollout.info["success"][evaluated]))
             evaluated_attempts = int(evaluated.sum())
-        reward_dense, reward_sparse = rollout.reward_dense, rollout.reward_sparse
 
         callback_scalars: dict[str, float] = {}
         for callback in callbacks:
@@ -542,7 +543,7 @@ def train(
 
         # ---- Advantages: one GAE per reward, each against its own value head. ----
         adv_dense, returns_dense = compute_gae(
-            reward_dense,
+            rollout.reward_dense,
             v_dense,
             dones,
             last_v_dense.numpy(),
@@ -551,7 +552,7 @@ def train(
             gae_lambda=config.gae_lambda_dense,
         )
         adv_sparse, returns_sparse = compute_gae(
-            reward_sparse,
+            rollout.reward_sparse,
             v_sparse,
             dones,
             last_v_sparse.numpy(),
@@ -660,8 +661,8 @@ def train(
             "charts/episode_return": _mean_or_nan(finished_returns),
             "charts/episode_length": _mean_or_nan(finished_lengths),
             "charts/episodes": len(finished_returns),
-            "charts/reward_dense": float(reward_dense.mean()),
-            "charts/reward_sparse": float(reward_sparse.mean()),
+            "charts/reward_dense": float(rollout.reward_dense.mean()),
+            "charts/reward_sparse": float(rollout.reward_sparse.mean()),
             "charts/action_std": float(actor.log_std.detach().exp().mean()),
             "losses/explained_variance_dense": _explained_variance(v_dense, returns_dense),
             "losses/explained_variance_sparse": _explained_variance(v_sparse, returns_sparse),
