@@ -57,7 +57,12 @@ def _bench(args: argparse.Namespace) -> None:
 
 def _grasps(args: argparse.Namespace) -> None:
     from drake_dex.objects import ObjectSpec, Primitive, get_object
-    from drake_dex.planning.candidates import plan_candidate_set, plan_shape_pool
+    from drake_dex.config_io import load_config
+    from drake_dex.planning.candidates import (
+        CandidateSetConfig,
+        plan_candidate_set,
+        plan_shape_pool,
+    )
 
     if args.action == "pool":
         out = Path(args.out or "models/grasps/shapes")
@@ -73,7 +78,10 @@ def _grasps(args: argparse.Namespace) -> None:
         spec = ObjectSpec(name, [Primitive("mesh", [args.mesh_scale], file=args.mesh)])
     else:
         spec = get_object(args.object or "cuboid")
-    grasps, stats = plan_candidate_set(spec, args.num, args.seed, workers=args.workers)
+    config = load_config(CandidateSetConfig, args.config, None, "candidate set config")
+    grasps, stats = plan_candidate_set(
+        spec, args.num, args.seed, config=config, workers=args.workers
+    )
     if not grasps:
         raise ValueError(f"no grasp found for {spec.name!r}: {stats}")
     out = Path(args.out or "out/grasps/cuboid.npz")
@@ -236,6 +244,9 @@ def build_parser() -> argparse.ArgumentParser:
     grasps.add_argument("--mesh-scale", type=float, default=1.0, help="mesh units to metres")
     grasps.add_argument("--num", type=int, default=200, help="stable grasps wanted")
     grasps.add_argument("--seed", type=int, default=0)
+    grasps.add_argument(
+        "--config", default=None, help="CandidateSetConfig YAML (plan), e.g. sims/grasps_*.yaml"
+    )
     grasps.add_argument("--workers", type=int, default=2, help="worker processes")
     grasps.add_argument(
         "--num-shapes", type=int, default=16, help="random primitives in the pool (pool)"

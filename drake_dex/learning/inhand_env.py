@@ -75,6 +75,14 @@ class RewardConfig:
     # -0.001 rotation against -0.05 joint and -0.02 position per step and never learned to
     # turn the object (success flat at the hold-still level).
     rotation: float = 10.0  # per rad of progress toward the goal
+    closeness: float = 0.0
+    """Per step: closeness / (distance to the goal + closeness_eps), IsaacGymEnvs' rotation
+    reward. Positive at every step, so it also pays for keeping the object; it is largest at
+    the goal and, unlike the progress term, does not cancel out over a goal. Keep it small
+    against the success reward: its value just outside the success region, over the rest of
+    the goal's time, must stay below what reaching the goal is worth, or hovering there
+    pays."""
+    closeness_eps: float = 0.1  # [rad]
     position: float = 1.0  # per m of object offset from its start in the hand
     joint: float = 0.002  # per rad^2 of joint deviation from the grasp's angles
     action: float = 0.001  # per squared action
@@ -154,6 +162,11 @@ class InHandEnvConfig:
             raise ValueError(f"copy_offset={self.copy_offset} must be >= 0")
         if self.num_copies < 1:
             raise ValueError(f"num_copies={self.num_copies} must be >= 1")
+        if self.reward.closeness < 0 or self.reward.closeness_eps <= 0:
+            raise ValueError(
+                f"reward.closeness={self.reward.closeness} must be >= 0 and "
+                f"reward.closeness_eps={self.reward.closeness_eps} > 0"
+            )
         low, high = self.randomization.friction
         if not 0 < low <= high < 2 * self.hand_friction:
             raise ValueError(
@@ -609,6 +622,7 @@ class InHandEnv:
                 "success",
                 "drop",
                 "reward/rotation",
+                "reward/closeness",
                 "reward/position",
                 "reward/joint",
                 "reward/action",
@@ -671,6 +685,7 @@ class InHandEnv:
         dropped = offset > c.drop_distance
         terms = {
             "reward/rotation": w.rotation * (self._prev_angle - angle),
+            "reward/closeness": w.closeness / (angle + w.closeness_eps),
             "reward/position": -w.position * offset,
             "reward/joint": -w.joint * np.sum((q - self._q_default) ** 2, axis=1),
             "reward/action": -w.action * np.sum(a**2, axis=1),

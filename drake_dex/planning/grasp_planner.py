@@ -74,12 +74,20 @@ class GraspPlannerConfig:
     diversity_rotation: float = 0.15  # [rad] ... or this in rotation ...
     diversity_joints: float = 0.15  # [rad] ... or this in joint space (max abs)
     directions: int = 600  # wrench directions of the quality search
+    fingertips_only: bool = False
+    """Precision grasps: only the distal links (fingertips) may touch the object; every other
+    hand link keeps `fingertip_clearance` from it (in the refinement, and checked at the end).
+    The default closing makes mostly enveloping grasps, the object against the knuckle links,
+    which leave the fingers little room to turn it in the hand."""
+    fingertip_clearance: float = 0.003  # [m]
 
     def validate(self) -> None:
         if not 1 <= self.min_fingers <= 4:
             raise ValueError(f"min_fingers={self.min_fingers} must be within 1..4")
         if not (0 < self.palm_gap[0] < self.palm_gap[1]):
             raise ValueError(f"palm_gap={self.palm_gap} must be an increasing positive range")
+        if self.fingertip_clearance <= 0:
+            raise ValueError(f"fingertip_clearance={self.fingertip_clearance} must be > 0")
         if not (self.friction > 0 and self.torque_limit > 0):
             raise ValueError(
                 f"friction={self.friction} and torque_limit={self.torque_limit} must be > 0"
@@ -143,6 +151,15 @@ class AnalyticalGraspPlanner:
         self._length = float(np.max(np.linalg.norm(self._vertices_O - self._center_O, axis=1)))
         self._mu = combined_friction(config.friction, config.friction)
         self._search = DirectionSearch(num_directions=config.directions)
+        object_body = self._plant.get_body(h.object_bodies[0])
+        self._object_geometries = set(self._plant.GetCollisionGeometriesForBody(object_body))
+        hand_bodies = [self._plant.get_body(i) for i in self._plant.GetBodyIndices(h.hand)]
+        self._non_tip_geometries = {
+            g
+            for body in hand_bodies
+            if not body.name().endswith("_distal")
+            for g in self._plant.GetCollisionGeometriesForBody(body)
+        }
         self.refined_count = 0  # refinements that raised the quality (statistics)
         poses, probabilities = trimesh.poses.compute_stable_poses(
             mesh, n_samples=200, threshold=0.01
@@ -196,6 +213,20 @@ class AnalyticalGraspPlanner:
         )
         set_hand_positions(self._plant, self._plant_context, self._handles.hand, q)
 
+    def only_fingertips_near_object(self) -> bool:
+        """True when no hand link but the distal ones is within `fingertip_clearance` of the
+        object, in the current hand and object configuration."""
+        query = self._handles.scene_graph.get_query_output_port().Eval(
+            self._handles.scene_graph.GetMyContextFromRoot(self._root)
+        )
+        for pair in query.ComputeSignedDistancePairwiseClosestPoints(
+            self.config.fingertip_clearance
+        ):
+            ids = {pair.id_A, pair.id_B}
+            if ids & self._object_geometries and ids & self._non_tip_geometries:
+                return False
+        return True
+
     def quality(self, contacts: GraspContacts | None) -> float:
         if contacts is None or contacts.num_contacts < 2:
             return 0.0
@@ -245,6 +276,10 @@ class AnalyticalGraspPlanner:
             distal_q = plant.GetJointByName(f"{f}_distal", h.hand).position_start()
             prog.AddLinearEqualityConstraint(q_var[distal_q] - q_var[middle] == 0)
         ik.AddMinimumDistanceLowerBoundConstraint(0.0, 0.01)
+        if self.config.fingertips_only:
+            for link in self._non_tip_geometries:
+                for g in object_geometry:
+                    ik.AddDistanceConstraint((link, g), self.config.fingertip_clearance, np.inf)
         X_WO = self.X_WH @ X_HO
         ik.AddOrientationConstraint(
             plant.world_frame(), X_WO.rotation(), object_body.body_frame(), RotationMatrix(), 0.05
@@ -305,6 +340,8 @@ class AnalyticalGraspPlanner:
         if quality < c.min_quality or contacts is None:
             return None
         self._set(X_HO, q)
+        if c.fingertips_only and not self.only_fingertips_near_object():
+            return None
         robust = self._robust(contacts, rng)
         squeeze = np.tile([0.0, c.squeeze, c.squeeze], 4) * fingers.repeat(3)
         return Grasp(

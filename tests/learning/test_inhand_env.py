@@ -47,6 +47,26 @@ def test_reward_signs_on_scripted_motions(env):
     assert np.all(batch.info["reward/action"] < 0)
 
 
+def test_closeness_reward_is_positive_and_grows_toward_the_goal():
+    config = InHandEnvConfig(num_copies=2, seed=0)
+    config.reward.closeness = 0.1
+    env = InHandEnv(config)
+    env.reset(1)
+    _, X_HO, _ = env._read()
+    # Copy 0's goal is its current orientation, copy 1's a half turn away from it.
+    env._R_HG[0] = X_HO[0, :3, :3]
+    env._R_HG[1] = X_HO[1, :3, :3] @ np.diag([1.0, -1.0, -1.0])
+    batch = env.step(np.zeros((2, 12)))
+    closeness = batch.info["reward/closeness"]
+    distance = batch.info["info/goal_distance"]
+    np.testing.assert_allclose(closeness, 0.1 / (distance + 0.1))
+    assert distance[0] < 0.05 and abs(distance[1] - np.pi) < 0.05
+    assert closeness[0] > 0.6 and 0.0 < closeness[1] < 0.035
+    with pytest.raises(ValueError, match="reward.closeness"):
+        config.reward.closeness = -1.0
+        config.validate()
+
+
 def test_drop_is_detected_and_ends_the_episode(env):
     env.reset(2)
     # Pull the object out of the hand: more than drop_distance from its start.

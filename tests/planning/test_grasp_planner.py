@@ -137,3 +137,23 @@ def test_mesh_objects_are_planned_and_bad_meshes_named(tmp_path):
         Primitive("mesh", [1.0], file=str(tmp_path / "empty.obj"))
     with pytest.raises(ValueError, match="does not exist"):
         Primitive("mesh", [1.0], file=str(tmp_path / "missing.obj"))
+
+
+def test_fingertips_only_keeps_every_other_link_off_the_object(cuboid_grasps):
+    planner, grasps, _ = cuboid_grasps
+    # The default closing holds the cuboid against the knuckle links in some grasps.
+    near = []
+    for g in grasps:
+        planner._set(g.X_OH.inverse(), g.q)
+        near.append(planner.only_fingertips_near_object())
+    assert not all(near)
+    config = GraspPlannerConfig(refine=False, fingertips_only=True, y_range=[-0.02, 0.035])
+    tips = AnalyticalGraspPlanner(get_object("cuboid"), config)
+    kept, _ = tips.plan(2, np.random.default_rng(0), max_samples=4000)
+    assert len(kept) == 2
+    for g in kept:
+        tips._set(g.X_OH.inverse(), g.q)
+        assert tips.only_fingertips_near_object()
+        assert g.fingers_in_contact >= 3 and g.quality > 0.0
+    with pytest.raises(ValueError, match="fingertip_clearance"):
+        GraspPlannerConfig(fingertip_clearance=0.0).validate()
