@@ -56,8 +56,8 @@ def _bench(args: argparse.Namespace) -> None:
 
 
 def _grasps(args: argparse.Namespace) -> None:
-    from drake_dex.objects import ObjectSpec, Primitive, get_object
     from drake_dex.config_io import load_config
+    from drake_dex.objects import ObjectSpec, Primitive, get_object
     from drake_dex.planning.candidates import (
         CandidateSetConfig,
         plan_candidate_set,
