@@ -41,7 +41,24 @@ def test_bad_scenario_is_reported_not_crashed(tmp_path, capsys):
 
 def test_perception_eval_command(tmp_path):
     path = tmp_path / "p.json"
-    assert main(["perception", "eval", "--objects", "cuboid", "--trials", "1", "--seed", "0",
-                 "--out", str(tmp_path), "--json", str(path)]) == 0
+    assert (
+        main(
+            [
+                "perception",
+                "eval",
+                "--objects",
+                "cuboid",
+                "--trials",
+                "1",
+                "--seed",
+                "0",
+                "--out",
+                str(tmp_path),
+                "--json",
+                str(path),
+            ]
+        )
+        == 0
+    )
     summary = json.loads(path.read_text())
     assert summary["median_translation_err_m"] < 0.01
