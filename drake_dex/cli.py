@@ -137,6 +137,7 @@ def _inhand(args: argparse.Namespace) -> None:
                 _trial_options(args),
                 args.object,
                 tuple(args.goal_angles) if args.goal_angles else None,
+                args.in_grasp_baseline,
             ),
             args.json,
         )
@@ -279,6 +280,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar=("MIN", "MAX"),
         default=None,
         help="eval: goals this far [rad] from the grasp's orientation (default: uniform SO(3))",
+    )
+    inhand.add_argument(
+        "--in-grasp-baseline",
+        action="store_true",
+        help="eval: also the scripted in-grasp rotation that sees the true pose (in_grasp_*)",
     )
     inhand.add_argument("--seed", type=int, default=0)
     inhand.add_argument("--json", default=None, help="write the figures here (eval)")

@@ -18,6 +18,7 @@ from tqdm import tqdm
 
 from drake_dex.geometry import from_6d, rotations_within, uniform_rotations
 from drake_dex.learning.agent import InHandAgent
+from drake_dex.learning.in_grasp import InGraspRotation
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv, InHandEnvConfig
 from drake_dex.objects import get_object
 from drake_dex.parallel import parallel_map
@@ -127,6 +128,9 @@ def run_scripted(
     }
 
 
+TRIAL_POLICIES = ("agent", "hold-still", "in-grasp")
+
+
 @dataclass(frozen=True)
 class TrialChunk:
     """A fixed group of scripted trials, run in one env from the chunk's own seed.
@@ -140,7 +144,7 @@ class TrialChunk:
     num_copies: int
     seed: int
     trials: tuple[tuple[int, np.ndarray], ...]  # (grasp index, R_HG)
-    hold_still: bool = False  # the baseline that holds the grasp's targets
+    policy: str = "agent"  # one of TRIAL_POLICIES
 
 
 _CHUNK_ENVIRONMENTS: dict[tuple[str, str, int], tuple[InHandAgent, InHandEnv]] = {}
@@ -158,7 +162,12 @@ def run_trial_chunk(chunk: TrialChunk) -> dict[str, np.ndarray]:
         env.set_estimator_state(agent.estimator.state_dict())
         _CHUNK_ENVIRONMENTS[key] = (agent, env)
     agent, env = _CHUNK_ENVIRONMENTS[key]
-    policy = None if chunk.hold_still else agent.act
+    if chunk.policy == "agent":
+        policy = agent.act
+    elif chunk.policy == "in-grasp":
+        policy = InGraspRotation(env)
+    else:
+        policy = None  # hold-still
     return run_scripted(env, policy, list(chunk.trials), chunk.seed, progress=False)
 
 
@@ -188,12 +197,17 @@ def run_trials_parallel(
     scripted: list[tuple[int, np.ndarray]],
     seed: int,
     options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
-    hold_still: bool = False,
+    policy: str = "agent",
 ) -> dict[str, np.ndarray]:
     """Scripted trials split into chunks, run by `parallel_map`; outcomes in the order of
-    `scripted` (see `run_scripted`), identical for any `workers` and `backend`."""
+    `scripted` (see `run_scripted`), identical for any `workers` and `backend`.
+
+    `policy`: "agent", "hold-still" (the grasp's targets held) or "in-grasp" (the scripted,
+    privileged `InGraspRotation`)."""
     if not scripted:
         raise ValueError("no trials to run")
+    if policy not in TRIAL_POLICIES:
+        raise ValueError(f"policy={policy!r} must be one of {TRIAL_POLICIES}")
     size = options.chunk_size
     chunks = [
         TrialChunk(
@@ -202,7 +216,7 @@ def run_trials_parallel(
             num_copies=options.num_copies,
             seed=int(np.random.SeedSequence([seed, index]).generate_state(1)[0]),
             trials=tuple(scripted[start : start + size]),
-            hold_still=hold_still,
+            policy=policy,
         )
         for index, start in enumerate(range(0, len(scripted), size))
     ]
@@ -212,7 +226,7 @@ def run_trials_parallel(
         workers=options.workers,
         backend=options.backend,
         ray_address=options.ray_address,
-        description=f"{object_name} {'hold-still ' if hold_still else ''}trials",
+        description=f"{object_name} {policy} trials",
         progress=options.progress,
     )
     return {key: np.concatenate([r[key] for r in results]) for key in results[0]}
@@ -267,11 +281,13 @@ def evaluate_agent(
     options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
     object_name: str | None = None,
     goal_angles: tuple[float, float] | None = None,
+    in_grasp_baseline: bool = False,
 ) -> dict:
     """The issue's metrics for an agent and for holding still, on the same trials: a random
     stable grasp of the object (default: the agent's) and a goal uniform on SO(3) each, or,
     with `goal_angles` (min, max) [rad], uniform among the rotations that far from the
-    grasp's object orientation (the training curriculum's goals)."""
+    grasp's object orientation (the training curriculum's goals). With `in_grasp_baseline`,
+    also the scripted in-grasp rotation that sees the true pose (`in_grasp_*` keys)."""
     if trials < 1:
         raise ValueError(f"trials must be at least 1; got {trials}")
     agent = InHandAgent.load(agent_name)
@@ -281,7 +297,7 @@ def evaluate_agent(
     grasps = load_grasps(agent.grasp_file(name), stable_only=True)
     scripted = draw_trials(grasps, trials, np.random.default_rng(seed), goal_angles)
     policy = run_trials_parallel(agent, name, scripted, seed, options)
-    hold = run_trials_parallel(agent, name, scripted, seed, options, hold_still=True)
+    hold = run_trials_parallel(agent, name, scripted, seed, options, policy="hold-still")
     summary = summarize(policy)
     group = object_symmetry_group(get_object(name))
     errors_modulo = rotation_distances_modulo_symmetry(
@@ -292,6 +308,12 @@ def evaluate_agent(
     summary["hold_still_success_rate"] = held["success_rate"]
     summary["hold_still_success_rate_ci95"] = held["success_rate_ci95"]
     summary["hold_still_drop_rate"] = held["drop_rate"]
+    if in_grasp_baseline:
+        scripted_rotation = summarize(
+            run_trials_parallel(agent, name, scripted, seed, options, policy="in-grasp")
+        )
+        for key in ("success_rate", "success_rate_ci95", "drop_rate"):
+            summary[f"in_grasp_{key}"] = scripted_rotation[key]
     summary["agent"] = agent.name
     summary["object"] = name
     summary["seed"] = seed

@@ -399,6 +399,32 @@ class InHandEnv:
         """Stable candidate grasps of copy 0's object (of every copy's, with one object)."""
         return len(self._copies[0].q)
 
+    # --- privileged access (scripted baselines, diagnostics) ---------------------------
+    @property
+    def plant(self):
+        """The MultibodyPlant of all copies."""
+        return self._plant
+
+    @property
+    def plant_context(self):
+        return self._plant_context
+
+    @property
+    def hand_instances(self) -> list:
+        """Each copy's hand ModelInstanceIndex."""
+        return list(self._hands)
+
+    @property
+    def X_WH(self) -> np.ndarray:
+        """(N, 4, 4) each copy's (welded) hand pose in the world."""
+        return self._X_WH.copy()
+
+    def privileged_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The true X_HO (N, 4, 4), the goals R_HG (N, 3, 3) and the object positions at
+        the episodes' starts p_HO(0) (N, 3): what the policy never sees."""
+        _, X_HO, _ = self._read()
+        return X_HO, self._R_HG.copy(), self._p_HO_start.copy()
+
     def set_goal_max_angle(self, angle: float) -> None:
         """Goals within `angle` of the current orientation (pi: uniform on SO(3))."""
         self._max_goal_angle = float(angle)

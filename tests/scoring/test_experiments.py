@@ -164,9 +164,9 @@ def test_parallel_trials_are_identical_for_any_workers_and_backend(tiny_agent):
         for k, g in enumerate(rng.integers(10, size=5))
     ]
 
-    def run(hold_still: bool = False, **options):
+    def run(policy: str = "agent", **options):
         options = TrialRunOptions(num_copies=2, chunk_size=2, progress=False, **options)
-        return run_trials_parallel(agent, "cuboid", scripted, 3, options, hold_still)
+        return run_trials_parallel(agent, "cuboid", scripted, 3, options, policy)
 
     serial = run(workers=1)
     assert serial["success"].shape == (5,) and 0 < serial["success"].sum() < 5
@@ -177,6 +177,6 @@ def test_parallel_trials_are_identical_for_any_workers_and_backend(tiny_agent):
         for key in ("success", "drop", "time_to_goal", "estimator_rotation_error"):
             np.testing.assert_array_equal(outcomes[key], serial[key])
     # Holding still reaches a goal equal to the start orientation at once, and no other.
-    held = run(workers=1, hold_still=True)
+    held = run("hold-still", workers=1)
     assert held["success"].tolist() == [False, True, False, True, False]
     assert np.all(held["time_to_goal"][1::2] <= 0.05 + 1e-9)

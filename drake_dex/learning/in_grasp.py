@@ -1,0 +1,80 @@
+"""A scripted in-grasp rotation baseline that sees the true object pose (privileged).
+
+It tells whether a grasp set leaves room to turn the object without finger gaiting. Each
+fingertip is moved as if it were fixed to the object while the object turns toward the goal
+and is pulled back to where it started in the hand:
+
+    v_i = omega x (p_i - p_O) - k_p (p_O - p_O(0)),    omega = min(w_max, k_r angle) axis
+
+in the hand frame H, with (axis, angle) of R_HG R_HO^T. The finger's joint velocities are the
+damped least-squares solution of J_i qdot = v_i (the distal joint follows the middle one) and
+are added to the joint targets, so the squeeze of the grasp (targets beyond contact) is kept.
+Grip forces are not regulated: contacts that roll or slip are not corrected.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.multibody.tree import JacobianWrtVariable
+from scipy.spatial.transform import Rotation
+
+from drake_dex.learning.inhand_env import InHandEnv
+from drake_dex.modelgen.hand import FINGER_NAMES, HandGeometry
+
+p_DT = np.array([0.0, HandGeometry().distal_length, 0.0])  # fingertip sphere centre in D
+
+
+@dataclass(frozen=True)
+class InGraspConfig:
+    """Gains of the scripted in-grasp rotation."""
+
+    max_angular_speed: float = 0.5  # [rad/s]
+    angle_gain: float = 2.0  # [1/s] angular speed per rad of distance to the goal
+    position_gain: float = 2.0  # [1/s] pull of the object back to its start in the hand
+    damping: float = 1e-4  # [m^2] of the damped least squares
+
+
+class InGraspRotation:
+    """`policy(policy_obs) -> actions` for `env`; it reads the true state, not the obs."""
+
+    def __init__(self, env: InHandEnv, config: InGraspConfig = InGraspConfig()):
+        self._env, self._config = env, config
+        plant = env.plant
+        self._fingers = []  # per copy: (distal frame, [proximal, knuckle, middle] v, distal v)
+        for hand in env.hand_instances:
+            fingers = []
+            for f in FINGER_NAMES:
+                v_driven = [
+                    plant.GetJointByName(f"{f}_{j}", hand).velocity_start()
+                    for j in ("proximal", "knuckle", "middle")
+                ]
+                v_distal = plant.GetJointByName(f"{f}_distal", hand).velocity_start()
+                fingers.append((plant.GetFrameByName(f"{f}_distal", hand), v_driven, v_distal))
+            self._fingers.append(fingers)
+
+    def __call__(self, policy_obs: np.ndarray) -> np.ndarray:
+        env, c = self._env, self._config
+        plant, context, world = env.plant, env.plant_context, env.plant.world_frame()
+        X_HO, R_HG, p_HO_start = env.privileged_state()
+        X_WH = env.X_WH
+        actions = np.zeros((env.num_envs, env.action_dim))
+        for k, fingers in enumerate(self._fingers):
+            rotvec = Rotation.from_matrix(R_HG[k] @ X_HO[k, :3, :3].T).as_rotvec()
+            angle = np.linalg.norm(rotvec)
+            omega = rotvec / max(angle, 1e-9) * min(c.max_angular_speed, c.angle_gain * angle)
+            p_HO = X_HO[k, :3, 3]
+            v_back = -c.position_gain * (p_HO - p_HO_start[k])
+            R_HW = X_WH[k, :3, :3].T
+            for i, (frame, v_driven, v_distal) in enumerate(fingers):
+                p_WT = plant.CalcRelativeTransform(context, world, frame) @ p_DT
+                p_HT = R_HW @ (p_WT - X_WH[k, :3, 3])
+                v_HT = np.cross(omega, p_HT - p_HO) + v_back
+                J_WT = plant.CalcJacobianTranslationalVelocity(
+                    context, JacobianWrtVariable.kV, frame, p_DT, world, world
+                )
+                J_HT = R_HW @ J_WT
+                J = J_HT[:, v_driven]
+                J[:, 2] += J_HT[:, v_distal]
+                qdot = J.T @ np.linalg.solve(J @ J.T + c.damping * np.eye(3), v_HT)
+                actions[k, 3 * i : 3 * i + 3] = qdot * env.config.policy_period
+        return np.clip(actions / env.config.action_scale, -1.0, 1.0)

@@ -1,0 +1,34 @@
+"""The scripted in-grasp rotation baseline turns the object toward the goal."""
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from drake_dex.assets import models_dir
+from drake_dex.learning.in_grasp import InGraspRotation
+from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
+from drake_dex.planning.grasp import load_grasps
+
+
+def test_fingertips_turn_the_object_toward_the_goal_more_than_holding_still():
+    path = models_dir() / "grasps" / "cuboid_fingertips.npz"
+    config = InHandEnvConfig(num_copies=4, seed=0, time_step=1 / 60, grasps=str(path))
+    env = InHandEnv(config)
+    grasps = load_grasps(path, stable_only=True)
+    # Goals 0.5 rad from each grasp's orientation, about the hand's x, y and z axes.
+    trials = []
+    for g, axis in zip((0, 1, 2, 3), np.eye(3)[[0, 1, 2, 0]], strict=True):
+        R_HO = grasps[g].X_OH.inverse().rotation().matrix()
+        trials.append((g, Rotation.from_rotvec(0.5 * axis).as_matrix() @ R_HO))
+    distance = {}
+    for name, policy in (("hold", None), ("in-grasp", InGraspRotation(env))):
+        env.set_coupling(0.0)
+        env.set_trials(trials)
+        batch = env.reset(0)
+        for _ in range(8):
+            batch = env.step(np.zeros((4, 12)) if policy is None else policy(batch.policy_obs))
+        assert batch.info["drop"].sum() == 0
+        distance[name] = batch.info["info/goal_distance"]
+    # The grasps sag at first under gravity, away from these goals; the scripted rotation
+    # ends closer to the goal than holding still on every grasp.
+    gain = distance["hold"] - distance["in-grasp"]
+    assert np.all(gain > 0.05) and gain.mean() > 0.1, distance
