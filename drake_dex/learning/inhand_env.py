@@ -600,16 +600,15 @@ class InHandEnv:
             return rotation_distance(R_HO, self._R_HG[k])
         from drake_dex.perception.symmetry import rotation_distances_modulo_symmetry
 
-        if self._single_object:
-            return rotation_distances_modulo_symmetry(R_HO, self._R_HG[k], self._groups[0])
-        return np.array(
-            [
-                rotation_distances_modulo_symmetry(
-                    R_HO[j : j + 1], self._R_HG[i : i + 1], self._groups[i]
-                )[0]
-                for j, i in enumerate(k)
-            ]
-        )
+        k = np.asarray(k)
+        distances = np.zeros(len(k))
+        # One batched call per object among copies k (copies of one object share a group).
+        for copy_object in {id(self._copies[i]): self._copies[i] for i in k}.values():
+            rows = np.flatnonzero([self._copies[i] is copy_object for i in k])
+            distances[rows] = rotation_distances_modulo_symmetry(
+                R_HO[rows], self._R_HG[k[rows]], self._groups[k[rows[0]]]
+            )
+        return distances
 
     def _observe(self, X_HO: np.ndarray, V_HO: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         X_hat = pose_matrices(self._pose_hat)

@@ -276,3 +276,20 @@ def test_a_sustained_finger_synergy_turns_the_grasped_object_and_holding_still_d
         turned = rotation_distance(X_start[:, :3, :3], X_end[:, :3, :3])
         assert np.any((turned[:-1] > 0.5) & ~dropped[:-1]), (grasp, turned, dropped)
         assert turned[-1] < 0.1 and not dropped[-1], (grasp, turned[-1])
+
+
+def test_goal_distance_modulo_symmetry_over_a_mixed_pool_matches_each_copy_alone():
+    from drake_dex.geometry import uniform_rotations
+    from drake_dex.perception.symmetry import rotation_error_modulo_symmetry
+
+    config = InHandEnvConfig(object="shapes", num_copies=4, seed=0, success_modulo_symmetry=True)
+    env = InHandEnv(config)
+    rng = np.random.default_rng(0)
+    env._R_HG[:] = uniform_rotations(rng, 4)
+    R_HO = uniform_rotations(rng, 3)
+    k = np.array([3, 0, 2])
+    expected = [
+        rotation_error_modulo_symmetry(R_HO[j], env._R_HG[i], env._groups[i])
+        for j, i in enumerate(k)
+    ]
+    np.testing.assert_allclose(env._goal_distance(R_HO, k), expected, atol=1e-9)
