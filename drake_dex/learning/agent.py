@@ -47,8 +47,12 @@ class InHandAgent:
         return self.config.env.object
 
     def grasp_file(self, object_name: str) -> Path:
-        """The candidate grasps of `object_name`, beside those the agent trained on."""
-        return self.config.env.grasp_path().parent / f"{object_name}.npz"
+        """The candidate grasps of `object_name`: for the agent's own object, the set it
+        trained on; for any other, `<object_name>.npz` beside that set."""
+        own = self.config.env.grasp_path()
+        if object_name == self.config.env.object and own.is_file():
+            return own
+        return own.parent / f"{object_name}.npz"
 
     @classmethod
     def load(cls, name_or_dir: str | Path) -> "InHandAgent":

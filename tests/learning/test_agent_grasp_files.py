@@ -1,0 +1,13 @@
+"""An agent's candidate grasps: its own set for its object, the named set for the others."""
+
+from drake_dex.assets import models_dir
+from drake_dex.learning.agent import InHandAgent
+
+
+def test_an_agent_trained_on_fingertip_grasps_is_evaluated_on_them():
+    agent = InHandAgent.load("cuboid")
+    grasps = models_dir() / "grasps"
+    assert agent.grasp_file("cuboid") == grasps / "cuboid.npz"
+    agent.config.env.grasps = str(grasps / "cuboid_fingertips.npz")
+    assert agent.grasp_file("cuboid") == grasps / "cuboid_fingertips.npz"
+    assert agent.grasp_file("cube") == grasps / "cube.npz"
