@@ -194,8 +194,13 @@ class InHandEnvConfig:
             )
 
     def grasp_path(self) -> Path:
+        """`grasps`; a relative `models/...` path that is not below the working directory is
+        read from the installed models (so committed agents load from anywhere)."""
         if self.grasps:
-            return Path(self.grasps)
+            path = Path(self.grasps)
+            if not path.is_absolute() and not path.exists() and path.parts[0] == "models":
+                return models_dir().joinpath(*path.parts[1:])
+            return path
         if self.object == SHAPES:
             return models_dir() / "grasps" / SHAPES
         return models_dir() / "grasps" / f"{self.object}.npz"

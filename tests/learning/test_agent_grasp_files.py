@@ -11,3 +11,10 @@ def test_an_agent_trained_on_fingertip_grasps_is_evaluated_on_them():
     agent.config.env.grasps = str(grasps / "cuboid_fingertips.npz")
     assert agent.grasp_file("cuboid") == grasps / "cuboid_fingertips.npz"
     assert agent.grasp_file("cube") == grasps / "cube.npz"
+
+
+def test_a_relative_models_path_loads_from_any_working_directory(tmp_path, monkeypatch):
+    agent = InHandAgent.load("cuboid")
+    agent.config.env.grasps = "models/grasps/cuboid_fingertips.npz"
+    monkeypatch.chdir(tmp_path)
+    assert agent.grasp_file("cuboid") == models_dir() / "grasps" / "cuboid_fingertips.npz"
