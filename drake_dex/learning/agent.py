@@ -206,13 +206,20 @@ def plot_training_runs(runs: dict[str, Path], path: Path, window: int = 40) -> P
     """Several runs' training logs against environment steps, each smoothed over `window`
     iterations: success, drops, rotation reward and the estimator's fitted error."""
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
-    for label, progress_csv in runs.items():
+    colors = plt.cm.tab20(np.linspace(0, 1, 20))  # distinct for up to 20 runs
+    for index, (label, progress_csv) in enumerate(runs.items()):
         log = read_progress(progress_csv)
         steps = log["charts/env_steps"]
         if len(steps) < window:
             raise ValueError(f"run {label!r} has {len(steps)} rows; smoothing needs {window}")
         for ax, (name, _) in zip(axes.ravel(), TRAINING_RUN_COLUMNS, strict=True):
-            ax.plot(steps[window - 1 :], _smoothed(log[name], window), lw=1.2, label=label)
+            ax.plot(
+                steps[window - 1 :],
+                _smoothed(log[name], window),
+                lw=1.2,
+                label=label,
+                color=colors[index % len(colors)],
+            )
     for ax, (_, title) in zip(axes.ravel(), TRAINING_RUN_COLUMNS, strict=True):
         ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
