@@ -39,6 +39,7 @@ class InGraspRotation:
 
     def __init__(self, env: InHandEnv, config: InGraspConfig = InGraspConfig()):
         self._env, self._config = env, config
+        self._X_WH = env.X_WH  # the hands are welded: read once
         plant = env.plant
         self._fingers = []  # per copy: (distal frame, [proximal, knuckle, middle] v, distal v)
         for hand in env.hand_instances:
@@ -56,7 +57,7 @@ class InGraspRotation:
         env, c = self._env, self._config
         plant, context, world = env.plant, env.plant_context, env.plant.world_frame()
         X_HO, R_HG, p_HO_start = env.privileged_state()
-        X_WH = env.X_WH
+        X_WH = self._X_WH
         actions = np.zeros((env.num_envs, env.action_dim))
         for k, fingers in enumerate(self._fingers):
             rotvec = Rotation.from_matrix(R_HG[k] @ X_HO[k, :3, :3].T).as_rotvec()
