@@ -201,15 +201,15 @@ def _worker_main(
     """Serves one env over a pipe until told to close or the parent goes away."""
     # Ctrl-C reaches the whole process group; the parent alone decides how to shut down.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from drake_dex.learning.rollout import make_collector
+
     try:
         env = env_factory(worker_index, seed)
         dims = (env.num_envs, env.policy_obs_dim, env.critic_obs_dim, env.action_dim)
+        collector = make_collector(env, env_factory)
     except Exception:
         connection.send(("error", traceback.format_exc()))
         return
-    from drake_dex.learning.rollout import RolloutCollector
-
-    collector = RolloutCollector(env)
     connection.send(("ok", dims))
     while True:
         try:

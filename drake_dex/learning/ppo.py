@@ -7,6 +7,11 @@ lambda; the policy advantage is the normalised `adv_dense + sparse_weight * adv_
 entropy bonus and a bounds loss on the action means, with Adam and a learning rate adapted to
 the measured KL (rl_games' "adaptive" schedule, checked after every epoch).
 
+With a teacher in the rollout workers (see `drake_dex.learning.rollout.Teacher`), the loss also
+has `imitation_coef` times the squared distance of the action means from the teacher's actions
+in the states the student visited (DAgger's labels, as in teacher-student distillation of
+privileged in-hand policies); the student still acts, so the PPO terms stay on-policy.
+
 Rollouts come from `drake_dex.learning.rollout`: inside the workers of a
 `SubprocessBatchedEnv` / `RayBatchedEnv` (each with a copy of the actor), else in this
 process. Actions are samples of the Gaussian policy (the noise optionally AR(1)-correlated over
@@ -31,6 +36,8 @@ Columns of `progress.csv` (NaN where an iteration has nothing to average):
     charts/action_std               mean policy standard deviation
     losses/pg_loss, v_dense_loss, v_sparse_loss, entropy, bounds_loss, approx_kl, clipfrac,
     grad_norm                       means over all minibatch updates of the iteration
+    losses/imitation_loss           mean squared distance of the action means from the
+                                    teacher's actions (only with a teacher)
     losses/explained_variance_dense, _sparse   of each value head on its GAE returns
     reward/<term>, info/<key>       means over the rollout of the env's (N,) info arrays
     <callback scalars>              as returned by `TrainCallback.on_rollout_end`
@@ -71,7 +78,7 @@ from drake_dex.learning.checkpoints import (
     save_checkpoint,
 )
 from drake_dex.learning.networks import DEFAULT_HIDDEN_SIZES, Actor, TwoHeadCritic
-from drake_dex.learning.rollout import RolloutCollector, RolloutInfo
+from drake_dex.learning.rollout import RolloutCollector, RolloutInfo, Teacher
 
 __all__ = [
     "PPOConfig",
@@ -122,6 +129,9 @@ class PPOConfig:
     """Weight of the entropy bonus."""
     bounds_loss_coef: float = 1e-4
     """Weight of the squared excess of action means beyond +-action_bound (rl_games' value)."""
+    imitation_coef: float = 0.0
+    """Weight of the imitation loss: sum over action dims of (mean - teacher action)^2, on the
+    rollout's states. Above 0 it needs a teacher in the workers (see the module docstring)."""
     learning_rate: float = 5e-4
     """Initial Adam learning rate; adapted to the KL afterwards."""
     min_learning_rate: float = 1e-6
@@ -173,6 +183,7 @@ class PPOConfig:
             ("entropy_coef", self.entropy_coef >= 0, "non-negative"),
             ("noise_correlation", 0 <= self.noise_correlation < 1, "in [0, 1)"),
             ("bounds_loss_coef", self.bounds_loss_coef >= 0, "non-negative"),
+            ("imitation_coef", self.imitation_coef >= 0, "non-negative"),
             ("learning_rate", self.learning_rate > 0, "positive"),
             ("min_learning_rate", 0 < self.min_learning_rate <= self.learning_rate,
              "positive and at most learning_rate"),
@@ -397,6 +408,7 @@ def train(
     *,
     callbacks: Sequence[TrainCallback] = (),
     progress_bar: bool = True,
+    teacher: Teacher | None = None,
 ) -> TrainResult:
     """Trains actor and critic with PPO on `env`, resuming from `run_dir/checkpoint.pt` if any.
 
@@ -410,6 +422,8 @@ def train(
         run_dir: Output directory (created if missing).
         callbacks: Hooks called after each rollout; their scalars are logged.
         progress_bar: Show a tqdm bar with steps/s and success rate.
+        teacher: Labels for the imitation term, for an env stepped in this process (workers
+            build their own: see `drake_dex.learning.rollout.make_collector`).
 
     Returns:
         The trained modules and counters.
@@ -487,7 +501,12 @@ def train(
         dynamic_ncols=True,
     )
 
-    collector = env if isinstance(env, ConcatenatedWorkers) else RolloutCollector(env)
+    if isinstance(env, ConcatenatedWorkers):
+        if teacher is not None:
+            raise ValueError("teacher= is for an in-process env; workers build their own")
+        collector = env
+    else:
+        collector = RolloutCollector(env, teacher)
     episode_return = np.zeros(num_envs)
     episode_length = np.zeros(num_envs, dtype=np.int64)
     first_iteration = completed = progress.iteration
@@ -507,6 +526,12 @@ def train(
             action_bound=config.action_bound,
         )
         env_steps += batch_size
+        has_teacher = rollout.teacher_actions.shape[-1] == action_dim
+        if config.imitation_coef > 0 and not has_teacher:
+            raise ValueError(
+                f"PPOConfig.imitation_coef={config.imitation_coef} needs teacher actions, and "
+                "the rollout has none: the env workers were built without a teacher"
+            )
         dones = rollout.terminated | rollout.truncated
         with torch.no_grad():
             values = critic(torch.from_numpy(rollout.critic_obs.reshape(batch_size, -1)))
@@ -575,6 +600,9 @@ def train(
         b_v_sparse = torch.from_numpy(v_sparse.reshape(-1))
         b_returns_dense = torch.from_numpy(returns_dense.reshape(-1))
         b_returns_sparse = torch.from_numpy(returns_sparse.reshape(-1))
+        b_teacher_actions = torch.from_numpy(
+            rollout.teacher_actions.reshape(batch_size, -1) if has_teacher else np.zeros((0, 0))
+        )
         stats: dict[str, list[float]] = defaultdict(list)
         for _ in range(config.num_epochs):
             permutation = torch.randperm(batch_size, generator=generator)
@@ -610,11 +638,17 @@ def train(
                     config.clip_value_loss,
                 )
                 bounds_loss = actor.bounds_loss(distribution.mean).mean()
+                imitation_loss = (
+                    (distribution.mean - b_teacher_actions[index]).square().sum(dim=-1).mean()
+                    if has_teacher
+                    else torch.zeros(())
+                )
                 loss = (
                     pg_loss
                     - config.entropy_coef * entropy
                     + config.value_coef * (v_dense_loss + v_sparse_loss)
                     + config.bounds_loss_coef * bounds_loss
+                    + config.imitation_coef * imitation_loss
                 )
                 if not torch.isfinite(loss):
                     raise FloatingPointError(
@@ -632,6 +666,7 @@ def train(
                     "v_sparse_loss": v_sparse_loss,
                     "entropy": entropy,
                     "bounds_loss": bounds_loss,
+                    **({"imitation_loss": imitation_loss} if has_teacher else {}),
                     "approx_kl": approx_kl,
                     "clipfrac": clipfrac,
                     "grad_norm": grad_norm,

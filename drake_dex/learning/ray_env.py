@@ -27,10 +27,10 @@ class _EnvActor:
     """Holds one worker's env; its methods are the worker protocol."""
 
     def __init__(self, env_factory: BatchedEnvFactory, worker_index: int, seed: int) -> None:
-        from drake_dex.learning.rollout import RolloutCollector
+        from drake_dex.learning.rollout import make_collector
 
         self._env = env_factory(worker_index, seed)
-        self._collector = RolloutCollector(self._env)
+        self._collector = make_collector(self._env, env_factory)
 
     def dims(self) -> tuple[int, int, int, int]:
         env = self._env

@@ -14,9 +14,9 @@ actor, the env state and that seed.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -24,7 +24,11 @@ import torch
 from drake_dex.learning.batched_env import BatchedEnv, StepBatch
 from drake_dex.learning.networks import Actor
 
-__all__ = ["RolloutCollector", "RolloutInfo", "correlated_noise"]
+__all__ = ["RolloutCollector", "RolloutInfo", "Teacher", "correlated_noise", "make_collector"]
+
+Teacher = Callable[[np.ndarray], np.ndarray]
+"""`teacher(policy_obs) -> actions` (N, A) for the env's current state; it may read the true
+state of the env it was built for (a privileged teacher whose actions the student imitates)."""
 
 
 @dataclass
@@ -58,6 +62,9 @@ class RolloutInfo:
     """Every info array of `env.step`, stacked: (T, N, ...)."""
     last_critic_obs: np.ndarray
     """(N, C) float32: the critic observation after the last step (to bootstrap from)."""
+    teacher_actions: np.ndarray
+    """(T, N, A) float32: the teacher's action in the state of step t (DAgger labels: the
+    student acts, the teacher says what it would have done), or (T, N, 0) without a teacher."""
 
     @staticmethod
     def concatenate(rollouts: Sequence[RolloutInfo]) -> RolloutInfo:
@@ -98,14 +105,16 @@ class _Step(NamedTuple):
     sample: np.ndarray
     clipped: np.ndarray
     log_prob: np.ndarray
+    teacher_action: np.ndarray
 
 
 class RolloutCollector:
     """Steps one `BatchedEnv` with actions sampled from an actor, keeping the observation
     and the exploration noise between rollouts (until the next `reset`)."""
 
-    def __init__(self, env: BatchedEnv) -> None:
+    def __init__(self, env: BatchedEnv, teacher: Teacher | None = None) -> None:
         self.env = env
+        self.teacher = teacher
         self._batch: StepBatch | None = None
         self._noise: torch.Tensor | None = None
         self._restart = np.zeros(env.num_envs, dtype=bool)
@@ -152,13 +161,18 @@ class RolloutCollector:
                 sample = distribution.mean + distribution.stddev * self._noise
                 log_prob = distribution.log_prob(sample).sum(dim=-1).numpy()
             clipped = np.clip(sample.numpy(), -action_bound, action_bound)
+            teacher_action = (
+                np.zeros((self.env.num_envs, 0))
+                if self.teacher is None
+                else np.asarray(self.teacher(before.policy_obs))
+            )
             after = self.step(clipped)
             if steps and set(after.info) != set(steps[0].after.info):
                 raise ValueError(
                     f"env.step returned info keys {sorted(after.info)} at rollout step {t}; "
                     f"step 0 returned {sorted(steps[0].after.info)}"
                 )
-            steps.append(_Step(before, after, sample.numpy(), clipped, log_prob))
+            steps.append(_Step(before, after, sample.numpy(), clipped, log_prob, teacher_action))
 
         def stacked(values, dtype=np.float32) -> np.ndarray:
             return np.stack(list(values)).astype(dtype)
@@ -175,9 +189,17 @@ class RolloutCollector:
             truncated=stacked((s.after.truncated for s in steps), bool),
             info={k: np.stack([s.after.info[k] for s in steps]) for k in steps[0].after.info},
             last_critic_obs=np.asarray(self._batch.critic_obs, np.float32),
+            teacher_actions=stacked(s.teacher_action for s in steps),
         )
 
     def _checked(self, batch: StepBatch) -> StepBatch:
         env = self.env
         batch.check(env.num_envs, env.policy_obs_dim, env.critic_obs_dim)
         return batch
+
+
+def make_collector(env: BatchedEnv, env_factory: Any) -> RolloutCollector:
+    """The collector a rollout worker runs around `env`, with the teacher of the factory that
+    built it when the factory has one (`env_factory.make_teacher(env)`, which may return None)."""
+    make_teacher = getattr(env_factory, "make_teacher", None)
+    return RolloutCollector(env, None if make_teacher is None else make_teacher(env))

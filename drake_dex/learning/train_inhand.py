@@ -3,6 +3,11 @@ ECRL pose estimator trained between rollouts on the rollouts' true poses.
 
 `drake-dex inhand train --config models/agents/cuboid/config.yaml --run-dir runs/cuboid`
 resumes from `run_dir/checkpoint.pt` when present, so a killed run continues.
+
+With `teacher: in-grasp`, each worker also runs the privileged scripted rotation
+(`InGraspRotation`) in the states the student visits, and PPO's imitation term
+(`ppo.imitation_coef`) pulls the student's actions toward it. The student still sees only its
+own observations; the teacher is used in training only, never by an exported agent.
 """
 
 from collections import deque
@@ -26,8 +31,13 @@ from drake_dex.learning.estimator import (
     fit_sequences,
     make_optimizer,
 )
+from drake_dex.learning.in_grasp import InGraspRotation
 from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
 from drake_dex.learning.ppo import PPOConfig, RolloutInfo, TrainCallback, train
+from drake_dex.learning.rollout import Teacher
+
+TEACHERS = ("", "in-grasp")
+"""Privileged teachers a run can imitate ("" = none)."""
 
 if TYPE_CHECKING:
     from drake_dex.learning.ray_env import RayBatchedEnv
@@ -42,10 +52,18 @@ class InHandTrainConfig:
     workers: int = 2  # worker processes (or Ray actors), each with `env.num_copies` copies
     backend: str = "processes"  # processes | ray (rollout workers as Ray actors)
     ray_address: str = ""  # Ray cluster address; "" = RAY_ADDRESS or a local instance
+    teacher: str = ""  # one of TEACHERS: labels for ppo.imitation_coef
 
     def validate(self) -> None:
         if self.backend not in ("processes", "ray"):
             raise ValueError(f"backend {self.backend!r} unknown; use processes or ray")
+        if self.teacher not in TEACHERS:
+            raise ValueError(f"teacher {self.teacher!r} unknown; use one of {list(TEACHERS)}")
+        if self.ppo.imitation_coef > 0 and not self.teacher:
+            raise ValueError(
+                f"ppo.imitation_coef={self.ppo.imitation_coef} needs a teacher; set teacher: "
+                "in-grasp (or imitation_coef: 0)"
+            )
         if self.workers < 1:
             raise ValueError(f"workers={self.workers} must be at least 1")
         self.env.validate()
@@ -61,7 +79,7 @@ def load_train_config(path: Path | None, overrides: str | None = None) -> InHand
 
 def make_batched_env(config: InHandTrainConfig) -> "SubprocessBatchedEnv | RayBatchedEnv":
     """The rollout workers: processes here, or Ray actors anywhere on a cluster."""
-    factory = _EnvFactory(config.env)
+    factory = _EnvFactory(config.env, config.teacher)
     if config.backend == "ray":
         from drake_dex.learning.ray_env import RayBatchedEnv
 
@@ -72,10 +90,13 @@ def make_batched_env(config: InHandTrainConfig) -> "SubprocessBatchedEnv | RayBa
 
 
 class _EnvFactory:
-    """Picklable factory: worker w gets copies seeded from (seed, w)."""
+    """Picklable factory: worker w gets copies seeded from (seed, w), and the named teacher."""
 
-    def __init__(self, config: InHandEnvConfig):
-        self.config = config
+    def __init__(self, config: InHandEnvConfig, teacher: str = ""):
+        self.config, self.teacher = config, teacher
+
+    def make_teacher(self, env: InHandEnv) -> Teacher | None:
+        return InGraspRotation(env) if self.teacher == "in-grasp" else None
 
     def __call__(self, worker_index: int, seed: int) -> InHandEnv:
         env_config = yaml_load_typed(

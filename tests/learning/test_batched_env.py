@@ -121,6 +121,33 @@ def test_rollouts_collected_in_the_workers_equal_in_process_ones_with_their_seed
     np.testing.assert_array_equal(got.policy_obs[0, :, 3], np.full(8, 3))
 
 
+class TaggedEnvFactory:
+    """Builds `TaggedEnv`s, and a teacher for each that reads the env it was built for."""
+
+    def __call__(self, worker_index: int, seed: int) -> TaggedEnv:
+        return TaggedEnv(worker_index)
+
+    def make_teacher(self, env: TaggedEnv):
+        # Worker index x 10 + step count: labels only the worker's own env state can give.
+        return lambda policy_obs: np.full((env.num_envs, 1), env.worker_index * 10 + env._steps)
+
+
+def test_worker_teachers_label_each_rollout_step_in_the_state_the_student_acted_in() -> None:
+    from drake_dex.learning.networks import Actor
+
+    actor = Actor(4, 1, [8], generator=torch.Generator().manual_seed(0))
+    with SubprocessBatchedEnv(TaggedEnvFactory(), num_workers=2, seed=7) as env:
+        env.reset(seed=3)
+        with_teacher = env.collect(actor, 3, seed=11)
+    assert with_teacher.teacher_actions.shape == (3, 8, 1)
+    # Step t acts in the state after t steps: worker w's label is 10 w + t.
+    want = np.repeat([0, 10], 4)[None, :, None] + np.arange(3)[:, None, None]
+    np.testing.assert_array_equal(with_teacher.teacher_actions, want)
+    with SubprocessBatchedEnv(make_tagged_env, num_workers=2, seed=7) as env:
+        env.reset(seed=3)
+        assert env.collect(actor, 3, seed=11).teacher_actions.shape == (3, 8, 0)
+
+
 def test_ppo_trains_on_workers_and_logs_their_info(tmp_path: Path) -> None:
     # Imported here: the workers import this module, and need not load torch and Drake.
     from drake_dex.learning.ppo import PPOConfig, train

@@ -380,6 +380,34 @@ def test_bad_config_and_mismatched_checkpoint_raise_value_error(tmp_path: Path) 
         )
 
 
+def test_imitation_term_pulls_the_actor_to_the_teacher_and_needs_one(tmp_path: Path) -> None:
+    # The teacher heads for the origin, not the goal the reward pays for: only the imitation
+    # term can teach that, so a run without it stays far from the teacher's actions.
+    def teacher(obs: np.ndarray) -> np.ndarray:
+        return np.clip(-2.0 * obs[:, 2:4], -1.0, 1.0)
+
+    def distance_to_teacher(actor: Actor) -> float:
+        obs = PointReachEnv(num_envs=256).reset(seed=7).policy_obs
+        with torch.no_grad():
+            mean = actor(torch.from_numpy(obs)).mean.numpy()
+        return float(np.sqrt(np.square(mean - teacher(obs)).sum(axis=1).mean()))
+
+    config = small_config(num_iterations=10, imitation_coef=10.0)
+    imitated = train(config, PointReachEnv(16), tmp_path / "a", progress_bar=False, teacher=teacher)
+    # On the states the student visits (near the origin, where it heads), the squared
+    # distance falls from ~0.7 to below 0.01; on fresh uniform states it generalises less.
+    losses = [float(row["losses/imitation_loss"]) for row in read_rows(tmp_path / "a")]
+    assert losses[0] > 0.5 and losses[-1] < 0.01
+    plain = train(
+        small_config(num_iterations=10), PointReachEnv(16), tmp_path / "b", progress_bar=False
+    )
+    assert distance_to_teacher(plain.actor) > 3 * distance_to_teacher(imitated.actor)
+    assert "losses/imitation_loss" not in read_rows(tmp_path / "b")[0]
+
+    with pytest.raises(ValueError, match=r"imitation_coef=10.0 needs teacher actions"):
+        train(config, PointReachEnv(16), tmp_path / "c", progress_bar=False)
+
+
 def test_env_batch_with_nan_is_reported(tmp_path: Path) -> None:
     class NaNEnv(PointReachEnv):
         def step(self, actions: np.ndarray) -> StepBatch:

@@ -79,3 +79,19 @@ def test_training_runs_plot_overlays_logs_and_names_a_short_one(tmp_path):
     assert out.stat().st_size > 0
     with pytest.raises(ValueError, match="run 'short' has 5 rows"):
         plot_training_runs(paths, tmp_path / "both.png")
+
+
+def test_in_grasp_teacher_labels_the_rollouts_and_bad_teacher_configs_are_named(tmp_path):
+    config = tiny_config(1)
+    config.teacher, config.ppo.imitation_coef = "in-grasp", 1.0
+    train_inhand(config, tmp_path / "taught", progress_bar=False)
+    (row,) = rows(tmp_path / "taught")
+    # The student's fresh actions are far from the scripted rotation's (12 dims, each ~0.1-1).
+    assert float(row["losses/imitation_loss"]) > 0.01
+
+    config.teacher = "oracle"
+    with pytest.raises(ValueError, match=r"teacher 'oracle' unknown"):
+        config.validate()
+    config.teacher = ""
+    with pytest.raises(ValueError, match=r"imitation_coef=1.0 needs a teacher"):
+        config.validate()
