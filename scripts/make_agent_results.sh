@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# Remakes the committed results of the cuboid_fingertips agent in
-# docs/results/cuboid_fingertips/: the evaluations against holding still and the scripted
-# in-grasp baseline (curriculum and uniform goals), the grasp-selection strategies (1,000
-# trials each) and the critic-score correlation (uniform and stratified goals). About
-# 25 minutes on 2 cores.
+# Remakes the committed results of a cuboid agent (default cuboid_fingertips) in
+# docs/results/AGENT/: the evaluations against holding still and the scripted in-grasp
+# baseline (curriculum and uniform goals), the grasp-selection strategies (1,000 trials each)
+# and the critic-score correlation (uniform and stratified goals). About 25 minutes on 2
+# cores.
+#   bash scripts/make_agent_results.sh [AGENT]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-agent=cuboid_fingertips
+agent=${1:-cuboid_fingertips}
 out=docs/results/$agent
 mkdir -p "$out"
 drake-dex inhand eval --agent $agent --trials 400 --seed 0 --goal-angles 0.4 0.8 \
