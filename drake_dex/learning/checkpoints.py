@@ -53,6 +53,8 @@ class TrainingProgress:
     """Environment transitions collected so far (iterations x rollout steps x envs)."""
     callback_states: list[dict[str, Any]]
     """`state_dict()` of each training callback, in order."""
+    imitation_replay: dict[str, Any] = dataclasses.field(default_factory=dict)
+    """`ImitationReplay.state_dict()` (empty without a teacher)."""
 
 
 @dataclass

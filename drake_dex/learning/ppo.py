@@ -10,7 +10,9 @@ the measured KL (rl_games' "adaptive" schedule, checked after every epoch).
 With a teacher in the rollout workers (see `drake_dex.learning.rollout.Teacher`), the loss also
 has `imitation_coef` times the squared distance of the action means from the teacher's actions
 in the states the student visited (DAgger's labels, as in teacher-student distillation of
-privileged in-hand policies); the student still acts, so the PPO terms stay on-policy.
+privileged in-hand policies); the student still acts, so the PPO terms stay on-policy. The
+imitation minibatches are drawn from the last `imitation_replay_rollouts` rollouts
+(`ImitationReplay`: DAgger's aggregated data set, kept to a window).
 
 Rollouts come from `drake_dex.learning.rollout`: inside the workers of a
 `SubprocessBatchedEnv` / `RayBatchedEnv` (each with a copy of the actor), else in this
@@ -37,7 +39,8 @@ Columns of `progress.csv` (NaN where an iteration has nothing to average):
     losses/pg_loss, v_dense_loss, v_sparse_loss, entropy, bounds_loss, approx_kl, clipfrac,
     grad_norm                       means over all minibatch updates of the iteration
     losses/imitation_loss           mean squared distance of the action means from the
-                                    teacher's actions (only with a teacher)
+                                    teacher's actions, on the replayed states (only with a
+                                    teacher)
     losses/explained_variance_dense, _sparse   of each value head on its GAE returns
     reward/<term>, info/<key>       means over the rollout of the env's (N,) info arrays
     <callback scalars>              as returned by `TrainCallback.on_rollout_end`
@@ -59,7 +62,7 @@ import io
 import math
 import random
 import time
-from collections import defaultdict
+from collections import defaultdict, deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -132,6 +135,8 @@ class PPOConfig:
     imitation_coef: float = 0.0
     """Weight of the imitation loss: sum over action dims of (mean - teacher action)^2, on the
     rollout's states. Above 0 it needs a teacher in the workers (see the module docstring)."""
+    imitation_replay_rollouts: int = 1
+    """Rollouts whose (policy_obs, teacher action) pairs the imitation term draws from."""
     learning_rate: float = 5e-4
     """Initial Adam learning rate; adapted to the KL afterwards."""
     min_learning_rate: float = 1e-6
@@ -184,6 +189,7 @@ class PPOConfig:
             ("noise_correlation", 0 <= self.noise_correlation < 1, "in [0, 1)"),
             ("bounds_loss_coef", self.bounds_loss_coef >= 0, "non-negative"),
             ("imitation_coef", self.imitation_coef >= 0, "non-negative"),
+            ("imitation_replay_rollouts", self.imitation_replay_rollouts >= 1, "at least 1"),
             ("learning_rate", self.learning_rate > 0, "positive"),
             ("min_learning_rate", 0 < self.min_learning_rate <= self.learning_rate,
              "positive and at most learning_rate"),
@@ -206,6 +212,34 @@ class PPOConfig:
                 raise ValueError(
                     f"PPOConfig.{name} must be {requirement}; got {getattr(self, name)!r}"
                 )
+
+
+class ImitationReplay:
+    """The (policy_obs, teacher action) pairs of the last `capacity` rollouts, from which the
+    imitation term draws its minibatches; saved in the checkpoint, so a resumed run repeats."""
+
+    def __init__(self, capacity: int) -> None:
+        self._rollouts: deque[tuple[torch.Tensor, torch.Tensor]] = deque(maxlen=capacity)
+        self._obs = self._actions = torch.zeros(0)
+
+    def add(self, policy_obs: torch.Tensor, teacher_actions: torch.Tensor) -> None:
+        """Appends one rollout's (B, P) observations and (B, A) teacher actions."""
+        self._rollouts.append((policy_obs, teacher_actions))
+        self._obs = torch.cat([obs for obs, _ in self._rollouts])
+        self._actions = torch.cat([actions for _, actions in self._rollouts])
+
+    def sample(self, size: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+        """`size` pairs drawn uniformly, with replacement."""
+        index = torch.randint(len(self._obs), (size,), generator=generator)
+        return self._obs[index], self._actions[index]
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"rollouts": [list(pair) for pair in self._rollouts]}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self._rollouts.clear()
+        for obs, actions in state.get("rollouts", []):
+            self.add(obs, actions)
 
 
 class TrainCallback:
@@ -472,6 +506,7 @@ def train(
         parameters, lr=config.learning_rate, eps=1e-5, weight_decay=config.weight_decay
     )
     checkpoint_path = run_dir / CHECKPOINT_NAME
+    imitation_replay = ImitationReplay(config.imitation_replay_rollouts)
     if checkpoint_path.exists():
         progress = load_checkpoint(
             checkpoint_path,
@@ -487,6 +522,7 @@ def train(
             )
         for callback, state in zip(callbacks, progress.callback_states, strict=True):
             callback.load_state_dict(state)
+        imitation_replay.load_state_dict(progress.imitation_replay)
     else:
         progress = TrainingProgress(config.learning_rate, 0, 0, [])
     learning_rate, env_steps = progress.learning_rate, progress.env_steps
@@ -600,9 +636,10 @@ def train(
         b_v_sparse = torch.from_numpy(v_sparse.reshape(-1))
         b_returns_dense = torch.from_numpy(returns_dense.reshape(-1))
         b_returns_sparse = torch.from_numpy(returns_sparse.reshape(-1))
-        b_teacher_actions = torch.from_numpy(
-            rollout.teacher_actions.reshape(batch_size, -1) if has_teacher else np.zeros((0, 0))
-        )
+        if has_teacher:
+            imitation_replay.add(
+                b_policy_obs, torch.from_numpy(rollout.teacher_actions.reshape(batch_size, -1))
+            )
         stats: dict[str, list[float]] = defaultdict(list)
         for _ in range(config.num_epochs):
             permutation = torch.randperm(batch_size, generator=generator)
@@ -638,11 +675,11 @@ def train(
                     config.clip_value_loss,
                 )
                 bounds_loss = actor.bounds_loss(distribution.mean).mean()
-                imitation_loss = (
-                    (distribution.mean - b_teacher_actions[index]).square().sum(dim=-1).mean()
-                    if has_teacher
-                    else torch.zeros(())
-                )
+                imitation_loss = torch.zeros(())
+                if has_teacher:
+                    replay_obs, teacher_actions = imitation_replay.sample(len(index), generator)
+                    replay_means = actor(replay_obs).mean
+                    imitation_loss = (replay_means - teacher_actions).square().sum(dim=-1).mean()
                 loss = (
                     pg_loss
                     - config.entropy_coef * entropy
@@ -724,6 +761,7 @@ def train(
                     iteration=completed,
                     env_steps=env_steps,
                     callback_states=[callback.state_dict() for callback in callbacks],
+                    imitation_replay=imitation_replay.state_dict(),
                 ),
                 torch_generator=generator,
                 config=config,

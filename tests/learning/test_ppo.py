@@ -408,6 +408,26 @@ def test_imitation_term_pulls_the_actor_to_the_teacher_and_needs_one(tmp_path: P
         train(config, PointReachEnv(16), tmp_path / "c", progress_bar=False)
 
 
+def test_run_with_an_imitation_replay_resumes_exactly(tmp_path: Path) -> None:
+    def teacher(obs: np.ndarray) -> np.ndarray:
+        return np.clip(-2.0 * obs[:, 2:4], -1.0, 1.0)
+
+    def config(num_iterations: int) -> PPOConfig:
+        return small_config(
+            num_iterations=num_iterations,
+            checkpoint_every=2,
+            imitation_coef=1.0,
+            imitation_replay_rollouts=3,
+        )
+
+    train(config(5), PointReachEnv(16), tmp_path / "a", progress_bar=False, teacher=teacher)
+    train(config(4), PointReachEnv(16), tmp_path / "b", progress_bar=False, teacher=teacher)
+    train(config(5), PointReachEnv(16), tmp_path / "b", progress_bar=False, teacher=teacher)
+    assert read_rows(tmp_path / "a") == read_rows(tmp_path / "b")
+    with pytest.raises(ValueError, match=r"imitation_replay_rollouts must be at least 1; got 0"):
+        small_config(imitation_replay_rollouts=0).validate()
+
+
 def test_env_batch_with_nan_is_reported(tmp_path: Path) -> None:
     class NaNEnv(PointReachEnv):
         def step(self, actions: np.ndarray) -> StepBatch:
