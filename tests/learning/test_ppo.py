@@ -380,20 +380,24 @@ def test_bad_config_and_mismatched_checkpoint_raise_value_error(tmp_path: Path) 
         )
 
 
+def head_for_origin(obs: np.ndarray) -> np.ndarray:
+    """A teacher for `PointReachEnv` that heads for the origin, not for the rewarded goal."""
+    return np.clip(-2.0 * obs[:, 2:4], -1.0, 1.0)
+
+
 def test_imitation_term_pulls_the_actor_to_the_teacher_and_needs_one(tmp_path: Path) -> None:
     # The teacher heads for the origin, not the goal the reward pays for: only the imitation
     # term can teach that, so a run without it stays far from the teacher's actions.
-    def teacher(obs: np.ndarray) -> np.ndarray:
-        return np.clip(-2.0 * obs[:, 2:4], -1.0, 1.0)
-
     def distance_to_teacher(actor: Actor) -> float:
         obs = PointReachEnv(num_envs=256).reset(seed=7).policy_obs
         with torch.no_grad():
             mean = actor(torch.from_numpy(obs)).mean.numpy()
-        return float(np.sqrt(np.square(mean - teacher(obs)).sum(axis=1).mean()))
+        return float(np.sqrt(np.square(mean - head_for_origin(obs)).sum(axis=1).mean()))
 
     config = small_config(num_iterations=10, imitation_coef=10.0)
-    imitated = train(config, PointReachEnv(16), tmp_path / "a", progress_bar=False, teacher=teacher)
+    imitated = train(
+        config, PointReachEnv(16), tmp_path / "a", progress_bar=False, teacher=head_for_origin
+    )
     # On the states the student visits (near the origin, where it heads), the squared
     # distance falls from ~0.7 to below 0.01; on fresh uniform states it generalises less.
     losses = [float(row["losses/imitation_loss"]) for row in read_rows(tmp_path / "a")]
@@ -409,9 +413,6 @@ def test_imitation_term_pulls_the_actor_to_the_teacher_and_needs_one(tmp_path: P
 
 
 def test_run_with_an_imitation_replay_resumes_exactly(tmp_path: Path) -> None:
-    def teacher(obs: np.ndarray) -> np.ndarray:
-        return np.clip(-2.0 * obs[:, 2:4], -1.0, 1.0)
-
     def config(num_iterations: int) -> PPOConfig:
         return small_config(
             num_iterations=num_iterations,
@@ -420,9 +421,9 @@ def test_run_with_an_imitation_replay_resumes_exactly(tmp_path: Path) -> None:
             imitation_replay_rollouts=3,
         )
 
-    train(config(5), PointReachEnv(16), tmp_path / "a", progress_bar=False, teacher=teacher)
-    train(config(4), PointReachEnv(16), tmp_path / "b", progress_bar=False, teacher=teacher)
-    train(config(5), PointReachEnv(16), tmp_path / "b", progress_bar=False, teacher=teacher)
+    train(config(5), PointReachEnv(16), tmp_path / "a", progress_bar=False, teacher=head_for_origin)
+    train(config(4), PointReachEnv(16), tmp_path / "b", progress_bar=False, teacher=head_for_origin)
+    train(config(5), PointReachEnv(16), tmp_path / "b", progress_bar=False, teacher=head_for_origin)
     assert read_rows(tmp_path / "a") == read_rows(tmp_path / "b")
     with pytest.raises(ValueError, match=r"imitation_replay_rollouts must be at least 1; got 0"):
         small_config(imitation_replay_rollouts=0).validate()
