@@ -9,6 +9,7 @@ Commands:
   inhand export        write a run's checkpoint as models/agents/<name>/ (weights, log, curve)
   inhand eval          success, drop, time to goal vs holding still (--json PATH)
   inhand compare       several training runs' logs against environment steps in one PNG
+  inhand fit-critic    refit an agent's critic to one-goal trials (what scoring asks)
   bench scoring        200 grasps x 90 yaws scored by the critic, factored vs naive
   experiment strategies  All / Most Robust / Highest Scoring (+ move base) / Lowest Scoring
   experiment correlation v_s(0) against success rate, Pearson r
@@ -121,6 +122,23 @@ def _inhand(args: argparse.Namespace) -> None:
         if not runs or missing:
             raise SystemExit(f"compare needs --runs LABEL=RUN_DIR_OR_CSV ...; missing: {missing}")
         print(plot_training_runs(runs, Path(args.out)))
+    elif args.action == "fit-critic":
+        from drake_dex.assets import models_dir
+        from drake_dex.scoring.critic_fit import refit_agent
+
+        if not args.out_agent:
+            raise SystemExit("fit-critic needs --out-agent NAME (a new models/agents/NAME)")
+        _emit(
+            refit_agent(
+                args.agent,
+                models_dir() / "agents" / args.out_agent,
+                args.trials,
+                args.seed,
+                _trial_options(args),
+                trials_file=Path(args.trials_file) if args.trials_file else None,
+            ),
+            args.json,
+        )
     elif args.action == "export":
         from drake_dex.assets import models_dir
         from drake_dex.learning.agent import export_agent
@@ -262,14 +280,22 @@ def build_parser() -> argparse.ArgumentParser:
     grasps.set_defaults(func=_grasps)
 
     inhand = sub.add_parser("inhand", help="the tactile in-hand agent")
-    inhand.add_argument("action", choices=["train", "export", "eval", "compare"])
+    inhand.add_argument("action", choices=["train", "export", "eval", "compare", "fit-critic"])
     inhand.add_argument(
         "--runs", nargs="+", help="LABEL=RUN_DIR or LABEL=progress.csv, one per run (compare)"
     )
     inhand.add_argument(
         "--agent", default="cuboid", help="agent name under models/agents (export, eval)"
     )
-    inhand.add_argument("--trials", type=int, default=200, help="evaluation trials (eval)")
+    inhand.add_argument(
+        "--trials", type=int, default=200, help="eval: trials; fit-critic: trials per goal set"
+    )
+    inhand.add_argument(
+        "--out-agent", default=None, help="fit-critic: the refit agent's name (models/agents)"
+    )
+    inhand.add_argument(
+        "--trials-file", default=None, help="fit-critic: refit to these saved trials (.npz)"
+    )
     inhand.add_argument(
         "--object", default=None, help="evaluate on this object (eval; default: the agent's)"
     )

@@ -79,6 +79,8 @@ def run_scripted(
     scripted: list[tuple[int, np.ndarray]],
     seed: int,
     progress: bool = True,
+    gamma_dense: float = 0.99,
+    gamma_sparse: float = 0.99,
 ) -> dict[str, np.ndarray]:
     """Runs scripted (grasp index, R_HG) single-goal trials in one env.
 
@@ -88,11 +90,14 @@ def run_scripted(
         scripted: The trials.
         seed: Reset seed (randomisation and the vision error of the initial estimate).
         progress: Show a tqdm bar.
+        gamma_dense, gamma_sparse: Discounts of the returns below (the critic's).
 
     Returns:
         Per-trial arrays "success", "drop", "time_to_goal" [s] (nan where not reached),
-        "estimator_rotation_error" [rad], and the true and estimated orientations "R_HO" and
-        "R_HO_estimate" (n, 3, 3), all at the end of the trial.
+        "estimator_rotation_error" [rad], the true and estimated orientations "R_HO" and
+        "R_HO_estimate" (n, 3, 3), all at the end of the trial, and the discounted returns
+        "return_dense" and "return_sparse" from its start: what v_dense and v_sparse at t = 0
+        estimate for this one-goal trial.
     """
     env.set_coupling(0.0)
     env.set_trials(scripted)
@@ -101,14 +106,23 @@ def run_scripted(
     success, drop, done = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool)
     time_to_goal, error = np.full(n, np.nan), np.full(n, np.nan)
     R_HO, R_HO_estimate = np.zeros((n, 3, 3)), np.zeros((n, 3, 3))
+    return_dense, return_sparse = np.zeros(n), np.zeros(n)
+    running_dense, running_sparse = np.zeros(env.num_envs), np.zeros(env.num_envs)
+    steps = np.zeros(env.num_envs)  # policy steps of each copy's episode so far
     hold = np.zeros((env.num_envs, env.action_dim))
     bar = tqdm(total=n, desc="trials", disable=not progress)
     while not done.all():
         batch = env.step(hold if policy is None else policy(batch.policy_obs))
+        running_dense += gamma_dense**steps * batch.reward_dense
+        running_sparse += gamma_sparse**steps * batch.reward_sparse
+        steps += 1
         for i in np.flatnonzero(batch.terminated | batch.truncated):
             t = int(batch.info["info/trial"][i])
+            ended_dense, ended_sparse = running_dense[i], running_sparse[i]
+            running_dense[i] = running_sparse[i] = steps[i] = 0.0
             if t >= 0 and not done[t]:
                 done[t] = True
+                return_dense[t], return_sparse[t] = ended_dense, ended_sparse
                 success[t] = bool(batch.info["success"][i])
                 drop[t] = bool(batch.info["drop"][i])
                 error[t] = batch.info["info/estimator_rotation_error"][i]
@@ -125,6 +139,8 @@ def run_scripted(
         "estimator_rotation_error": error,
         "R_HO": R_HO,
         "R_HO_estimate": R_HO_estimate,
+        "return_dense": return_dense,
+        "return_sparse": return_sparse,
     }
 
 
@@ -168,7 +184,16 @@ def run_trial_chunk(chunk: TrialChunk) -> dict[str, np.ndarray]:
         policy = InGraspRotation(env)
     else:
         policy = None  # hold-still
-    return run_scripted(env, policy, list(chunk.trials), chunk.seed, progress=False)
+    ppo = agent.config.ppo
+    return run_scripted(
+        env,
+        policy,
+        list(chunk.trials),
+        chunk.seed,
+        progress=False,
+        gamma_dense=ppo.gamma_dense,
+        gamma_sparse=ppo.gamma_sparse,
+    )
 
 
 @dataclass(frozen=True)

@@ -93,6 +93,19 @@ def static_critic_inputs(grasps: list[Grasp], encoder: ShapeEncoder) -> np.ndarr
     return critic_observation(policy, X_HO, R_HG, np.zeros((len(grasps), 6)))
 
 
+def trial_critic_inputs(
+    grasps: list[Grasp], grasp_index: np.ndarray, R_HG: np.ndarray, encoder: ShapeEncoder
+) -> np.ndarray:
+    """(n, 374) the scorer's critic inputs for fixed-wrist trials (grasp_index[k], R_HG[k]):
+    what `score_grasps` feeds the critic for that grasp and goal at zero yaw."""
+    grasp_index = np.asarray(grasp_index, dtype=int)
+    static = static_critic_inputs(grasps, encoder)[grasp_index]
+    R_HO = np.stack([grasps[g].X_HO.rotation().matrix() for g in grasp_index])
+    g = to_6d(np.swapaxes(R_HO, 1, 2) @ np.asarray(R_HG, float))  # R_OG = R_HO^T R_HG
+    static[:, GOAL_INDICES] = np.concatenate([g, g], axis=1)
+    return static.astype(np.float32)
+
+
 def yaw_rotations(yaws: np.ndarray) -> np.ndarray:
     """(Y, 3, 3) rotations Rz(psi) about the world vertical axis."""
     return Rotation.from_euler("z", np.asarray(yaws, float)[:, None]).as_matrix()

@@ -19,6 +19,7 @@ from drake_dex.scoring.critic_scoring import (
     naive_values,
     score_grasps,
     static_critic_inputs,
+    trial_critic_inputs,
 )
 from drake_dex.systems.critic_scorer import CriticScorer
 
@@ -103,3 +104,17 @@ def test_bad_inputs_give_clear_errors(setup):
         score_grasps(critic, encoder, other, X_WO, R_WG, np.zeros(1))
     with pytest.raises(ValueError, match="max_yaw"):
         default_yaws(10, max_yaw=3.0)
+
+
+def test_trial_inputs_are_what_the_scorer_feeds_the_critic(setup):
+    critic, encoder, grasps, _, _ = setup
+    rng = np.random.default_rng(1)
+    index = rng.integers(len(grasps), size=6)
+    R_HG = [RotationMatrix(RollPitchYaw(*rng.uniform(-3, 3, 3))) for _ in index]
+    inputs = trial_critic_inputs(grasps, index, np.stack([R.matrix() for R in R_HG]), encoder)
+    with torch.no_grad():
+        _, v_s = critic(torch.as_tensor(inputs))
+    # The same trial scored with the hand frame as the world frame (X_WO = X_HO), wrist fixed.
+    for k, (g, R) in enumerate(zip(index, R_HG, strict=True)):
+        table = score_grasps(critic, encoder, [grasps[g]], grasps[g].X_HO, R, np.zeros(1))
+        assert v_s[k].item() == pytest.approx(table.best_value, abs=1e-5)

@@ -174,9 +174,25 @@ def test_parallel_trials_are_identical_for_any_workers_and_backend(tiny_agent):
     if importlib.util.find_spec("ray") is not None:
         runs.append(run(workers=2, backend="ray"))
     for outcomes in runs:
-        for key in ("success", "drop", "time_to_goal", "estimator_rotation_error"):
+        for key in (
+            "success",
+            "drop",
+            "time_to_goal",
+            "estimator_rotation_error",
+            "return_dense",
+            "return_sparse",
+        ):
             np.testing.assert_array_equal(outcomes[key], serial[key])
     # Holding still reaches a goal equal to the start orientation at once, and no other.
     held = run("hold-still", workers=1)
     assert held["success"].tolist() == [False, True, False, True, False]
     assert np.all(held["time_to_goal"][1::2] <= 0.05 + 1e-9)
+    # The discounted sparse return of a one-goal trial: the success reward at its first step
+    # (gamma^0), nothing for the others.
+    weight = agent.config.env.reward.success
+    np.testing.assert_allclose(held["return_sparse"], [0.0, weight, 0.0, weight, 0.0])
+    # The agent's successes, whenever they came: weight x gamma^(steps before success).
+    gamma, period = agent.config.ppo.gamma_sparse, agent.config.env.policy_period
+    steps = np.round(serial["time_to_goal"] / period) - 1
+    expected = np.where(serial["success"], weight * gamma ** np.nan_to_num(steps), 0.0)
+    np.testing.assert_allclose(serial["return_sparse"], expected, rtol=1e-12)
