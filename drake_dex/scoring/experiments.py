@@ -148,17 +148,19 @@ def strategies_experiment(
     pooled: dict[str, dict[str, list]] = {
         s: {"success": [], "drop": [], "time_to_goal": []} for s in STRATEGIES
     }
+    trial_rows = ["object,trial,strategy,grasp,yaw,success,drop,time_to_goal_s"]
     for name in objects:
         grasps = load_grasps(agent.grasp_file(name), stable_only=True)
         encoder = ShapeEncoder(get_object(name))
         setups = sample_trials(grasps, name, trials, rng)
-        scripted = []
+        scripted, chosen = [], []
         for strategy in STRATEGIES:
             for trial in setups:
                 g, yaw, _ = choose(strategy, agent, encoder, grasps, trial, yaws, rng)
                 _, X_WH_final = hand_poses(grasps[g], trial.X_WO, yaw)
                 # In-hand phase palm-down: the goal seen from the final hand frame.
                 scripted.append((g, goal_in_hand(X_WH_final, trial.R_WG).matrix()))
+                chosen.append((strategy, g, yaw))
         outcomes = run_trials_parallel(agent, name, scripted, seed, options)
         per_object[name] = {}
         for k, strategy in enumerate(STRATEGIES):
@@ -166,10 +168,22 @@ def strategies_experiment(
             per_object[name][strategy] = _stats(part)
             for key in pooled[strategy]:
                 pooled[strategy][key].extend(part[key].tolist())
+        for k, (strategy, g, yaw) in enumerate(chosen):
+            trial_rows.append(
+                f"{name},{k % trials},{strategy},{g},{yaw:.6f},{int(outcomes['success'][k])},"
+                f"{int(outcomes['drop'][k])},{outcomes['time_to_goal'][k]:.3f}"
+            )
     aggregate = {s: _stats({k: np.array(v) for k, v in pooled[s].items()}) for s in STRATEGIES}
     base = aggregate["all"]["success_rate"]
+    success_all = np.array(pooled["all"]["success"], float)
     for s in STRATEGIES:
         aggregate[s]["improvement_vs_all_pts"] = 100.0 * (aggregate[s]["success_rate"] - base)
+        # Every strategy ran on the same setups (object pose, goal): the interval of the
+        # paired per-setup difference.
+        difference = np.array(pooled[s]["success"], float) - success_all
+        aggregate[s]["improvement_vs_all_pts_ci95"] = [
+            100.0 * bound for bound in mean_interval(difference)
+        ]
     result = {
         "agent": agent.name,
         "objects": objects,
@@ -179,20 +193,22 @@ def strategies_experiment(
         "per_object": per_object,
     }
     _write_strategy_outputs(result, Path(out_dir))
+    write_text(Path(out_dir) / "strategies_trials.csv", "\n".join(trial_rows) + "\n")
     return result
 
 
 def _write_strategy_outputs(result: dict, out_dir: Path) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     lines = [
-        "| strategy | success vs All [pts] | success rate (95 % CI) | dropped [%] "
-        "| time to goal [s] |",
+        "| strategy | success vs All [pts] (paired 95 % CI) | success rate (95 % CI) "
+        "| dropped [%] | time to goal [s] |",
         "|---|---|---|---|---|",
     ]
     for s, r in result["strategies"].items():
         lo, hi = r["ci95"]["success_rate"]
+        d_lo, d_hi = r["improvement_vs_all_pts_ci95"]
         lines.append(
-            f"| {s} | {r['improvement_vs_all_pts']:+.1f} "
+            f"| {s} | {r['improvement_vs_all_pts']:+.1f} ({d_lo:+.1f} to {d_hi:+.1f}) "
             f"| {r['success_rate']:.3f} ({lo:.3f}-{hi:.3f}) "
             f"| {100 * r['drop_rate']:.1f} | {r['time_to_goal_s']:.2f} |"
         )

@@ -46,6 +46,13 @@ def test_strategies_and_correlation_commands_write_their_outputs(tiny_agent, tmp
     assert result["strategies"]["all"]["trials"] == 2
     for name in ("strategies.md", "strategies.csv", "strategies.png"):
         assert (out / name).stat().st_size > 0
+    # One row per trial and strategy, agreeing with the rates; All against itself is 0.
+    rows = (out / "strategies_trials.csv").read_text().splitlines()[1:]
+    assert len(rows) == 5 * 2
+    for strategy, stats in result["strategies"].items():
+        successes = [int(r.split(",")[5]) for r in rows if r.split(",")[2] == strategy]
+        assert np.mean(successes) == pytest.approx(stats["success_rate"])
+    assert result["strategies"]["all"]["improvement_vs_all_pts_ci95"] == [0.0, 0.0]
     assert (
         main(
             [
