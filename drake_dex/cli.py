@@ -191,7 +191,13 @@ def _experiment(args: argparse.Namespace) -> None:
         result = experiments.strategies_experiment(
             args.agent, objects, args.trials, args.seed, Path(args.out), _trial_options(args)
         )
-        _emit({k: result[k] for k in ("agent", "objects", "trials", "strategies")}, args.json)
+        _emit(
+            {
+                k: result[k]
+                for k in ("agent", "objects", "trials", "strategies", "paired_differences")
+            },
+            args.json,
+        )
     else:
         result = experiments.correlation_experiment(
             args.agent,

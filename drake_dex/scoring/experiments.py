@@ -41,6 +41,13 @@ STRATEGIES = (
     "highest_scoring_move_base",
     "lowest_scoring",
 )
+PAPER_ORDER = (
+    ("highest_scoring", "most_robust"),
+    ("most_robust", "all"),
+    ("all", "lowest_scoring"),
+    ("highest_scoring_move_base", "highest_scoring"),
+)
+"""The paper's claims, each (better, worse): HS > MR > All > LS and move base > HS."""
 
 
 @dataclass
@@ -175,26 +182,38 @@ def strategies_experiment(
             )
     aggregate = {s: _stats({k: np.array(v) for k, v in pooled[s].items()}) for s in STRATEGIES}
     base = aggregate["all"]["success_rate"]
-    success_all = np.array(pooled["all"]["success"], float)
     for s in STRATEGIES:
         aggregate[s]["improvement_vs_all_pts"] = 100.0 * (aggregate[s]["success_rate"] - base)
-        # Every strategy ran on the same setups (object pose, goal): the interval of the
-        # paired per-setup difference.
-        difference = np.array(pooled[s]["success"], float) - success_all
-        aggregate[s]["improvement_vs_all_pts_ci95"] = [
-            100.0 * bound for bound in mean_interval(difference)
-        ]
+        aggregate[s]["improvement_vs_all_pts_ci95"] = paired_difference(pooled, s, "all")[1]
     result = {
         "agent": agent.name,
         "objects": objects,
         "seed": seed,
         "trials": trials,
         "strategies": aggregate,
+        "paired_differences": {
+            f"{better} - {worse}": dict(
+                zip(("pts", "ci95"), paired_difference(pooled, better, worse), strict=True)
+            )
+            for better, worse in PAPER_ORDER
+        },
         "per_object": per_object,
     }
     _write_strategy_outputs(result, Path(out_dir))
     write_text(Path(out_dir) / "strategies_trials.csv", "\n".join(trial_rows) + "\n")
     return result
+
+
+def paired_difference(
+    pooled: dict[str, dict[str, list]], better: str, worse: str
+) -> tuple[float, list[float]]:
+    """Success of `better` minus `worse` in points, and its 95 % interval: every strategy ran
+    on the same setups (object pose, goal), so the interval is of the per-setup differences'
+    mean (percentile bootstrap), tighter than comparing the two rates' own intervals."""
+    difference = np.array(pooled[better]["success"], float) - np.array(
+        pooled[worse]["success"], float
+    )
+    return 100.0 * float(difference.mean()), [100.0 * b for b in mean_interval(difference)]
 
 
 def _write_strategy_outputs(result: dict, out_dir: Path) -> None:
@@ -212,10 +231,21 @@ def _write_strategy_outputs(result: dict, out_dir: Path) -> None:
             f"| {r['success_rate']:.3f} ({lo:.3f}-{hi:.3f}) "
             f"| {100 * r['drop_rate']:.1f} | {r['time_to_goal_s']:.2f} |"
         )
-    write_text(
-        out_dir / "strategies.md",
-        "\n".join(lines) + f"\n\n{result['trials']} trials per strategy and object.\n",
-    )
+    lines += [
+        "",
+        f"{result['trials']} trials per strategy and object.",
+        "",
+        "| the paper's claim | difference [pts] (paired 95 % CI) | holds outside the interval |",
+        "|---|---|---|",
+    ]
+    for claim, d in result["paired_differences"].items():
+        better, worse = claim.split(" - ")
+        lo, hi = d["ci95"]
+        lines.append(
+            f"| {better} > {worse} | {d['pts']:+.1f} ({lo:+.1f} to {hi:+.1f}) "
+            f"| {'yes' if lo > 0 else 'no'} |"
+        )
+    write_text(out_dir / "strategies.md", "\n".join(lines) + "\n")
     rows = ["object,strategy,success_rate,drop_rate,time_to_goal_s,trials"]
     for name, strategies in result["per_object"].items():
         for s, r in strategies.items():

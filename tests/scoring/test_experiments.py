@@ -53,6 +53,17 @@ def test_strategies_and_correlation_commands_write_their_outputs(tiny_agent, tmp
         successes = [int(r.split(",")[5]) for r in rows if r.split(",")[2] == strategy]
         assert np.mean(successes) == pytest.approx(stats["success_rate"])
     assert result["strategies"]["all"]["improvement_vs_all_pts_ci95"] == [0.0, 0.0]
+    assert set(result["paired_differences"]) == {
+        "highest_scoring - most_robust",
+        "most_robust - all",
+        "all - lowest_scoring",
+        "highest_scoring_move_base - highest_scoring",
+    }
+    move_base = result["paired_differences"]["highest_scoring_move_base - highest_scoring"]
+    rates = {s: stats["success_rate"] for s, stats in result["strategies"].items()}
+    expected = 100 * (rates["highest_scoring_move_base"] - rates["highest_scoring"])
+    assert move_base["pts"] == pytest.approx(expected)
+    assert move_base["ci95"][0] <= move_base["pts"] <= move_base["ci95"][1]
     assert (
         main(
             [
