@@ -274,9 +274,10 @@ def refit_agent(
     fit_options: CriticFitOptions = CriticFitOptions(),
     trials_file: Path | None = None,
 ) -> dict:
-    """Writes `out_dir`: the agent with its critic refit to one-goal trials (see the module
-    docstring), the trials (`critic_fit_trials.npz`), the losses per epoch (`critic_fit.csv`),
-    a calibration plot (`critic_fit.png`) and the held-out metrics (`critic_fit.json`).
+    """Writes `out_dir`: the agent (`agent.pt`, `estimator.pt`, `config.yaml`) with its
+    critic refit to one-goal trials (see the module docstring), the trials
+    (`critic_fit_trials.npz`), the losses per epoch (`critic_fit.csv`), a calibration plot
+    (`critic_fit.png`) and the held-out metrics (`critic_fit.json`).
 
     `trials_file`: fit to these saved trials instead of simulating new ones.
     """
@@ -298,9 +299,9 @@ def refit_agent(
     critic, history, summary = fit_critic(agent.critic, inputs, data, seed, fit_options)
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    for name in ("estimator.pt", "config.yaml", "progress.csv", "learning_curve.png"):
-        if (agent.folder / name).is_file():
-            shutil.copyfile(agent.folder / name, out_dir / name)
+    # What loading needs; the training log and curve stay with the agent that was trained.
+    for name in ("estimator.pt", "config.yaml"):
+        shutil.copyfile(agent.folder / name, out_dir / name)
     save_agent_export(
         out_dir / "agent.pt", actor=agent.actor, critic=critic, config=agent.config.ppo
     )
