@@ -282,6 +282,8 @@ def refit_agent(
     `trials_file`: fit to these saved trials instead of simulating new ones.
     """
     agent = InHandAgent.load(agent_name)
+    if agent.object_name == SHAPES:
+        raise ValueError(f"fit-critic fits an agent trained for one object; {agent.name} is not")
     out_dir = Path(out_dir)
     if out_dir.resolve() == agent.folder:
         raise ValueError(f"out_dir {out_dir} is the agent's own folder; name a new agent")

@@ -121,5 +121,7 @@ def test_bad_inputs_give_clear_errors(tiny_agent, tmp_path, grasps):
         refit_agent(
             str(tiny_agent), tmp_path / "out", 1, 0, trials_file=data.save(tmp_path / "bad.npz")
         )
+    with pytest.raises(ValueError, match="one object; shapes is not"):
+        refit_agent("shapes", tmp_path / "out", 1, 0)
     with pytest.raises(ValueError, match="validation_fraction"):
         CriticFitOptions(validation_fraction=1.5)
