@@ -127,7 +127,7 @@ def _inhand(args: argparse.Namespace) -> None:
         from drake_dex.scoring.critic_fit import refit_agent
 
         if not args.out_agent:
-            raise SystemExit("fit-critic needs --out-agent NAME (a new models/agents/NAME)")
+            raise ValueError("fit-critic needs --out-agent NAME (a new models/agents/NAME)")
         _emit(
             refit_agent(
                 args.agent,

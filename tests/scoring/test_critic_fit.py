@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from drake_dex.assets import models_dir
+from drake_dex.cli import main
 from drake_dex.geometry import rotation_distance
 from drake_dex.learning.agent import InHandAgent
 from drake_dex.learning.networks import TwoHeadCritic
@@ -125,3 +126,8 @@ def test_bad_inputs_give_clear_errors(tiny_agent, tmp_path, grasps):
         refit_agent("shapes", tmp_path / "out", 1, 0)
     with pytest.raises(ValueError, match="validation_fraction"):
         CriticFitOptions(validation_fraction=1.5)
+
+
+def test_fit_critic_command_needs_a_new_agent_name(tiny_agent, capsys):
+    assert main(["inhand", "fit-critic", "--agent", str(tiny_agent)]) == 2
+    assert "--out-agent" in capsys.readouterr().err
