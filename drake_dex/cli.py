@@ -316,7 +316,8 @@ def build_parser() -> argparse.ArgumentParser:
     inhand.add_argument(
         "--in-grasp-baseline",
         action="store_true",
-        help="eval: also the scripted in-grasp rotation that sees the true pose (in_grasp_*)",
+        help="eval: also the scripted in-grasp rotation on the true pose (in_grasp_*) and on the "
+        "tactile estimate (in_grasp_estimate_*)",
     )
     inhand.add_argument("--seed", type=int, default=0)
     inhand.add_argument("--json", default=None, help="write the figures here (eval)")

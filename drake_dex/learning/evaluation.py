@@ -18,7 +18,7 @@ from tqdm import tqdm
 
 from drake_dex.geometry import from_6d, rotations_within, uniform_rotations
 from drake_dex.learning.agent import InHandAgent
-from drake_dex.learning.in_grasp import InGraspRotation
+from drake_dex.learning.in_grasp import InGraspConfig, InGraspRotation
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv, InHandEnvConfig
 from drake_dex.objects import get_object
 from drake_dex.parallel import parallel_map
@@ -144,7 +144,7 @@ def run_scripted(
     }
 
 
-TRIAL_POLICIES = ("agent", "hold-still", "in-grasp")
+TRIAL_POLICIES = ("agent", "hold-still", "in-grasp", "in-grasp-estimate")
 
 
 @dataclass(frozen=True)
@@ -182,6 +182,8 @@ def run_trial_chunk(chunk: TrialChunk) -> dict[str, np.ndarray]:
         policy = agent.act
     elif chunk.policy == "in-grasp":
         policy = InGraspRotation(env)
+    elif chunk.policy == "in-grasp-estimate":
+        policy = InGraspRotation(env, InGraspConfig(pose_source="estimate"))
     else:
         policy = None  # hold-still
     ppo = agent.config.ppo
@@ -227,8 +229,8 @@ def run_trials_parallel(
     """Scripted trials split into chunks, run by `parallel_map`; outcomes in the order of
     `scripted` (see `run_scripted`), identical for any `workers` and `backend`.
 
-    `policy`: "agent", "hold-still" (the grasp's targets held) or "in-grasp" (the scripted,
-    privileged `InGraspRotation`)."""
+    `policy`: "agent", "hold-still" (the grasp's targets held), "in-grasp" (the scripted,
+    privileged `InGraspRotation`) or "in-grasp-estimate" (the same on the tactile estimate)."""
     if not scripted:
         raise ValueError("no trials to run")
     if policy not in TRIAL_POLICIES:
@@ -312,7 +314,8 @@ def evaluate_agent(
     stable grasp of the object (default: the agent's) and a goal uniform on SO(3) each, or,
     with `goal_angles` (min, max) [rad], uniform among the rotations that far from the
     grasp's object orientation (the training curriculum's goals). With `in_grasp_baseline`,
-    also the scripted in-grasp rotation that sees the true pose (`in_grasp_*` keys)."""
+    also the scripted in-grasp rotation that sees the true pose (`in_grasp_*` keys) and the
+    same on the tactile estimate (`in_grasp_estimate_*`)."""
     if trials < 1:
         raise ValueError(f"trials must be at least 1; got {trials}")
     agent = InHandAgent.load(agent_name)
@@ -334,11 +337,13 @@ def evaluate_agent(
     summary["hold_still_success_rate_ci95"] = held["success_rate_ci95"]
     summary["hold_still_drop_rate"] = held["drop_rate"]
     if in_grasp_baseline:
-        scripted_rotation = summarize(
-            run_trials_parallel(agent, name, scripted, seed, options, policy="in-grasp")
-        )
-        for key in ("success_rate", "success_rate_ci95", "drop_rate"):
-            summary[f"in_grasp_{key}"] = scripted_rotation[key]
+        for policy_name in ("in-grasp", "in-grasp-estimate"):
+            scripted_rotation = summarize(
+                run_trials_parallel(agent, name, scripted, seed, options, policy=policy_name)
+            )
+            prefix = policy_name.replace("-", "_")
+            for key in ("success_rate", "success_rate_ci95", "drop_rate"):
+                summary[f"{prefix}_{key}"] = scripted_rotation[key]
     summary["agent"] = agent.name
     summary["object"] = name
     summary["seed"] = seed

@@ -1,4 +1,5 @@
-"""A scripted in-grasp rotation baseline that sees the true object pose (privileged).
+"""A scripted in-grasp rotation baseline that sees the true object pose (privileged), or,
+with `pose_source: estimate`, only the tactile estimate the policy sees.
 
 It tells whether a grasp set leaves room to turn the object without finger gaiting. Each
 fingertip is moved as if it were fixed to the object while the object turns toward the goal
@@ -32,10 +33,18 @@ class InGraspConfig:
     angle_gain: float = 2.0  # [1/s] angular speed per rad of distance to the goal
     position_gain: float = 2.0  # [1/s] pull of the object back to its start in the hand
     damping: float = 1e-4  # [m^2] of the damped least squares
+    pose_source: str = "true"
+    """"true": the true object pose and start position (privileged); "estimate": the
+    tactile estimate and the vision estimate's start position, which the policy sees too."""
+
+    def __post_init__(self) -> None:
+        if self.pose_source not in ("true", "estimate"):
+            raise ValueError(f"pose_source={self.pose_source!r} must be 'true' or 'estimate'")
 
 
 class InGraspRotation:
-    """`policy(policy_obs) -> actions` for `env`; it reads the true state, not the obs."""
+    """`policy(policy_obs) -> actions` for `env`; it reads the env's state (the true pose or
+    the estimate, see `InGraspConfig.pose_source`) and the plant's fingertips, not the obs."""
 
     def __init__(self, env: InHandEnv, config: InGraspConfig = InGraspConfig()):
         self._env, self._config = env, config
@@ -56,7 +65,10 @@ class InGraspRotation:
     def __call__(self, policy_obs: np.ndarray) -> np.ndarray:
         env, c = self._env, self._config
         plant, context, world = env.plant, env.plant_context, env.plant.world_frame()
-        X_HO, R_HG, p_HO_start = env.privileged_state()
+        if c.pose_source == "true":
+            X_HO, R_HG, p_HO_start = env.privileged_state()
+        else:
+            X_HO, R_HG, p_HO_start = env.estimated_state()
         X_WH = self._X_WH
         actions = np.zeros((env.num_envs, env.action_dim))
         for k, fingers in enumerate(self._fingers):

@@ -365,6 +365,7 @@ class InHandEnv:
         self._q_default = np.zeros((n, NUM_JOINTS))
         self._R_HG = np.tile(np.eye(3), (n, 1, 1))
         self._p_HO_start = np.zeros((n, 3))
+        self._p_HO_hat_start = np.zeros((n, 3))
         self._goal_time = np.zeros(n)
         self._goals_done = np.zeros(n, int)
         self._prev_angle = np.zeros(n)
@@ -429,6 +430,12 @@ class InHandEnv:
         the episodes' starts p_HO(0) (N, 3): what the policy never sees."""
         _, X_HO, _ = self._read()
         return X_HO, self._R_HG.copy(), self._p_HO_start.copy()
+
+    def estimated_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`privileged_state`'s quantities as the policy can know them: the tactile estimate
+        of X_HO (N, 4, 4), the goals R_HG (N, 3, 3) and the vision estimate's position at the
+        episode's start (N, 3)."""
+        return pose_matrices(self._pose_hat), self._R_HG.copy(), self._p_HO_hat_start.copy()
 
     def set_goal_max_angle(self, angle: float) -> None:
         """Goals within `angle` of the current orientation (pi: uniform on SO(3))."""
@@ -516,6 +523,7 @@ class InHandEnv:
                 rng, X_HO[None, :3, :3], abs(rng.normal(0, r.initial_pose_noise[1]))
             )[0]
             self._pose_hat[i] = pose_features(noisy[None])[0]
+            self._p_HO_hat_start[i] = noisy[:3, 3]
             self._sigma[i] = 0.0
             self._latent[i] = 0.0
             self._use_true_pose[i] = c.privileged_policy or rng.uniform() < self._rho

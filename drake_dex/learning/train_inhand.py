@@ -31,13 +31,14 @@ from drake_dex.learning.estimator import (
     fit_sequences,
     make_optimizer,
 )
-from drake_dex.learning.in_grasp import InGraspRotation
+from drake_dex.learning.in_grasp import InGraspConfig, InGraspRotation
 from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
 from drake_dex.learning.ppo import PPOConfig, RolloutInfo, TrainCallback, train
 from drake_dex.learning.rollout import Teacher
 
-TEACHERS = ("", "in-grasp")
-"""Privileged teachers a run can imitate ("" = none)."""
+TEACHERS = ("", "in-grasp", "in-grasp-estimate")
+"""Teachers a run can imitate ("" = none): the scripted in-grasp rotation on the true pose
+(privileged) or on the tactile estimate the student sees too."""
 
 if TYPE_CHECKING:
     from drake_dex.learning.ray_env import RayBatchedEnv
@@ -96,7 +97,10 @@ class _EnvFactory:
         self.config, self.teacher = config, teacher
 
     def make_teacher(self, env: InHandEnv) -> Teacher | None:
-        return InGraspRotation(env) if self.teacher == "in-grasp" else None
+        if not self.teacher:
+            return None
+        source = "true" if self.teacher == "in-grasp" else "estimate"
+        return InGraspRotation(env, InGraspConfig(pose_source=source))
 
     def __call__(self, worker_index: int, seed: int) -> InHandEnv:
         env_config = yaml_load_typed(

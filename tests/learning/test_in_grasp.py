@@ -32,3 +32,28 @@ def test_fingertips_turn_the_object_toward_the_goal_more_than_holding_still():
     # ends closer to the goal than holding still on every grasp.
     gain = distance["hold"] - distance["in-grasp"]
     assert np.all(gain > 0.05) and gain.mean() > 0.1, distance
+
+
+def test_on_the_estimate_it_reads_what_the_policy_sees():
+    import pytest
+
+    from drake_dex.learning.in_grasp import InGraspConfig
+
+    path = models_dir() / "grasps" / "cuboid_fingertips.npz"
+    config = InHandEnvConfig(num_copies=2, seed=0, time_step=1 / 60, grasps=str(path))
+    config.randomization.initial_pose_noise = [0.0, 0.0]  # the estimate starts at the truth
+    env = InHandEnv(config)
+    env.set_coupling(0.0)
+    batch = env.reset(0)
+    true_pose = InGraspRotation(env)
+    on_estimate = InGraspRotation(env, InGraspConfig(pose_source="estimate"))
+    np.testing.assert_allclose(on_estimate(batch.policy_obs), true_pose(batch.policy_obs))
+    X_HO_hat, _, p_start = env.estimated_state()
+    X_HO, _, p_true_start = env.privileged_state()
+    np.testing.assert_allclose(p_start, p_true_start)
+    np.testing.assert_allclose(X_HO_hat, X_HO, atol=1e-9)
+    # A wrong estimate changes its actions, and not the privileged teacher's.
+    env._pose_hat[:, :3] += 0.01
+    assert not np.allclose(on_estimate(batch.policy_obs), true_pose(batch.policy_obs))
+    with pytest.raises(ValueError, match="pose_source"):
+        InGraspConfig(pose_source="vision")
