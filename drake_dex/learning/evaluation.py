@@ -18,7 +18,7 @@ from tqdm import tqdm
 
 from drake_dex.geometry import from_6d, rotations_within, uniform_rotations
 from drake_dex.learning.agent import InHandAgent
-from drake_dex.learning.in_grasp import InGraspConfig, InGraspRotation
+from drake_dex.learning.in_grasp import IN_GRASP_POLICIES, InGraspConfig, InGraspRotation
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv, InHandEnvConfig
 from drake_dex.objects import get_object
 from drake_dex.parallel import parallel_map
@@ -144,7 +144,7 @@ def run_scripted(
     }
 
 
-TRIAL_POLICIES = ("agent", "hold-still", "in-grasp", "in-grasp-estimate")
+TRIAL_POLICIES = ("agent", "hold-still", *IN_GRASP_POLICIES)
 
 
 @dataclass(frozen=True)
@@ -180,10 +180,8 @@ def run_trial_chunk(chunk: TrialChunk) -> dict[str, np.ndarray]:
     agent, env = _CHUNK_ENVIRONMENTS[key]
     if chunk.policy == "agent":
         policy = agent.act
-    elif chunk.policy == "in-grasp":
-        policy = InGraspRotation(env)
-    elif chunk.policy == "in-grasp-estimate":
-        policy = InGraspRotation(env, InGraspConfig(pose_source="estimate"))
+    elif chunk.policy in IN_GRASP_POLICIES:
+        policy = InGraspRotation(env, InGraspConfig(pose_source=IN_GRASP_POLICIES[chunk.policy]))
     else:
         policy = None  # hold-still
     ppo = agent.config.ppo
@@ -337,7 +335,7 @@ def evaluate_agent(
     summary["hold_still_success_rate_ci95"] = held["success_rate_ci95"]
     summary["hold_still_drop_rate"] = held["drop_rate"]
     if in_grasp_baseline:
-        for policy_name in ("in-grasp", "in-grasp-estimate"):
+        for policy_name in IN_GRASP_POLICIES:
             scripted_rotation = summarize(
                 run_trials_parallel(agent, name, scripted, seed, options, policy=policy_name)
             )

@@ -25,6 +25,10 @@ from drake_dex.modelgen.hand import FINGER_NAMES, HandGeometry
 p_DT = np.array([0.0, HandGeometry().distal_length, 0.0])  # fingertip sphere centre in D
 
 
+IN_GRASP_POLICIES = {"in-grasp": "true", "in-grasp-estimate": "estimate"}
+"""Names of the scripted rotation as a trial policy or a teacher, and their `pose_source`."""
+
+
 @dataclass(frozen=True)
 class InGraspConfig:
     """Gains of the scripted in-grasp rotation."""
@@ -38,7 +42,7 @@ class InGraspConfig:
     tactile estimate and the vision estimate's start position, which the policy sees too."""
 
     def __post_init__(self) -> None:
-        if self.pose_source not in ("true", "estimate"):
+        if self.pose_source not in IN_GRASP_POLICIES.values():
             raise ValueError(f"pose_source={self.pose_source!r} must be 'true' or 'estimate'")
 
 

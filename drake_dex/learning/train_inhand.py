@@ -31,12 +31,12 @@ from drake_dex.learning.estimator import (
     fit_sequences,
     make_optimizer,
 )
-from drake_dex.learning.in_grasp import InGraspConfig, InGraspRotation
+from drake_dex.learning.in_grasp import IN_GRASP_POLICIES, InGraspConfig, InGraspRotation
 from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
 from drake_dex.learning.ppo import PPOConfig, RolloutInfo, TrainCallback, train
 from drake_dex.learning.rollout import Teacher
 
-TEACHERS = ("", "in-grasp", "in-grasp-estimate")
+TEACHERS = ("", *IN_GRASP_POLICIES)
 """Teachers a run can imitate ("" = none): the scripted in-grasp rotation on the true pose
 (privileged) or on the tactile estimate the student sees too."""
 
@@ -99,8 +99,7 @@ class _EnvFactory:
     def make_teacher(self, env: InHandEnv) -> Teacher | None:
         if not self.teacher:
             return None
-        source = "true" if self.teacher == "in-grasp" else "estimate"
-        return InGraspRotation(env, InGraspConfig(pose_source=source))
+        return InGraspRotation(env, InGraspConfig(pose_source=IN_GRASP_POLICIES[self.teacher]))
 
     def __call__(self, worker_index: int, seed: int) -> InHandEnv:
         env_config = yaml_load_typed(

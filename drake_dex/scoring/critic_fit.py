@@ -43,6 +43,7 @@ from drake_dex.objects import get_object  # noqa: E402
 from drake_dex.observation import ShapeEncoder  # noqa: E402
 from drake_dex.planning.grasp import Grasp, load_grasps  # noqa: E402
 from drake_dex.scoring.critic_scoring import trial_critic_inputs  # noqa: E402
+from drake_dex.scoring.experiments import pearson_with_ci  # noqa: E402
 
 TRIALS_FILE = "critic_fit_trials.npz"
 """The simulated trials a refit agent was fitted to (refit again with `--trials-file`)."""
@@ -117,6 +118,11 @@ def draw_fit_trials(
     return [(int(g), R) for g, R in zip(chosen, goals, strict=True)]
 
 
+def _check_single_object(agent: InHandAgent) -> None:
+    if agent.object_name == SHAPES:
+        raise ValueError(f"fit-critic fits an agent trained for one object; {agent.name} is not")
+
+
 def collect_fit_data(
     agent: InHandAgent,
     trials: int,
@@ -124,8 +130,7 @@ def collect_fit_data(
     options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
 ) -> CriticFitData:
     """Runs the agent's deterministic policy on `draw_fit_trials` (2 x `trials` trials)."""
-    if agent.object_name == SHAPES:
-        raise ValueError("fit-critic fits an agent trained for one object, not the shape pool")
+    _check_single_object(agent)
     grasps = load_grasps(agent.grasp_file(agent.object_name), stable_only=True)
     scripted = draw_fit_trials(grasps, trials, np.random.default_rng(seed))
     outcomes = run_trials_parallel(agent, agent.object_name, scripted, seed, options)
@@ -158,9 +163,7 @@ def critic_fit_metrics(
     return {
         "v_sparse_mse": float(np.mean((v_sparse - sparse) ** 2)),
         "v_sparse_auc": _auc(v_sparse, data.success[index].astype(bool)),
-        "v_sparse_pearson_r": float(np.corrcoef(v_sparse, sparse)[0, 1])
-        if np.std(v_sparse) > 0 and np.std(sparse) > 0
-        else float("nan"),
+        "v_sparse_pearson_r": pearson_with_ci(v_sparse, sparse)[0],
         "v_dense_mse": float(np.mean((v_dense - dense) ** 2)),
     }
 
@@ -282,8 +285,7 @@ def refit_agent(
     `trials_file`: fit to these saved trials instead of simulating new ones.
     """
     agent = InHandAgent.load(agent_name)
-    if agent.object_name == SHAPES:
-        raise ValueError(f"fit-critic fits an agent trained for one object; {agent.name} is not")
+    _check_single_object(agent)
     out_dir = Path(out_dir)
     if out_dir.resolve() == agent.folder:
         raise ValueError(f"out_dir {out_dir} is the agent's own folder; name a new agent")
