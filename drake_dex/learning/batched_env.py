@@ -285,6 +285,15 @@ class ConcatenatedWorkers:
             for w in range(len(self._envs_per_worker))
         ]
 
+    def call_each(self, method_name: str, args_per_worker: Sequence[tuple]) -> list[Any]:
+        """Worker w calls `method_name(*args_per_worker[w])` on its env, e.g. to restore
+        each worker's own state; the results in worker order."""
+        if len(args_per_worker) != len(self._envs_per_worker):
+            raise ValueError(
+                f"{len(args_per_worker)} argument tuples for {len(self._envs_per_worker)} workers"
+            )
+        return self._each_worker("call", [(method_name, tuple(a), {}) for a in args_per_worker])
+
     def _split_actions(self, actions: np.ndarray) -> list[np.ndarray]:
         """Each worker's rows of `actions` (N, A); ValueError on a wrong shape."""
         expected_shape = (self.num_envs, self.action_dim)

@@ -387,6 +387,25 @@ class InHandEnv:
     def curriculum_angle(self) -> float:
         return self._max_goal_angle
 
+    def curriculum_state(self) -> dict[str, float | list[float]]:
+        """The curriculum's progress (its angle and the outcomes not yet judged), which a
+        training checkpoint stores so that a resumed run does not restart it."""
+        return {
+            "max_goal_angle": self._max_goal_angle,
+            "recent_success": list(self._recent_success),
+        }
+
+    def set_curriculum_state(self, state: dict[str, float | list[float]]) -> None:
+        """Restores what `curriculum_state` returned."""
+        angle = float(state["max_goal_angle"])
+        if not self.config.curriculum.min_angle < angle <= np.pi:
+            raise ValueError(
+                f"curriculum max_goal_angle={angle} must lie in "
+                f"(curriculum.min_angle={self.config.curriculum.min_angle}, pi]"
+            )
+        self._max_goal_angle = angle
+        self._recent_success = [float(x) for x in state["recent_success"]]
+
     def set_trials(self, trials: list[tuple[int, np.ndarray]]) -> None:
         """Queues scripted trials (grasp index, R_HG): the next episode starts take them in
         order (across copies), instead of a random grasp and goal; `info["info/trial"]`

@@ -117,8 +117,10 @@ class EstimatorCoupling(TrainCallback):
     (the workers would otherwise idle through it); its weights reach the envs at the next
     rollout's end, so a rollout runs the estimator fitted two rollouts before (one at the
     first). Each iteration logs the statistics of the fit that just finished (NaN when none
-    did). `state_dict` waits for a running fit and sends its weights at once, so a run
-    resumed from a checkpoint continues exactly as the uninterrupted run does.
+    did). It also logs the envs' goal-angle curriculum. `state_dict` waits for a running fit
+    and sends its weights at once, and stores each worker's curriculum, so a run resumed from
+    a checkpoint continues exactly as the uninterrupted run does (checkpoints written before
+    the curriculum was stored resume at `curriculum.start_angle`).
     """
 
     def __init__(
@@ -176,6 +178,7 @@ class EstimatorCoupling(TrainCallback):
             "optimizer": self._optimizer.state_dict(),
             "rng": self._rng.bit_generator.state,
             "replay": [_sequences_to_tensors(sequences) for sequences in self._replay],
+            "curriculum": self._env.call("curriculum_state"),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -185,6 +188,8 @@ class EstimatorCoupling(TrainCallback):
         self._replay.clear()
         self._replay.extend(_sequences_from_tensors(s) for s in state.get("replay", []))
         self._env.call("set_estimator_state", self.estimator.state_dict())
+        if "curriculum" in state:
+            self._env.call_each("set_curriculum_state", [(c,) for c in state["curriculum"]])
 
 
 def _sequences_to_tensors(sequences: PoseSequences) -> dict[str, torch.Tensor | None]:

@@ -191,6 +191,19 @@ def test_bad_actions_are_named(env):
         env.step(np.full((2, 12), np.nan))
 
 
+def test_curriculum_state_round_trips_and_a_bad_angle_is_named(env):
+    saved = env.curriculum_state()
+    try:
+        env.set_curriculum_state({"max_goal_angle": 1.3, "recent_success": [1.0, 0.0]})
+        assert env.curriculum_angle() == 1.3
+        assert env.curriculum_state()["recent_success"] == [1.0, 0.0]
+        with pytest.raises(ValueError, match="max_goal_angle=4.0"):
+            env.set_curriculum_state({"max_goal_angle": 4.0, "recent_success": []})
+    finally:
+        env.set_curriculum_state(saved)
+    assert env.curriculum_state() == saved
+
+
 def test_gymnasium_env_checker_passes():
     from gymnasium.utils.env_checker import check_env
 

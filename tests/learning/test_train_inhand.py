@@ -62,6 +62,24 @@ def test_resumed_training_repeats_the_uninterrupted_run(tmp_path: Path) -> None:
         assert torch.equal(x, y)
 
 
+def test_resumed_training_keeps_the_curriculum(tmp_path: Path) -> None:
+    def growing(num_iterations: int) -> InHandTrainConfig:
+        config = tiny_config(num_iterations)
+        config.ppo.rollout_steps = 40  # 2 s a rollout: some goals are judged (drops count)
+        # Any judged goal grows the band: a run that restarted the curriculum would log less.
+        config.env.curriculum.window = 1
+        config.env.curriculum.threshold = -1.0
+        return config
+
+    train_inhand(growing(4), tmp_path / "a", progress_bar=False)
+    train_inhand(growing(2), tmp_path / "b", progress_bar=False)
+    train_inhand(growing(4), tmp_path / "b", progress_bar=False)
+    a, b = rows(tmp_path / "a"), rows(tmp_path / "b")
+    angles = [float(row["charts/goal_max_angle"]) for row in a]
+    assert angles[-1] > angles[1] > growing(4).env.curriculum.start_angle
+    assert a == b
+
+
 def test_training_runs_plot_overlays_logs_and_names_a_short_one(tmp_path):
     from drake_dex.learning.agent import TRAINING_RUN_COLUMNS, plot_training_runs, read_progress
 
