@@ -332,7 +332,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     experiment = sub.add_parser("experiment", help="the paper's simulation experiments")
     experiment.add_argument("kind", choices=["strategies", "correlation"])
-    experiment.add_argument("--agent", default="cuboid")
+    experiment.add_argument(
+        "--agent",
+        default="cuboid_dagger_estimate_refit",
+        help="agent under models/agents (default: the cuboid agent that scores best)",
+    )
     experiment.add_argument(
         "--objects", default="cuboid", help="comma-separated names or 'all' (strategies)"
     )
