@@ -156,6 +156,7 @@ def _inhand(args: argparse.Namespace) -> None:
                 args.object,
                 tuple(args.goal_angles) if args.goal_angles else None,
                 args.in_grasp_baseline,
+                args.success_at_tau,
             ),
             args.json,
         )
@@ -318,6 +319,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="eval: also the scripted in-grasp rotation on the true pose (in_grasp_*) and on the "
         "tactile estimate (in_grasp_estimate_*)",
+    )
+    inhand.add_argument(
+        "--success-at-tau",
+        action="store_true",
+        help="eval: also judge the same trials by the paper's protocol, within the success "
+        "angle after the 10 s (success_at_tau_*)",
     )
     inhand.add_argument("--seed", type=int, default=0)
     inhand.add_argument("--json", default=None, help="write the figures here (eval)")

@@ -62,7 +62,11 @@ def mean_interval(values: np.ndarray, resamples: int = 9999) -> tuple[float, flo
     return (float(interval.low), float(interval.high))
 
 
-def evaluation_env_config(agent: InHandAgent, num_copies: int, seed: int) -> InHandEnvConfig:
+def evaluation_env_config(
+    agent: InHandAgent, num_copies: int, seed: int, success_at_timeout: bool = False
+) -> InHandEnvConfig:
+    """The agent's env with one goal a trial and the curriculum frozen; `success_at_timeout`:
+    the goal is judged after its 10 s (the paper's protocol), not at the first entry."""
     config = yaml_load_typed(
         schema=InHandEnvConfig, data=yaml_dump_typed(agent.config.env), defaults=InHandEnvConfig()
     )
@@ -70,6 +74,7 @@ def evaluation_env_config(agent: InHandAgent, num_copies: int, seed: int) -> InH
     config.seed = seed
     config.max_goals = 1
     config.curriculum.step = 0.0
+    config.success_at_timeout = success_at_timeout
     return config
 
 
@@ -161,17 +166,18 @@ class TrialChunk:
     seed: int
     trials: tuple[tuple[int, np.ndarray], ...]  # (grasp index, R_HG)
     policy: str = "agent"  # one of TRIAL_POLICIES
+    success_at_timeout: bool = False  # judge the goal after its 10 s (the paper's protocol)
 
 
-_CHUNK_ENVIRONMENTS: dict[tuple[str, str, int], tuple[InHandAgent, InHandEnv]] = {}
+_CHUNK_ENVIRONMENTS: dict[tuple[str, str, int, bool], tuple[InHandAgent, InHandEnv]] = {}
 
 
 def run_trial_chunk(chunk: TrialChunk) -> dict[str, np.ndarray]:
     """Outcomes of one chunk (a worker builds its agent and env once and reuses them)."""
-    key = (chunk.agent, chunk.object_name, chunk.num_copies)
+    key = (chunk.agent, chunk.object_name, chunk.num_copies, chunk.success_at_timeout)
     if key not in _CHUNK_ENVIRONMENTS:
         agent = InHandAgent.load(chunk.agent)
-        env_config = evaluation_env_config(agent, chunk.num_copies, 0)
+        env_config = evaluation_env_config(agent, chunk.num_copies, 0, chunk.success_at_timeout)
         env_config.object = chunk.object_name
         env_config.grasps = str(agent.grasp_file(chunk.object_name))
         env = InHandEnv(env_config)
@@ -223,12 +229,15 @@ def run_trials_parallel(
     seed: int,
     options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
     policy: str = "agent",
+    success_at_timeout: bool = False,
 ) -> dict[str, np.ndarray]:
     """Scripted trials split into chunks, run by `parallel_map`; outcomes in the order of
     `scripted` (see `run_scripted`), identical for any `workers` and `backend`.
 
     `policy`: "agent", "hold-still" (the grasp's targets held), "in-grasp" (the scripted,
-    privileged `InGraspRotation`) or "in-grasp-estimate" (the same on the tactile estimate)."""
+    privileged `InGraspRotation`) or "in-grasp-estimate" (the same on the tactile estimate).
+    `success_at_timeout`: a trial succeeds if the object is within the success angle of the
+    goal after its 10 s (the paper's protocol), not when it first gets there."""
     if not scripted:
         raise ValueError("no trials to run")
     if policy not in TRIAL_POLICIES:
@@ -242,6 +251,7 @@ def run_trials_parallel(
             seed=int(np.random.SeedSequence([seed, index]).generate_state(1)[0]),
             trials=tuple(scripted[start : start + size]),
             policy=policy,
+            success_at_timeout=success_at_timeout,
         )
         for index, start in enumerate(range(0, len(scripted), size))
     ]
@@ -299,6 +309,14 @@ def draw_trials(
     return [(int(g), R_HG) for g, R_HG in zip(chosen, goals, strict=True)]
 
 
+AT_TAU_KEYS = {
+    "success_rate": "success_at_tau_rate",
+    "success_rate_ci95": "success_at_tau_rate_ci95",
+    "drop_rate": "success_at_tau_drop_rate",
+}
+"""`summarize`'s keys and their names in `evaluate_agent(success_at_tau=True)`'s summary."""
+
+
 def evaluate_agent(
     agent_name: str,
     trials: int,
@@ -307,13 +325,16 @@ def evaluate_agent(
     object_name: str | None = None,
     goal_angles: tuple[float, float] | None = None,
     in_grasp_baseline: bool = False,
+    success_at_tau: bool = False,
 ) -> dict:
     """The issue's metrics for an agent and for holding still, on the same trials: a random
     stable grasp of the object (default: the agent's) and a goal uniform on SO(3) each, or,
     with `goal_angles` (min, max) [rad], uniform among the rotations that far from the
     grasp's object orientation (the training curriculum's goals). With `in_grasp_baseline`,
     also the scripted in-grasp rotation that sees the true pose (`in_grasp_*` keys) and the
-    same on the tactile estimate (`in_grasp_estimate_*`)."""
+    same on the tactile estimate (`in_grasp_estimate_*`). With `success_at_tau`, also the
+    agent and holding still on the same trials judged by the paper's protocol, within the
+    success angle after the 10 s (`success_at_tau_*`, `hold_still_success_at_tau_*`)."""
     if trials < 1:
         raise ValueError(f"trials must be at least 1; got {trials}")
     agent = InHandAgent.load(agent_name)
@@ -342,6 +363,15 @@ def evaluate_agent(
             prefix = policy_name.replace("-", "_")
             for key in ("success_rate", "success_rate_ci95", "drop_rate"):
                 summary[f"{prefix}_{key}"] = scripted_rotation[key]
+    if success_at_tau:
+        for prefix, policy_name in (("", "agent"), ("hold_still_", "hold-still")):
+            at_tau = summarize(
+                run_trials_parallel(
+                    agent, name, scripted, seed, options, policy_name, success_at_timeout=True
+                )
+            )
+            for key, at_tau_key in AT_TAU_KEYS.items():
+                summary[prefix + at_tau_key] = at_tau[key]
     summary["agent"] = agent.name
     summary["object"] = name
     summary["seed"] = seed

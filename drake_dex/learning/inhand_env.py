@@ -14,6 +14,7 @@ otherwise; the critic also sees privileged values (see `drake_dex.observation`).
 Episode: success when the TRUE orientation is within 0.4 rad of the goal, then a new goal
 is drawn and the episode continues; 10 s per goal (timeout: truncated); a drop (object more
 than `drop_distance` from where it started in the hand) ends the episode (terminated).
+With `success_at_timeout` (the paper's protocol), each goal is judged once, after its 10 s.
 """
 
 from dataclasses import dataclass, field
@@ -141,6 +142,10 @@ class InHandEnvConfig:
     success_angle: float = 0.4  # [rad]
     goal_timeout: float = 10.0  # [s]
     max_goals: int = 5  # goals per episode
+    success_at_timeout: bool = False
+    """The paper's protocol: a goal is judged once, when `goal_timeout` has passed, and is
+    reached if the orientation is within `success_angle` then. Off (the default, as
+    trained): the first entry into the success region counts."""
     drop_distance: float = 0.05  # [m]
     privileged_policy: bool = False  # baseline: the policy sees the true pose
     success_modulo_symmetry: bool = False
@@ -749,11 +754,14 @@ class InHandEnv:
             "reward/drop": -w.drop * dropped,
         }
         reward_dense = sum(terms.values())
+        self._goal_time += c.policy_period
+        at_timeout = self._goal_time >= c.goal_timeout
         success = (angle < c.success_angle) & ~dropped
+        if c.success_at_timeout:
+            success &= at_timeout
         reward_sparse = w.success * success
         self._prev_angle = angle.copy()  # _new_goal writes into it; info keeps `angle`
-        self._goal_time += c.policy_period
-        timeout = (self._goal_time >= c.goal_timeout) & ~success & ~dropped
+        timeout = at_timeout & ~success & ~dropped
         info.update(terms)
         info["success"] = success.astype(float)
         info["success_evaluated"] = success | timeout | dropped

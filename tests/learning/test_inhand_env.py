@@ -174,6 +174,26 @@ def test_success_modulo_symmetry_counts_a_half_turn_of_the_cuboid_as_reached():
     assert outcomes[False][0] > np.pi - 0.05 and outcomes[False][1] == 0.0
 
 
+def test_success_at_timeout_judges_a_goal_once_after_its_time():
+    """A goal on the object's own orientation is reached at the first step; under the paper's
+    protocol (`success_at_timeout`) it is judged only when `goal_timeout` has passed."""
+    steps_to_success = {}
+    for at_timeout in (False, True):
+        config = InHandEnvConfig(num_copies=1, seed=0, goal_timeout=0.25)
+        config.success_at_timeout = at_timeout
+        env = InHandEnv(config)
+        env.set_trials([(0, env._copies[0].X_HO[0, :3, :3])])
+        env.reset(0)
+        for step in range(1, 7):
+            batch = env.step(np.zeros((1, 12)))
+            if batch.info["success_evaluated"][0]:
+                assert batch.info["success"][0] == 1.0 and batch.reward_sparse[0] > 0
+                steps_to_success[at_timeout] = step
+                break
+            assert batch.reward_sparse[0] == 0.0
+    assert steps_to_success == {False: 1, True: 5}  # 0.25 s at 20 Hz
+
+
 def test_bad_config_and_actions_are_named():
     with pytest.raises(ValueError, match="'cubiod' not found"):
         InHandEnv(InHandEnvConfig(object="cubiod"))

@@ -99,6 +99,7 @@ def test_inhand_eval_command(tiny_agent, tmp_path):
                 str(tiny_agent),
                 "--trials",
                 "2",
+                "--success-at-tau",
                 "--json",
                 str(tmp_path / "e.json"),
             ]
@@ -106,6 +107,11 @@ def test_inhand_eval_command(tiny_agent, tmp_path):
         == 0
     )
     result = json.loads((tmp_path / "e.json").read_text())
+    # Each trial has its own env copy, so a trial runs as in the first-entry run until it
+    # would have ended there: in the region after the 10 s implies it got there before.
+    assert result["success_at_tau_rate"] <= result["success_rate"]
+    assert result["hold_still_success_at_tau_rate"] <= result["hold_still_success_rate"]
+    assert 0.0 <= result["success_at_tau_drop_rate"] <= 1.0
     assert {
         "success_rate",
         "drop_rate",
