@@ -37,6 +37,9 @@ class InGraspConfig:
     angle_gain: float = 2.0  # [1/s] angular speed per rad of distance to the goal
     position_gain: float = 2.0  # [1/s] pull of the object back to its start in the hand
     damping: float = 1e-4  # [m^2] of the damped least squares
+    hold_angle: float = 0.0
+    """[rad] Within this distance of the goal (by the pose it uses) the rotation stops and
+    holds its targets: pushing on near the goal loosens the grasp over the goal's 10 s."""
     pose_source: str = "true"
     """"true": the true object pose and start position (privileged); "estimate": the
     tactile estimate and the vision estimate's start position, which the policy sees too."""
@@ -44,6 +47,8 @@ class InGraspConfig:
     def __post_init__(self) -> None:
         if self.pose_source not in IN_GRASP_POLICIES.values():
             raise ValueError(f"pose_source={self.pose_source!r} must be 'true' or 'estimate'")
+        if not 0.0 <= self.hold_angle < np.pi:
+            raise ValueError(f"hold_angle={self.hold_angle} must lie in [0, pi)")
 
 
 class InGraspRotation:
@@ -78,6 +83,8 @@ class InGraspRotation:
         for k, fingers in enumerate(self._fingers):
             rotvec = Rotation.from_matrix(R_HG[k] @ X_HO[k, :3, :3].T).as_rotvec()
             angle = np.linalg.norm(rotvec)
+            if angle < c.hold_angle:
+                continue  # at the goal: hold the targets (zero actions)
             omega = rotvec / max(angle, 1e-9) * min(c.max_angular_speed, c.angle_gain * angle)
             p_HO = X_HO[k, :3, 3]
             v_back = -c.position_gain * (p_HO - p_HO_start[k])

@@ -54,6 +54,7 @@ class InHandTrainConfig:
     backend: str = "processes"  # processes | ray (rollout workers as Ray actors)
     ray_address: str = ""  # Ray cluster address; "" = RAY_ADDRESS or a local instance
     teacher: str = ""  # one of TEACHERS: labels for ppo.imitation_coef
+    teacher_hold_angle: float = 0.0  # [rad] the teacher holds still this near the goal
 
     def validate(self) -> None:
         if self.backend not in ("processes", "ray"):
@@ -67,6 +68,8 @@ class InHandTrainConfig:
             )
         if self.workers < 1:
             raise ValueError(f"workers={self.workers} must be at least 1")
+        if not 0.0 <= self.teacher_hold_angle < np.pi:
+            raise ValueError(f"teacher_hold_angle={self.teacher_hold_angle} must lie in [0, pi)")
         self.env.validate()
         self.ppo.validate()
 
@@ -80,7 +83,7 @@ def load_train_config(path: Path | None, overrides: str | None = None) -> InHand
 
 def make_batched_env(config: InHandTrainConfig) -> "SubprocessBatchedEnv | RayBatchedEnv":
     """The rollout workers: processes here, or Ray actors anywhere on a cluster."""
-    factory = _EnvFactory(config.env, config.teacher)
+    factory = _EnvFactory(config.env, config.teacher, config.teacher_hold_angle)
     if config.backend == "ray":
         from drake_dex.learning.ray_env import RayBatchedEnv
 
@@ -93,13 +96,16 @@ def make_batched_env(config: InHandTrainConfig) -> "SubprocessBatchedEnv | RayBa
 class _EnvFactory:
     """Picklable factory: worker w gets copies seeded from (seed, w), and the named teacher."""
 
-    def __init__(self, config: InHandEnvConfig, teacher: str = ""):
-        self.config, self.teacher = config, teacher
+    def __init__(self, config: InHandEnvConfig, teacher: str = "", hold_angle: float = 0.0):
+        self.config, self.teacher, self.hold_angle = config, teacher, hold_angle
 
     def make_teacher(self, env: InHandEnv) -> Teacher | None:
         if not self.teacher:
             return None
-        return InGraspRotation(env, InGraspConfig(pose_source=IN_GRASP_POLICIES[self.teacher]))
+        return InGraspRotation(
+            env,
+            InGraspConfig(pose_source=IN_GRASP_POLICIES[self.teacher], hold_angle=self.hold_angle),
+        )
 
     def __call__(self, worker_index: int, seed: int) -> InHandEnv:
         env_config = yaml_load_typed(

@@ -57,3 +57,13 @@ def test_on_the_estimate_it_reads_what_the_policy_sees():
     assert not np.allclose(on_estimate(batch.policy_obs), true_pose(batch.policy_obs))
     with pytest.raises(ValueError, match="pose_source"):
         InGraspConfig(pose_source="vision")
+    # Within hold_angle of the goal it holds its targets; copy 1 is far from its goal.
+    R_HG_0 = env._R_HG[0].copy()
+    env._R_HG[0] = X_HO[0, :3, :3]
+    pushing = true_pose(batch.policy_obs)  # no hold: the pull to the start goes on
+    held = InGraspRotation(env, InGraspConfig(hold_angle=0.2))(batch.policy_obs)
+    assert np.all(held[0] == 0.0) and np.any(pushing[0] != 0.0)
+    np.testing.assert_allclose(held[1], pushing[1])
+    env._R_HG[0] = R_HG_0
+    with pytest.raises(ValueError, match="hold_angle=4.0"):
+        InGraspConfig(hold_angle=4.0)

@@ -113,3 +113,6 @@ def test_in_grasp_teacher_labels_the_rollouts_and_bad_teacher_configs_are_named(
     config.teacher = ""
     with pytest.raises(ValueError, match=r"imitation_coef=1.0 needs a teacher"):
         config.validate()
+    config.teacher, config.teacher_hold_angle = "in-grasp", -0.1
+    with pytest.raises(ValueError, match=r"teacher_hold_angle=-0.1"):
+        config.validate()
