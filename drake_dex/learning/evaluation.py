@@ -334,7 +334,8 @@ def evaluate_agent(
     also the scripted in-grasp rotation that sees the true pose (`in_grasp_*` keys) and the
     same on the tactile estimate (`in_grasp_estimate_*`). With `success_at_tau`, also the
     agent and holding still on the same trials judged by the paper's protocol, within the
-    success angle after the 10 s (`success_at_tau_*`, `hold_still_success_at_tau_*`)."""
+    success angle after the 10 s (`success_at_tau_*`, `hold_still_success_at_tau_*`, and
+    with `in_grasp_baseline` `in_grasp_success_at_tau_*`, `in_grasp_estimate_success_at_tau_*`)."""
     if trials < 1:
         raise ValueError(f"trials must be at least 1; got {trials}")
     agent = InHandAgent.load(agent_name)
@@ -364,7 +365,10 @@ def evaluate_agent(
             for key in ("success_rate", "success_rate_ci95", "drop_rate"):
                 summary[f"{prefix}_{key}"] = scripted_rotation[key]
     if success_at_tau:
-        for prefix, policy_name in (("", "agent"), ("hold_still_", "hold-still")):
+        judged = [("", "agent"), ("hold_still_", "hold-still")]
+        if in_grasp_baseline:
+            judged += [(name.replace("-", "_") + "_", name) for name in IN_GRASP_POLICIES]
+        for prefix, policy_name in judged:
             at_tau = summarize(
                 run_trials_parallel(
                     agent, name, scripted, seed, options, policy_name, success_at_timeout=True
