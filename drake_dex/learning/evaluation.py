@@ -3,7 +3,9 @@ goals from stable candidate grasps, against a hold-still policy on the same tria
 
 One trial is one episode with one goal: success when the true orientation comes within
 0.4 rad of the goal within 10 s (modulo the object's symmetry when the agent was trained
-with `success_modulo_symmetry`); a drop or the timeout ends it otherwise. The policy sees
+with `success_modulo_symmetry`); a drop or the timeout ends it otherwise. With
+`success_at_timeout` (`--success-at-tau`), the paper's protocol: success if it is within
+0.4 rad when the 10 s have passed. The policy sees
 only the tactile estimate (rho = 0), initialised from a noisy vision pose. Trials are
 scripted (grasp, goal) pairs run in fixed, seeded chunks in worker processes or on Ray
 (`run_trials_parallel`); the experiments in `drake_dex.scoring.experiments` use the same.
