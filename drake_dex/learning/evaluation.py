@@ -358,19 +358,20 @@ def evaluate_agent(
     summary["hold_still_success_rate"] = held["success_rate"]
     summary["hold_still_success_rate_ci95"] = held["success_rate_ci95"]
     summary["hold_still_drop_rate"] = held["drop_rate"]
-    if in_grasp_baseline:
-        for policy_name in IN_GRASP_POLICIES:
-            scripted_rotation = summarize(
-                run_trials_parallel(agent, name, scripted, seed, options, policy=policy_name)
-            )
-            prefix = policy_name.replace("-", "_")
-            for key in ("success_rate", "success_rate_ci95", "drop_rate"):
-                summary[f"{prefix}_{key}"] = scripted_rotation[key]
+    # (key prefix, policy) of the scripted rotations: in_grasp_*, in_grasp_estimate_*.
+    baselines = (
+        [(policy_name.replace("-", "_") + "_", policy_name) for policy_name in IN_GRASP_POLICIES]
+        if in_grasp_baseline
+        else []
+    )
+    for prefix, policy_name in baselines:
+        scripted_rotation = summarize(
+            run_trials_parallel(agent, name, scripted, seed, options, policy=policy_name)
+        )
+        for key in ("success_rate", "success_rate_ci95", "drop_rate"):
+            summary[prefix + key] = scripted_rotation[key]
     if success_at_tau:
-        judged = [("", "agent"), ("hold_still_", "hold-still")]
-        if in_grasp_baseline:
-            judged += [(name.replace("-", "_") + "_", name) for name in IN_GRASP_POLICIES]
-        for prefix, policy_name in judged:
+        for prefix, policy_name in [("", "agent"), ("hold_still_", "hold-still"), *baselines]:
             at_tau = summarize(
                 run_trials_parallel(
                     agent, name, scripted, seed, options, policy_name, success_at_timeout=True
