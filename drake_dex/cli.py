@@ -146,6 +146,7 @@ def _inhand(args: argparse.Namespace) -> None:
         print(export_agent(Path(args.run_dir), models_dir() / "agents" / args.agent))
     else:
         from drake_dex.learning.evaluation import evaluate_agent
+        from drake_dex.learning.in_grasp import InGraspConfig
 
         _emit(
             evaluate_agent(
@@ -157,6 +158,9 @@ def _inhand(args: argparse.Namespace) -> None:
                 tuple(args.goal_angles) if args.goal_angles else None,
                 args.in_grasp_baseline,
                 args.success_at_tau,
+                InGraspConfig(
+                    squeeze_gain=args.in_grasp_squeeze_gain, hold_angle=args.in_grasp_hold_angle
+                ),
             ),
             args.json,
         )
@@ -319,6 +323,19 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="eval: also the scripted in-grasp rotation on the true pose (in_grasp_*) and on the "
         "tactile estimate (in_grasp_estimate_*)",
+    )
+    inhand.add_argument(
+        "--in-grasp-squeeze-gain",
+        type=float,
+        default=0.0,
+        help="eval: the scripted rotation returns each joint's squeeze to the grasp's at this "
+        "rate [1/s] (InGraspConfig.squeeze_gain)",
+    )
+    inhand.add_argument(
+        "--in-grasp-hold-angle",
+        type=float,
+        default=0.0,
+        help="eval: the scripted rotation holds this near [rad] the goal (InGraspConfig)",
     )
     inhand.add_argument(
         "--success-at-tau",

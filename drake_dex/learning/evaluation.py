@@ -12,7 +12,7 @@ scripted (grasp, goal) pairs run in fixed, seeded chunks in worker processes or 
 """
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
@@ -20,7 +20,12 @@ from tqdm import tqdm
 
 from drake_dex.geometry import from_6d, rotations_within, uniform_rotations
 from drake_dex.learning.agent import InHandAgent
-from drake_dex.learning.in_grasp import IN_GRASP_POLICIES, InGraspConfig, InGraspRotation
+from drake_dex.learning.in_grasp import (
+    DEFAULT_IN_GRASP,
+    IN_GRASP_POLICIES,
+    InGraspConfig,
+    InGraspRotation,
+)
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv, InHandEnvConfig
 from drake_dex.objects import get_object
 from drake_dex.parallel import parallel_map
@@ -169,6 +174,7 @@ class TrialChunk:
     trials: tuple[tuple[int, np.ndarray], ...]  # (grasp index, R_HG)
     policy: str = "agent"  # one of TRIAL_POLICIES
     success_at_timeout: bool = False  # judge the goal after its 10 s (the paper's protocol)
+    in_grasp: InGraspConfig = DEFAULT_IN_GRASP  # gains of the scripted rotation (its policies)
 
 
 _CHUNK_ENVIRONMENTS: dict[tuple[str, str, int, bool], tuple[InHandAgent, InHandEnv]] = {}
@@ -189,7 +195,8 @@ def run_trial_chunk(chunk: TrialChunk) -> dict[str, np.ndarray]:
     if chunk.policy == "agent":
         policy = agent.act
     elif chunk.policy in IN_GRASP_POLICIES:
-        policy = InGraspRotation(env, InGraspConfig(pose_source=IN_GRASP_POLICIES[chunk.policy]))
+        config = replace(chunk.in_grasp, pose_source=IN_GRASP_POLICIES[chunk.policy])
+        policy = InGraspRotation(env, config)
     else:
         policy = None  # hold-still
     ppo = agent.config.ppo
@@ -232,6 +239,7 @@ def run_trials_parallel(
     options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
     policy: str = "agent",
     success_at_timeout: bool = False,
+    in_grasp: InGraspConfig = DEFAULT_IN_GRASP,
 ) -> dict[str, np.ndarray]:
     """Scripted trials split into chunks, run by `parallel_map`; outcomes in the order of
     `scripted` (see `run_scripted`), identical for any `workers` and `backend`.
@@ -239,7 +247,8 @@ def run_trials_parallel(
     `policy`: "agent", "hold-still" (the grasp's targets held), "in-grasp" (the scripted,
     privileged `InGraspRotation`) or "in-grasp-estimate" (the same on the tactile estimate).
     `success_at_timeout`: a trial succeeds if the object is within the success angle of the
-    goal after its 10 s (the paper's protocol), not when it first gets there."""
+    goal after its 10 s (the paper's protocol), not when it first gets there. `in_grasp`: the
+    scripted rotation's gains (its `pose_source` follows `policy`)."""
     if not scripted:
         raise ValueError("no trials to run")
     if policy not in TRIAL_POLICIES:
@@ -254,6 +263,7 @@ def run_trials_parallel(
             trials=tuple(scripted[start : start + size]),
             policy=policy,
             success_at_timeout=success_at_timeout,
+            in_grasp=in_grasp,
         )
         for index, start in enumerate(range(0, len(scripted), size))
     ]
@@ -328,6 +338,7 @@ def evaluate_agent(
     goal_angles: tuple[float, float] | None = None,
     in_grasp_baseline: bool = False,
     success_at_tau: bool = False,
+    in_grasp: InGraspConfig = DEFAULT_IN_GRASP,
 ) -> dict:
     """The issue's metrics for an agent and for holding still, on the same trials: a random
     stable grasp of the object (default: the agent's) and a goal uniform on SO(3) each, or,
@@ -337,7 +348,8 @@ def evaluate_agent(
     same on the tactile estimate (`in_grasp_estimate_*`). With `success_at_tau`, also the
     agent and holding still on the same trials judged by the paper's protocol, within the
     success angle after the 10 s (`success_at_tau_*`, `hold_still_success_at_tau_*`, and
-    with `in_grasp_baseline` `in_grasp_success_at_tau_*`, `in_grasp_estimate_success_at_tau_*`)."""
+    with `in_grasp_baseline` `in_grasp_success_at_tau_*`, `in_grasp_estimate_success_at_tau_*`).
+    `in_grasp`: the scripted rotation's gains (recorded under "in_grasp_config")."""
     if trials < 1:
         raise ValueError(f"trials must be at least 1; got {trials}")
     agent = InHandAgent.load(agent_name)
@@ -366,7 +378,9 @@ def evaluate_agent(
     )
     for prefix, policy_name in baselines:
         scripted_rotation = summarize(
-            run_trials_parallel(agent, name, scripted, seed, options, policy=policy_name)
+            run_trials_parallel(
+                agent, name, scripted, seed, options, policy=policy_name, in_grasp=in_grasp
+            )
         )
         for key in ("success_rate", "success_rate_ci95", "drop_rate"):
             summary[prefix + key] = scripted_rotation[key]
@@ -374,11 +388,23 @@ def evaluate_agent(
         for prefix, policy_name in [("", "agent"), ("hold_still_", "hold-still"), *baselines]:
             at_tau = summarize(
                 run_trials_parallel(
-                    agent, name, scripted, seed, options, policy_name, success_at_timeout=True
+                    agent,
+                    name,
+                    scripted,
+                    seed,
+                    options,
+                    policy_name,
+                    success_at_timeout=True,
+                    in_grasp=in_grasp,
                 )
             )
             for key, at_tau_key in AT_TAU_KEYS.items():
                 summary[prefix + at_tau_key] = at_tau[key]
+    if in_grasp_baseline:
+        summary["in_grasp_config"] = {
+            "squeeze_gain": in_grasp.squeeze_gain,
+            "hold_angle": in_grasp.hold_angle,
+        }
     summary["agent"] = agent.name
     summary["object"] = name
     summary["seed"] = seed

@@ -9,8 +9,15 @@ and is pulled back to where it started in the hand:
 
 in the hand frame H, with (axis, angle) of R_HG R_HO^T. The finger's joint velocities are the
 damped least-squares solution of J_i qdot = v_i (the distal joint follows the middle one) and
-are added to the joint targets, so the squeeze of the grasp (targets beyond contact) is kept.
-Grip forces are not regulated: contacts that roll or slip are not corrected.
+are added to the joint targets. Left alone, the targets wind up: a fingertip that the object
+blocks leaves its target running ahead, and the squeeze of the grasp (targets beyond
+contact) grows while a finger that lost contact is not closed again. With `squeeze_gain`,
+each joint's measured squeeze s = q_d - q is also driven back to the grasp's s(0):
+
+    qdot_d += -k_s (s - s(0))
+
+which keeps the joint torques of the grasp (the impedance gives tau = K_p s) and closes a
+finger that lost its contact.
 """
 
 from dataclasses import dataclass
@@ -37,6 +44,9 @@ class InGraspConfig:
     angle_gain: float = 2.0  # [1/s] angular speed per rad of distance to the goal
     position_gain: float = 2.0  # [1/s] pull of the object back to its start in the hand
     damping: float = 1e-4  # [m^2] of the damped least squares
+    squeeze_gain: float = 0.0
+    """[1/s] Rate at which each joint's squeeze q_d - q returns to the grasp's (0: off, the
+    rotation of the committed baselines)."""
     hold_angle: float = 0.0
     """[rad] Within this distance of the goal (by the pose it uses) the rotation stops and
     holds its targets: pushing on near the goal loosens the grasp over the goal's 10 s."""
@@ -47,15 +57,20 @@ class InGraspConfig:
     def __post_init__(self) -> None:
         if self.pose_source not in IN_GRASP_POLICIES.values():
             raise ValueError(f"pose_source={self.pose_source!r} must be 'true' or 'estimate'")
+        if not (np.isfinite(self.squeeze_gain) and self.squeeze_gain >= 0):
+            raise ValueError(f"squeeze_gain={self.squeeze_gain} must be >= 0")
         if not 0.0 <= self.hold_angle < np.pi:
             raise ValueError(f"hold_angle={self.hold_angle} must lie in [0, pi)")
+
+
+DEFAULT_IN_GRASP = InGraspConfig()
 
 
 class InGraspRotation:
     """`policy(policy_obs) -> actions` for `env`; it reads the env's state (the true pose or
     the estimate, see `InGraspConfig.pose_source`) and the plant's fingertips, not the obs."""
 
-    def __init__(self, env: InHandEnv, config: InGraspConfig = InGraspConfig()):
+    def __init__(self, env: InHandEnv, config: InGraspConfig = DEFAULT_IN_GRASP):
         self._env, self._config = env, config
         self._X_WH = env.X_WH  # the hands are welded: read once
         plant = env.plant
@@ -79,12 +94,13 @@ class InGraspRotation:
         else:
             X_HO, R_HG, p_HO_start = env.estimated_state()
         X_WH = self._X_WH
-        actions = np.zeros((env.num_envs, env.action_dim))
+        squeeze, grasp_squeeze = env.squeeze_state()
+        qdot_d = -c.squeeze_gain * (squeeze - grasp_squeeze)
         for k, fingers in enumerate(self._fingers):
             rotvec = Rotation.from_matrix(R_HG[k] @ X_HO[k, :3, :3].T).as_rotvec()
             angle = np.linalg.norm(rotvec)
             if angle < c.hold_angle:
-                continue  # at the goal: hold the targets (zero actions)
+                continue  # at the goal: hold the targets (only the squeeze is regulated)
             omega = rotvec / max(angle, 1e-9) * min(c.max_angular_speed, c.angle_gain * angle)
             p_HO = X_HO[k, :3, 3]
             v_back = -c.position_gain * (p_HO - p_HO_start[k])
@@ -100,5 +116,6 @@ class InGraspRotation:
                 J = J_HT[:, v_driven]
                 J[:, 2] += J_HT[:, v_distal]
                 qdot = J.T @ np.linalg.solve(J @ J.T + c.damping * np.eye(3), v_HT)
-                actions[k, 3 * i : 3 * i + 3] = qdot * env.config.policy_period
-        return np.clip(actions / env.config.action_scale, -1.0, 1.0)
+                qdot_d[k, 3 * i : 3 * i + 3] += qdot
+        actions = qdot_d * env.config.policy_period / env.config.action_scale
+        return np.clip(actions, -1.0, 1.0)

@@ -368,6 +368,7 @@ class InHandEnv:
         self._z = np.zeros((n, HISTORY_LENGTH, 2 * NUM_JOINTS))
         self._q_d = np.zeros((n, NUM_JOINTS))
         self._q_default = np.zeros((n, NUM_JOINTS))
+        self._grasp_squeeze = np.zeros((n, NUM_JOINTS))
         self._R_HG = np.tile(np.eye(3), (n, 1, 1))
         self._p_HO_start = np.zeros((n, 3))
         self._p_HO_hat_start = np.zeros((n, 3))
@@ -461,6 +462,13 @@ class InHandEnv:
         episode's start (N, 3)."""
         return pose_matrices(self._pose_hat), self._R_HG.copy(), self._p_HO_hat_start.copy()
 
+    def squeeze_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 12) each joint's target minus its measured angle at the last 60 Hz sample (what
+        the policy sees of the joint torques), and the same at the grasp (targets beyond
+        contact, `q_desired - q`)."""
+        last = self._z[:, -1]
+        return last[:, NUM_JOINTS:] - last[:, :NUM_JOINTS], self._grasp_squeeze.copy()
+
     def set_goal_max_angle(self, angle: float) -> None:
         """Goals within `angle` of the current orientation (pi: uniform on SO(3))."""
         self._max_goal_angle = float(angle)
@@ -529,6 +537,7 @@ class InHandEnv:
             self._object_bodies[i].SetMass(context, self._masses[i] * rng.uniform(*r.mass_scale))
             self._q_d[i] = grasps.q_desired[g]
             self._q_default[i] = q
+            self._grasp_squeeze[i] = self._q_d[i] - q
             self._z[i] = np.concatenate([q, self._q_d[i]])[None, :]
             self._p_HO_start[i] = X_HO[:3, 3]
             self._R_HG[i] = self._draw_goals(rng, X_HO[None, :3, :3])[0]

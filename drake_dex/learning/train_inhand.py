@@ -12,7 +12,7 @@ own observations; the teacher is used in training only, never by an exported age
 
 from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -31,7 +31,12 @@ from drake_dex.learning.estimator import (
     fit_sequences,
     make_optimizer,
 )
-from drake_dex.learning.in_grasp import IN_GRASP_POLICIES, InGraspConfig, InGraspRotation
+from drake_dex.learning.in_grasp import (
+    DEFAULT_IN_GRASP,
+    IN_GRASP_POLICIES,
+    InGraspConfig,
+    InGraspRotation,
+)
 from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
 from drake_dex.learning.ppo import PPOConfig, RolloutInfo, TrainCallback, train
 from drake_dex.learning.rollout import Teacher
@@ -55,6 +60,7 @@ class InHandTrainConfig:
     ray_address: str = ""  # Ray cluster address; "" = RAY_ADDRESS or a local instance
     teacher: str = ""  # one of TEACHERS: labels for ppo.imitation_coef
     teacher_hold_angle: float = 0.0  # [rad] the teacher holds still this near the goal
+    teacher_squeeze_gain: float = 0.0  # [1/s] the teacher's InGraspConfig.squeeze_gain
 
     def validate(self) -> None:
         if self.backend not in ("processes", "ray"):
@@ -70,6 +76,8 @@ class InHandTrainConfig:
             raise ValueError(f"workers={self.workers} must be at least 1")
         if not 0.0 <= self.teacher_hold_angle < np.pi:
             raise ValueError(f"teacher_hold_angle={self.teacher_hold_angle} must lie in [0, pi)")
+        if not (np.isfinite(self.teacher_squeeze_gain) and self.teacher_squeeze_gain >= 0):
+            raise ValueError(f"teacher_squeeze_gain={self.teacher_squeeze_gain} must be >= 0")
         self.env.validate()
         self.ppo.validate()
 
@@ -83,7 +91,13 @@ def load_train_config(path: Path | None, overrides: str | None = None) -> InHand
 
 def make_batched_env(config: InHandTrainConfig) -> "SubprocessBatchedEnv | RayBatchedEnv":
     """The rollout workers: processes here, or Ray actors anywhere on a cluster."""
-    factory = _EnvFactory(config.env, config.teacher, config.teacher_hold_angle)
+    factory = _EnvFactory(
+        config.env,
+        config.teacher,
+        InGraspConfig(
+            hold_angle=config.teacher_hold_angle, squeeze_gain=config.teacher_squeeze_gain
+        ),
+    )
     if config.backend == "ray":
         from drake_dex.learning.ray_env import RayBatchedEnv
 
@@ -96,16 +110,19 @@ def make_batched_env(config: InHandTrainConfig) -> "SubprocessBatchedEnv | RayBa
 class _EnvFactory:
     """Picklable factory: worker w gets copies seeded from (seed, w), and the named teacher."""
 
-    def __init__(self, config: InHandEnvConfig, teacher: str = "", hold_angle: float = 0.0):
-        self.config, self.teacher, self.hold_angle = config, teacher, hold_angle
+    def __init__(
+        self,
+        config: InHandEnvConfig,
+        teacher: str = "",
+        teacher_gains: InGraspConfig = DEFAULT_IN_GRASP,
+    ):
+        self.config, self.teacher, self.teacher_gains = config, teacher, teacher_gains
 
     def make_teacher(self, env: InHandEnv) -> Teacher | None:
         if not self.teacher:
             return None
-        return InGraspRotation(
-            env,
-            InGraspConfig(pose_source=IN_GRASP_POLICIES[self.teacher], hold_angle=self.hold_angle),
-        )
+        pose_source = IN_GRASP_POLICIES[self.teacher]
+        return InGraspRotation(env, replace(self.teacher_gains, pose_source=pose_source))
 
     def __call__(self, worker_index: int, seed: int) -> InHandEnv:
         env_config = yaml_load_typed(

@@ -6,6 +6,7 @@ from scipy.spatial.transform import Rotation
 from drake_dex.assets import models_dir
 from drake_dex.learning.in_grasp import InGraspRotation
 from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
+from drake_dex.observation import NUM_JOINTS
 from drake_dex.planning.grasp import load_grasps
 
 
@@ -67,3 +68,33 @@ def test_on_the_estimate_it_reads_what_the_policy_sees():
     env._R_HG[0] = R_HG_0
     with pytest.raises(ValueError, match="hold_angle=4.0"):
         InGraspConfig(hold_angle=4.0)
+
+
+def test_squeeze_gain_returns_each_joints_squeeze_to_the_grasps():
+    import pytest
+
+    from drake_dex.learning.in_grasp import InGraspConfig
+
+    path = models_dir() / "grasps" / "cuboid_fingertips.npz"
+    config = InHandEnvConfig(num_copies=2, seed=0, time_step=1 / 60, grasps=str(path))
+    env = InHandEnv(config)
+    env.set_coupling(0.0)
+    batch = env.reset(0)
+    squeeze, grasp_squeeze = env.squeeze_state()
+    # At the reset the targets are the grasp's: the measured squeeze is the grasp's (noise).
+    np.testing.assert_allclose(squeeze, grasp_squeeze, atol=0.02)
+    assert np.abs(grasp_squeeze).max() > 0.05  # targets beyond contact
+    # A joint whose target ran 0.1 rad ahead is pulled back at squeeze_gain x 0.1 rad/s;
+    # within hold_angle of the goal that is the whole action.
+    X_HO, _, _ = env.privileged_state()
+    env._R_HG[:] = X_HO[:, :3, :3]
+    env._z[0, -1, NUM_JOINTS + 4] += 0.1
+    gain = 2.0
+    regulated = InGraspRotation(env, InGraspConfig(hold_angle=0.2, squeeze_gain=gain))
+    free = InGraspRotation(env, InGraspConfig(hold_angle=0.2))
+    difference = regulated(batch.policy_obs) - free(batch.policy_obs)
+    expected = -gain * (env.squeeze_state()[0] - grasp_squeeze) * config.policy_period
+    np.testing.assert_allclose(difference, expected / config.action_scale, atol=1e-12)
+    assert difference[0, 4] < -0.15 and np.abs(difference[1]).max() < 0.05
+    with pytest.raises(ValueError, match="squeeze_gain=-1"):
+        InGraspConfig(squeeze_gain=-1.0)

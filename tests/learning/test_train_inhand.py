@@ -116,3 +116,6 @@ def test_in_grasp_teacher_labels_the_rollouts_and_bad_teacher_configs_are_named(
     config.teacher, config.teacher_hold_angle = "in-grasp", -0.1
     with pytest.raises(ValueError, match=r"teacher_hold_angle=-0.1"):
         config.validate()
+    config.teacher_hold_angle, config.teacher_squeeze_gain = 0.0, -2.0
+    with pytest.raises(ValueError, match=r"teacher_squeeze_gain=-2.0"):
+        config.validate()
