@@ -194,13 +194,17 @@ def _experiment(args: argparse.Namespace) -> None:
 
         objects = evaluation_object_names() if args.objects == "all" else args.objects.split(",")
         result = experiments.strategies_experiment(
-            args.agent, objects, args.trials, args.seed, Path(args.out), _trial_options(args)
+            args.agent,
+            objects,
+            args.trials,
+            args.seed,
+            Path(args.out),
+            _trial_options(args),
+            success_at_tau=args.success_at_tau,
         )
+        keys = ("agent", "objects", "trials", "protocol", "strategies", "paired_differences")
         _emit(
-            {
-                k: result[k]
-                for k in ("agent", "objects", "trials", "strategies", "paired_differences")
-            },
+            {k: result[k] for k in keys},
             args.json,
         )
     else:
@@ -213,8 +217,9 @@ def _experiment(args: argparse.Namespace) -> None:
             repeats=args.repeats,
             options=_trial_options(args),
             goals=args.goals,
+            success_at_tau=args.success_at_tau,
         )
-        keys = ("goals", "pearson_r", "pearson_ci95", "pairs", "repeats")
+        keys = ("goals", "protocol", "pearson_r", "pearson_ci95", "pairs", "repeats")
         _emit({k: result[k] for k in keys}, args.json)
 
 
@@ -377,6 +382,12 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["uniform", "stratified"],
         default="uniform",
         help="pair goals uniform on SO(3), or at angles spread over [0, pi] (correlation)",
+    )
+    experiment.add_argument(
+        "--success-at-tau",
+        action="store_true",
+        help="judge each trial within the success angle after the goal's 10 s (the paper's "
+        "protocol), not at the first entry",
     )
     experiment.add_argument("--seed", type=int, default=0)
     experiment.add_argument("--out", default="out/experiments", help="output folder")

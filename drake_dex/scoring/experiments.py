@@ -6,6 +6,10 @@ goal R_WG is uniform on SO(3). The candidates are the object's stable grasps who
 points down (within `max_tilt`) at that object pose. A strategy picks one candidate (and,
 with move base, a final base yaw psi); the in-hand episode then starts from that grasp,
 hand palm-down, with the goal in the hand frame R_HG = (Rz(psi) R_WO R_OH)^T R_WG.
+
+A trial succeeds when the object first comes within 0.4 rad of the goal (the issue's
+environment), or, with `success_at_tau`, when it is within 0.4 rad after the goal's 10 s
+(the paper's protocol); results record which under "protocol".
 """
 
 from dataclasses import dataclass
@@ -138,10 +142,12 @@ def strategies_experiment(
     seed: int,
     out_dir: Path,
     options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
+    success_at_tau: bool = False,
 ) -> dict:
     """Runs every strategy on the same trials per object; writes Markdown, CSV, PNG, JSON.
 
     The trials of all strategies of an object run together in parallel (`run_trials_parallel`).
+    `success_at_tau`: judge each trial after its 10 s (the paper's protocol).
     """
     agent = InHandAgent.load(agent_name)
     for name in objects:
@@ -168,7 +174,9 @@ def strategies_experiment(
                 # In-hand phase palm-down: the goal seen from the final hand frame.
                 scripted.append((g, goal_in_hand(X_WH_final, trial.R_WG).matrix()))
                 chosen.append((strategy, g, yaw))
-        outcomes = run_trials_parallel(agent, name, scripted, seed, options)
+        outcomes = run_trials_parallel(
+            agent, name, scripted, seed, options, success_at_timeout=success_at_tau
+        )
         per_object[name] = {}
         for k, strategy in enumerate(STRATEGIES):
             part = {key: value[k * trials : (k + 1) * trials] for key, value in outcomes.items()}
@@ -190,6 +198,7 @@ def strategies_experiment(
         "objects": objects,
         "seed": seed,
         "trials": trials,
+        "protocol": protocol_name(success_at_tau),
         "strategies": aggregate,
         "paired_differences": {
             f"{better} - {worse}": dict(
@@ -202,6 +211,11 @@ def strategies_experiment(
     _write_strategy_outputs(result, Path(out_dir))
     write_text(Path(out_dir) / "strategies_trials.csv", "\n".join(trial_rows) + "\n")
     return result
+
+
+def protocol_name(success_at_tau: bool) -> str:
+    """How a trial was judged: "at_tau" (after the 10 s) or "first_entry"."""
+    return "at_tau" if success_at_tau else "first_entry"
 
 
 def paired_difference(
@@ -233,7 +247,8 @@ def _write_strategy_outputs(result: dict, out_dir: Path) -> None:
         )
     lines += [
         "",
-        f"{result['trials']} trials per strategy and object.",
+        f"{result['trials']} trials per strategy and object; success judged "
+        + ("after the goal's 10 s." if result["protocol"] == "at_tau" else "at the first entry."),
         "",
         "| the paper's claim | difference [pts] (paired 95 % CI) | holds outside the interval |",
         "|---|---|---|",
@@ -291,6 +306,7 @@ def correlation_experiment(
     repeats: int = 10,
     options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
     goals: str = "uniform",
+    success_at_tau: bool = False,
 ) -> dict:
     """v_s(0) against success rate over (R_o(0), R_g) pairs, each repeated `repeats` times
     under domain randomisation (repeats share R_o(0) exactly, inside the paper's 0.3 rad bins).
@@ -299,6 +315,7 @@ def correlation_experiment(
     goal at exactly (k + 1/2) pi / pairs rad from its R_o(0), about a random axis, so the pairs
     span easy to hard goals and the success rates vary even for an agent that reaches only
     near goals (with uniform goals, most of which lie beyond 1.5 rad, r is then undefined).
+    `success_at_tau`: judge each trial after its 10 s (the paper's protocol).
     """
     if goals not in ("uniform", "stratified"):
         raise ValueError(f"goals={goals!r} unknown; use uniform or stratified")
@@ -321,7 +338,9 @@ def correlation_experiment(
         )
         scores.append(table.best_value)
         scripted += [(int(g), R_WG)] * repeats
-    outcomes = run_trials_parallel(agent, object_name, scripted, seed, options)
+    outcomes = run_trials_parallel(
+        agent, object_name, scripted, seed, options, success_at_timeout=success_at_tau
+    )
     success_rate = outcomes["success"].reshape(pairs, repeats).mean(axis=1)
     r, ci = pearson_with_ci(np.array(scores), success_rate)
     result = {
@@ -329,6 +348,7 @@ def correlation_experiment(
         "object": object_name,
         "seed": seed,
         "goals": goals,
+        "protocol": protocol_name(success_at_tau),
         "pearson_r": r,
         "pearson_ci95": ci,
         "pairs": pairs,

@@ -43,7 +43,7 @@ def test_strategies_and_correlation_commands_write_their_outputs(tiny_agent, tmp
         "highest_scoring_move_base",
         "lowest_scoring",
     }
-    assert result["strategies"]["all"]["trials"] == 2
+    assert result["strategies"]["all"]["trials"] == 2 and result["protocol"] == "first_entry"
     for name in ("strategies.md", "strategies.csv", "strategies.png"):
         assert (out / name).stat().st_size > 0
     # One row per trial and strategy, agreeing with the rates; All against itself is 0.
@@ -77,6 +77,7 @@ def test_strategies_and_correlation_commands_write_their_outputs(tiny_agent, tmp
                 "1",
                 "--goals",
                 "stratified",
+                "--success-at-tau",
                 "--out",
                 str(out),
                 "--json",
@@ -87,6 +88,7 @@ def test_strategies_and_correlation_commands_write_their_outputs(tiny_agent, tmp
     )
     summary = json.loads((tmp_path / "c.json").read_text())
     assert summary["pairs"] == 4 and summary["goals"] == "stratified"
+    assert summary["protocol"] == "at_tau"
 
 
 def test_inhand_eval_command(tiny_agent, tmp_path):
