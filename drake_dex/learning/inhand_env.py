@@ -403,13 +403,7 @@ class InHandEnv:
 
     def set_curriculum_state(self, state: dict[str, float | list[float]]) -> None:
         """Restores what `curriculum_state` returned."""
-        angle = float(state["max_goal_angle"])
-        if not self.config.curriculum.min_angle < angle <= np.pi:
-            raise ValueError(
-                f"curriculum max_goal_angle={angle} must lie in "
-                f"(curriculum.min_angle={self.config.curriculum.min_angle}, pi]"
-            )
-        self._max_goal_angle = angle
+        self.set_goal_max_angle(float(state["max_goal_angle"]))
         self._recent_success = [float(x) for x in state["recent_success"]]
 
     def set_trials(self, trials: list[tuple[int, np.ndarray]]) -> None:
@@ -471,6 +465,11 @@ class InHandEnv:
 
     def set_goal_max_angle(self, angle: float) -> None:
         """Goals within `angle` of the current orientation (pi: uniform on SO(3))."""
+        if not self.config.curriculum.min_angle < angle <= np.pi:
+            raise ValueError(
+                f"curriculum max_goal_angle={angle} must lie in "
+                f"(curriculum.min_angle={self.config.curriculum.min_angle}, pi]"
+            )
         self._max_goal_angle = float(angle)
 
     # --- simulation helpers ---------------------------------------------------------

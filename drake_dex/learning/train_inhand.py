@@ -62,6 +62,16 @@ class InHandTrainConfig:
     teacher_hold_angle: float = 0.0  # [rad] the teacher holds still this near the goal
     teacher_squeeze_gain: float = 0.0  # [1/s] the teacher's InGraspConfig.squeeze_gain
 
+    def teacher_gains(self) -> InGraspConfig:
+        """The teacher's InGraspConfig (its pose source follows `teacher`); a bad gain is an
+        error naming its `teacher_*` field."""
+        try:
+            return InGraspConfig(
+                hold_angle=self.teacher_hold_angle, squeeze_gain=self.teacher_squeeze_gain
+            )
+        except ValueError as error:  # InGraspConfig names the field without the prefix
+            raise ValueError(f"teacher_{error}") from None
+
     def validate(self) -> None:
         if self.backend not in ("processes", "ray"):
             raise ValueError(f"backend {self.backend!r} unknown; use processes or ray")
@@ -74,10 +84,7 @@ class InHandTrainConfig:
             )
         if self.workers < 1:
             raise ValueError(f"workers={self.workers} must be at least 1")
-        if not 0.0 <= self.teacher_hold_angle < np.pi:
-            raise ValueError(f"teacher_hold_angle={self.teacher_hold_angle} must lie in [0, pi)")
-        if not (np.isfinite(self.teacher_squeeze_gain) and self.teacher_squeeze_gain >= 0):
-            raise ValueError(f"teacher_squeeze_gain={self.teacher_squeeze_gain} must be >= 0")
+        self.teacher_gains()
         self.env.validate()
         self.ppo.validate()
 
@@ -91,13 +98,7 @@ def load_train_config(path: Path | None, overrides: str | None = None) -> InHand
 
 def make_batched_env(config: InHandTrainConfig) -> "SubprocessBatchedEnv | RayBatchedEnv":
     """The rollout workers: processes here, or Ray actors anywhere on a cluster."""
-    factory = _EnvFactory(
-        config.env,
-        config.teacher,
-        InGraspConfig(
-            hold_angle=config.teacher_hold_angle, squeeze_gain=config.teacher_squeeze_gain
-        ),
-    )
+    factory = _EnvFactory(config.env, config.teacher, config.teacher_gains())
     if config.backend == "ray":
         from drake_dex.learning.ray_env import RayBatchedEnv
 
