@@ -68,7 +68,8 @@ DEFAULT_IN_GRASP = InGraspConfig()
 
 class InGraspRotation:
     """`policy(policy_obs) -> actions` for `env`; it reads the env's state (the true pose or
-    the estimate, see `InGraspConfig.pose_source`) and the plant's fingertips, not the obs."""
+    the estimate, see `InGraspConfig.pose_source`), the plant's fingertips and, with a squeeze
+    gain, the env's last joint sample (`InHandEnv.squeeze_state`), not the obs."""
 
     def __init__(self, env: InHandEnv, config: InGraspConfig = DEFAULT_IN_GRASP):
         self._env, self._config = env, config
