@@ -105,7 +105,8 @@ def run_scripted(
         gamma_dense, gamma_sparse: Discounts of the returns below (the critic's).
 
     Returns:
-        Per-trial arrays "success", "drop", "time_to_goal" [s] (nan where not reached),
+        Per-trial arrays "success", "drop", "time_to_goal" [s] (when the object first came
+        within the success angle, also under `success_at_timeout`; nan where not a success),
         "estimator_rotation_error" [rad], the true and estimated orientations "R_HO" and
         "R_HO_estimate" (n, 3, 3), all at the end of the trial, and the discounted returns
         "return_dense" and "return_sparse" from its start: what v_dense and v_sparse at t = 0
@@ -141,7 +142,7 @@ def run_scripted(
                 R_HO[t] = from_6d(batch.info["estimator/true_pose"][i, 3:])
                 R_HO_estimate[t] = from_6d(batch.info["estimator/pose_after"][i, 3:])
                 if success[t]:
-                    time_to_goal[t] = batch.info["info/goal_time"][i]
+                    time_to_goal[t] = batch.info["info/first_entry_time"][i]
                 bar.update(1)
     bar.close()
     return {

@@ -373,6 +373,7 @@ class InHandEnv:
         self._p_HO_start = np.zeros((n, 3))
         self._p_HO_hat_start = np.zeros((n, 3))
         self._goal_time = np.zeros(n)
+        self._first_entry_time = np.full(n, np.nan)  # [s] into the goal; nan: not yet
         self._goals_done = np.zeros(n, int)
         self._prev_angle = np.zeros(n)
         self._pose_hat = np.zeros((n, 9))
@@ -546,6 +547,7 @@ class InHandEnv:
                 self._trial_of_copy[i] = self._next_trial
                 self._next_trial += 1
             self._goal_time[i] = 0.0
+            self._first_entry_time[i] = np.nan
             self._prev_angle[i] = self._goal_distance(X_HO[None, :3, :3], np.array([i]))[0]
             self._goals_done[i] = 0
             # The vision estimate that initialises the tactile estimator.
@@ -636,6 +638,7 @@ class InHandEnv:
     def _new_goal(self, k: np.ndarray, R_HO: np.ndarray) -> None:
         self._R_HG[k] = self._draw_goals(self._rng, R_HO)
         self._goal_time[k] = 0.0
+        self._first_entry_time[k] = np.nan
         self._prev_angle[k] = self._goal_distance(R_HO, k)
 
     def _goal_distance(self, R_HO: np.ndarray, k: np.ndarray) -> np.ndarray:
@@ -764,7 +767,10 @@ class InHandEnv:
         reward_dense = sum(terms.values())
         self._goal_time += c.policy_period
         at_timeout = self._goal_time >= c.goal_timeout
-        success = (angle < c.success_angle) & ~dropped
+        inside = (angle < c.success_angle) & ~dropped
+        entered = inside & np.isnan(self._first_entry_time)
+        self._first_entry_time[entered] = self._goal_time[entered]
+        success = inside.copy()
         if c.success_at_timeout:
             success &= at_timeout
         reward_sparse = w.success * success
@@ -776,6 +782,7 @@ class InHandEnv:
         info["drop"] = dropped.astype(float)
         info["info/goal_angle"] = np.full(self.num_envs, self._max_goal_angle)
         info["info/goal_time"] = self._goal_time.copy()
+        info["info/first_entry_time"] = self._first_entry_time.copy()
         info["info/trial"] = self._trial_of_copy.astype(float)
         info["info/goal_distance"] = angle
         info["info/estimator_rotation_error"] = rotation_distance(

@@ -43,6 +43,7 @@ Columns of `progress.csv` (NaN where an iteration has nothing to average):
                                     teacher)
     losses/explained_variance_dense, _sparse   of each value head on its GAE returns
     reward/<term>, info/<key>       means over the rollout of the env's (N,) info arrays
+                                    (of their finite values: nan marks "none yet")
     <callback scalars>              as returned by `TrainCallback.on_rollout_end`
 
 Outputs in `run_dir`: `progress.csv` (one row per iteration), `config.yaml`, `checkpoint.pt`
@@ -742,7 +743,9 @@ def train(
         row.update({f"losses/{name}": float(np.mean(values)) for name, values in stats.items()})
         for key, values in rollout.info.items():
             if values.ndim == 2 and values.dtype.kind in "biuf":
-                row[key if "/" in key else f"info/{key}"] = float(values.mean())
+                row[key if "/" in key else f"info/{key}"] = _mean_or_nan(
+                    values[np.isfinite(values)]
+                )
         for key, value in callback_scalars.items():
             if key in row:
                 raise ValueError(f"callback scalar {key!r} collides with a progress column")

@@ -188,6 +188,8 @@ def test_success_at_timeout_judges_a_goal_once_after_its_time():
             batch = env.step(np.zeros((1, 12)))
             if batch.info["success_evaluated"][0]:
                 assert batch.info["success"][0] == 1.0 and batch.reward_sparse[0] > 0
+                # Either way the goal was first reached at the first step (0.05 s).
+                assert batch.info["info/first_entry_time"][0] == pytest.approx(0.05)
                 steps_to_success[at_timeout] = step
                 break
             assert batch.reward_sparse[0] == 0.0
