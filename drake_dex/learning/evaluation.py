@@ -5,8 +5,8 @@ One trial is one episode with one goal: success when the true orientation comes 
 0.4 rad of the goal within 10 s (modulo the object's symmetry when the agent was trained
 with `success_modulo_symmetry`); a drop or the timeout ends it otherwise. With
 `success_at_timeout` (`--success-at-tau`), the paper's protocol: success if it is within
-0.4 rad when the 10 s have passed. The policy sees
-only the tactile estimate (rho = 0), initialised from a noisy vision pose. Trials are
+0.4 rad when the 10 s have passed; its time to goal is when it first got there. The policy
+sees only the tactile estimate (rho = 0), initialised from a noisy vision pose. Trials are
 scripted (grasp, goal) pairs run in fixed, seeded chunks in worker processes or on Ray
 (`run_trials_parallel`); the experiments in `drake_dex.scoring.experiments` use the same.
 """
@@ -326,6 +326,7 @@ AT_TAU_KEYS = {
     "success_rate": "success_at_tau_rate",
     "success_rate_ci95": "success_at_tau_rate_ci95",
     "drop_rate": "success_at_tau_drop_rate",
+    "time_to_goal_s": "success_at_tau_time_to_goal_s",
 }
 """`summarize`'s keys and their names in `evaluate_agent(success_at_tau=True)`'s summary."""
 

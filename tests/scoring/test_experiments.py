@@ -114,6 +114,9 @@ def test_inhand_eval_command(tiny_agent, tmp_path):
     assert result["success_at_tau_rate"] <= result["success_rate"]
     assert result["hold_still_success_at_tau_rate"] <= result["hold_still_success_rate"]
     assert 0.0 <= result["success_at_tau_drop_rate"] <= 1.0
+    # A goal kept at tau was first reached within its 10 s (null when none was kept).
+    time_to_goal = result["success_at_tau_time_to_goal_s"]
+    assert time_to_goal is None or 0.0 < time_to_goal <= 10.0
     assert {
         "success_rate",
         "drop_rate",
