@@ -340,7 +340,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--in-grasp-hold-angle",
         type=float,
         default=0.0,
-        help="eval: the scripted rotation holds this near [rad] the goal (InGraspConfig)",
+        help="eval: the scripted rotation holds its targets within this angle [rad] of the goal "
+        "(InGraspConfig.hold_angle)",
     )
     inhand.add_argument(
         "--success-at-tau",

@@ -770,9 +770,7 @@ class InHandEnv:
         inside = (angle < c.success_angle) & ~dropped
         entered = inside & np.isnan(self._first_entry_time)
         self._first_entry_time[entered] = self._goal_time[entered]
-        success = inside.copy()
-        if c.success_at_timeout:
-            success &= at_timeout
+        success = inside & at_timeout if c.success_at_timeout else inside
         reward_sparse = w.success * success
         self._prev_angle = angle.copy()  # _new_goal writes into it; info keeps `angle`
         timeout = at_timeout & ~success & ~dropped
