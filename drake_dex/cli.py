@@ -136,6 +136,7 @@ def _inhand(args: argparse.Namespace) -> None:
                 args.seed,
                 _trial_options(args),
                 trials_file=Path(args.trials_file) if args.trials_file else None,
+                success_at_timeout=args.success_at_tau,
             ),
             args.json,
         )
@@ -347,7 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--success-at-tau",
         action="store_true",
         help="eval: also judge the same trials by the paper's protocol, within the success "
-        "angle after the 10 s (success_at_tau_*)",
+        "angle after the 10 s (success_at_tau_*); fit-critic: fit to trials judged so",
     )
     inhand.add_argument("--seed", type=int, default=0)
     inhand.add_argument("--json", default=None, help="write the figures here (eval)")

@@ -14,6 +14,10 @@ evaluation at t = 0. The trials are half goals uniform on SO(3) (what the strate
 and half goals at an angle uniform in [0, pi] from the grasp's orientation (many more near
 goals, so the fit sees successes). The actor and the estimator are copied unchanged: the
 refit agent acts exactly as the original; only its scores differ.
+
+With `success_at_timeout` (`--success-at-tau`), the trials are judged by the paper's
+protocol, within the success angle after the goal's 10 s, so v_s(0) is fitted to the
+discounted success at tau: what the at-tau experiments ask.
 """
 
 import shutil
@@ -43,7 +47,7 @@ from drake_dex.objects import get_object  # noqa: E402
 from drake_dex.observation import ShapeEncoder  # noqa: E402
 from drake_dex.planning.grasp import Grasp, load_grasps  # noqa: E402
 from drake_dex.scoring.critic_scoring import trial_critic_inputs  # noqa: E402
-from drake_dex.scoring.experiments import pearson_with_ci  # noqa: E402
+from drake_dex.scoring.experiments import pearson_with_ci, protocol_name  # noqa: E402
 
 TRIALS_FILE = "critic_fit_trials.npz"
 """The simulated trials a refit agent was fitted to (refit again with `--trials-file`)."""
@@ -60,6 +64,7 @@ class CriticFitData:
     return_sparse: np.ndarray  # (n,)
     success: np.ndarray  # (n,) bool
     drop: np.ndarray  # (n,) bool
+    success_at_timeout: bool = False  # judged after the 10 s (the paper's protocol)
 
     def save(self, path: Path) -> Path:
         arrays = {name: getattr(self, name) for name in self.__dataclass_fields__}
@@ -67,11 +72,16 @@ class CriticFitData:
 
     @classmethod
     def load(cls, path: Path) -> "CriticFitData":
+        """The saved trials; files saved before `success_at_timeout` was stored were judged at
+        the first entry."""
         with np.load(path) as data:
-            missing = set(cls.__dataclass_fields__) - set(data.files)
+            required = set(cls.__dataclass_fields__) - {"success_at_timeout"}
+            missing = required - set(data.files)
             if missing:
                 raise ValueError(f"{path} lacks the arrays {sorted(missing)}")
-            return cls(**{name: data[name] for name in cls.__dataclass_fields__})
+            arrays = {name: data[name] for name in required}
+            at_timeout = bool(data["success_at_timeout"]) if "success_at_timeout" in data else False
+            return cls(**arrays, success_at_timeout=at_timeout)
 
 
 @dataclass(frozen=True)
@@ -128,12 +138,16 @@ def collect_fit_data(
     trials: int,
     seed: int,
     options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
+    success_at_timeout: bool = False,
 ) -> CriticFitData:
-    """Runs the agent's deterministic policy on `draw_fit_trials` (2 x `trials` trials)."""
+    """Runs the agent's deterministic policy on `draw_fit_trials` (2 x `trials` trials);
+    `success_at_timeout`: judged after each goal's 10 s (the paper's protocol)."""
     _check_single_object(agent)
     grasps = load_grasps(agent.grasp_file(agent.object_name), stable_only=True)
     scripted = draw_fit_trials(grasps, trials, np.random.default_rng(seed))
-    outcomes = run_trials_parallel(agent, agent.object_name, scripted, seed, options)
+    outcomes = run_trials_parallel(
+        agent, agent.object_name, scripted, seed, options, success_at_timeout=success_at_timeout
+    )
     return CriticFitData(
         grasp_index=np.array([g for g, _ in scripted]),
         R_HG=np.stack([R for _, R in scripted]),
@@ -141,6 +155,7 @@ def collect_fit_data(
         return_sparse=outcomes["return_sparse"],
         success=outcomes["success"],
         drop=outcomes["drop"],
+        success_at_timeout=success_at_timeout,
     )
 
 
@@ -276,13 +291,15 @@ def refit_agent(
     run_options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
     fit_options: CriticFitOptions = CriticFitOptions(),
     trials_file: Path | None = None,
+    success_at_timeout: bool = False,
 ) -> dict:
     """Writes `out_dir`: the agent (`agent.pt`, `estimator.pt`, `config.yaml`) with its
     critic refit to one-goal trials (see the module docstring), the trials
     (`critic_fit_trials.npz`), the losses per epoch (`critic_fit.csv`), a calibration plot
     (`critic_fit.png`) and the held-out metrics (`critic_fit.json`).
 
-    `trials_file`: fit to these saved trials instead of simulating new ones.
+    `trials_file`: fit to these saved trials instead of simulating new ones (judged as
+    `success_at_timeout` says: a file judged the other way is an error).
     """
     agent = InHandAgent.load(agent_name)
     _check_single_object(agent)
@@ -291,8 +308,13 @@ def refit_agent(
         raise ValueError(f"out_dir {out_dir} is the agent's own folder; name a new agent")
     if trials_file is not None:
         data = CriticFitData.load(Path(trials_file))
+        if data.success_at_timeout != success_at_timeout:
+            raise ValueError(
+                f"{trials_file} was judged with success_at_timeout={data.success_at_timeout}, "
+                f"not {success_at_timeout}"
+            )
     else:
-        data = collect_fit_data(agent, trials, seed, run_options)
+        data = collect_fit_data(agent, trials, seed, run_options, success_at_timeout)
     grasps = load_grasps(agent.grasp_file(agent.object_name), stable_only=True)
     if data.grasp_index.max(initial=0) >= len(grasps):
         raise ValueError(
@@ -329,6 +351,7 @@ def refit_agent(
         agent=agent.name,
         refit_agent=out_dir.name,
         seed=seed,
+        protocol=protocol_name(success_at_timeout),
         success_rate=float(data.success.mean()),
         drop_rate=float(data.drop.mean()),
         trials_file=str(trials_file) if trials_file else TRIALS_FILE,

@@ -99,6 +99,7 @@ def test_refit_agent_keeps_the_actor_and_writes_its_files(tiny_agent, tmp_path, 
     for name in ("agent.pt", "estimator.pt", "config.yaml", "critic_fit.csv", "critic_fit.png"):
         assert (out / name).is_file(), name
     assert summary["after"]["v_sparse_mse"] <= summary["before"]["v_sparse_mse"]
+    assert summary["protocol"] == "first_entry"
     refit = InHandAgent.load(out)
     for key, value in agent.actor.state_dict().items():
         torch.testing.assert_close(refit.actor.state_dict()[key], value)
@@ -108,6 +109,19 @@ def test_refit_agent_keeps_the_actor_and_writes_its_files(tiny_agent, tmp_path, 
     ]
     assert any(changed)
     np.testing.assert_array_equal(CriticFitData.load(out / "critic_fit_trials.npz").R_HG, data.R_HG)
+
+
+def test_saved_trials_keep_their_protocol(tmp_path, grasps):
+    data = synthetic_trials(grasps, 5, 0)
+    assert not CriticFitData.load(data.save(tmp_path / "first_entry.npz")).success_at_timeout
+    data.success_at_timeout = True
+    loaded = CriticFitData.load(data.save(tmp_path / "at_tau.npz"))
+    assert loaded.success_at_timeout
+    np.testing.assert_array_equal(loaded.return_sparse, data.return_sparse)
+    # A file saved before the protocol was stored was judged at the first entry.
+    arrays = {k: getattr(data, k) for k in data.__dataclass_fields__ if k != "success_at_timeout"}
+    np.savez(tmp_path / "old.npz", **arrays)
+    assert not CriticFitData.load(tmp_path / "old.npz").success_at_timeout
 
 
 def test_bad_inputs_give_clear_errors(tiny_agent, tmp_path, grasps):
@@ -121,6 +135,12 @@ def test_bad_inputs_give_clear_errors(tiny_agent, tmp_path, grasps):
     with pytest.raises(ValueError, match="grasp 10000"):
         refit_agent(
             str(tiny_agent), tmp_path / "out", 1, 0, trials_file=data.save(tmp_path / "bad.npz")
+        )
+    at_tau = synthetic_trials(grasps, 5, 0)
+    at_tau.success_at_timeout = True
+    with pytest.raises(ValueError, match="judged with success_at_timeout=True, not False"):
+        refit_agent(
+            str(tiny_agent), tmp_path / "out", 1, 0, trials_file=at_tau.save(tmp_path / "t.npz")
         )
     with pytest.raises(ValueError, match="one object; shapes is not"):
         refit_agent("shapes", tmp_path / "out", 1, 0)
