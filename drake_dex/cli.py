@@ -10,6 +10,7 @@ Commands:
   inhand eval          success, drop, time to goal vs holding still (--json PATH)
   inhand compare       several training runs' logs against environment steps in one PNG
   inhand fit-critic    refit an agent's critic to one-goal trials (what scoring asks)
+  inhand trace         the grip over trials step by step: wind-up, contact forces, slip
   bench scoring        200 grasps x 90 yaws scored by the critic, factored vs naive
   experiment strategies  All / Most Robust / Highest Scoring (+ move base) / Lowest Scoring
   experiment correlation v_s(0) against success rate, Pearson r
@@ -140,6 +141,36 @@ def _inhand(args: argparse.Namespace) -> None:
             ),
             args.json,
         )
+    elif args.action == "trace":
+        from drake_dex.learning.in_grasp import InGraspConfig
+        from drake_dex.learning.trace import trace_summary, trace_trials, write_trace
+        from drake_dex.scoring.experiments import protocol_name
+
+        goal_angles = tuple(args.goal_angles) if args.goal_angles else None
+        trace = trace_trials(
+            args.agent,
+            args.trials,
+            args.seed,
+            goal_angles,
+            args.policy,
+            args.success_at_tau,
+            InGraspConfig(
+                squeeze_gain=args.in_grasp_squeeze_gain, hold_angle=args.in_grasp_hold_angle
+            ),
+        )
+        goals = "uniform goals" if goal_angles is None else f"goals {goal_angles} rad away"
+        title = f"{args.agent}, {args.policy}, {args.trials} trials, {goals}, seed {args.seed}"
+        out_dir = Path(args.out_dir or f"traces/{Path(args.agent).name}")
+        files = write_trace(trace, out_dir, title)
+        summary = trace_summary(trace) | {
+            "agent": args.agent,
+            "policy": args.policy,
+            "seed": args.seed,
+            "goals": "uniform" if goal_angles is None else list(goal_angles),
+            "protocol": protocol_name(args.success_at_tau),
+            "files": {k: str(v) for k, v in files.items()},
+        }
+        _emit(summary, args.json)
     elif args.action == "export":
         from drake_dex.assets import models_dir
         from drake_dex.learning.agent import export_agent
@@ -297,7 +328,9 @@ def build_parser() -> argparse.ArgumentParser:
     grasps.set_defaults(func=_grasps)
 
     inhand = sub.add_parser("inhand", help="the tactile in-hand agent")
-    inhand.add_argument("action", choices=["train", "export", "eval", "compare", "fit-critic"])
+    inhand.add_argument(
+        "action", choices=["train", "export", "eval", "compare", "fit-critic", "trace"]
+    )
     inhand.add_argument(
         "--runs", nargs="+", help="LABEL=RUN_DIR or LABEL=progress.csv, one per run (compare)"
     )
@@ -305,7 +338,20 @@ def build_parser() -> argparse.ArgumentParser:
         "--agent", default="cuboid", help="agent name under models/agents (export, eval)"
     )
     inhand.add_argument(
-        "--trials", type=int, default=200, help="eval: trials; fit-critic: trials per goal set"
+        "--trials",
+        type=int,
+        default=200,
+        help="eval, trace: trials (trace: at most 64); fit-critic: trials per goal set",
+    )
+    inhand.add_argument(
+        "--policy",
+        default="agent",
+        choices=["agent", "hold-still", "in-grasp", "in-grasp-estimate"],
+        help="trace: who acts (the agent, holding the grasp's targets, or the scripted rotation "
+        "on the true pose or on the tactile estimate)",
+    )
+    inhand.add_argument(
+        "--out-dir", default=None, help="trace: CSV, PNG and JSON here (default traces/AGENT)"
     )
     inhand.add_argument(
         "--out-agent", default=None, help="fit-critic: the refit agent's name (models/agents)"
@@ -322,7 +368,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         metavar=("MIN", "MAX"),
         default=None,
-        help="eval: goals this far [rad] from the grasp's orientation (default: uniform SO(3))",
+        help="eval, trace: goals this far [rad] from the grasp's orientation (default: uniform "
+        "SO(3))",
     )
     inhand.add_argument(
         "--in-grasp-baseline",
@@ -334,21 +381,21 @@ def build_parser() -> argparse.ArgumentParser:
         "--in-grasp-squeeze-gain",
         type=float,
         default=0.0,
-        help="eval: the scripted rotation returns each joint's squeeze to the grasp's at this "
-        "rate [1/s] (InGraspConfig.squeeze_gain)",
+        help="eval, trace: the scripted rotation returns each joint's squeeze to the grasp's at "
+        "this rate [1/s] (InGraspConfig.squeeze_gain)",
     )
     inhand.add_argument(
         "--in-grasp-hold-angle",
         type=float,
         default=0.0,
-        help="eval: the scripted rotation holds its targets within this angle [rad] of the goal "
-        "(InGraspConfig.hold_angle)",
+        help="eval, trace: the scripted rotation holds its targets within this angle [rad] of "
+        "the goal (InGraspConfig.hold_angle)",
     )
     inhand.add_argument(
         "--success-at-tau",
         action="store_true",
         help="eval: also judge the same trials by the paper's protocol, within the success "
-        "angle after the 10 s (success_at_tau_*); fit-critic: fit to trials judged so",
+        "angle after the 10 s (success_at_tau_*); fit-critic, trace: trials judged so",
     )
     inhand.add_argument("--seed", type=int, default=0)
     inhand.add_argument("--json", default=None, help="write the figures here (eval)")

@@ -441,6 +441,11 @@ class InHandEnv:
         return list(self._hands)
 
     @property
+    def object_bodies(self) -> list:
+        """Each copy's object RigidBody (its mass in the Context is the episode's draw)."""
+        return list(self._object_bodies)
+
+    @property
     def X_WH(self) -> np.ndarray:
         """(N, 4, 4) each copy's (welded) hand pose in the world."""
         return self._X_WH.copy()
