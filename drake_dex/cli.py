@@ -157,6 +157,7 @@ def _inhand(args: argparse.Namespace) -> None:
             InGraspConfig(
                 squeeze_gain=args.in_grasp_squeeze_gain, hold_angle=args.in_grasp_hold_angle
             ),
+            args.stop_angle,
         )
         goals = "uniform goals" if goal_angles is None else f"goals {goal_angles} rad away"
         title = f"{args.agent}, {args.policy}, {args.trials} trials, {goals}, seed {args.seed}"
@@ -165,6 +166,7 @@ def _inhand(args: argparse.Namespace) -> None:
         summary = trace_summary(trace) | {
             "agent": args.agent,
             "policy": args.policy,
+            "stop_angle": args.stop_angle,
             "seed": args.seed,
             "goals": "uniform" if goal_angles is None else list(goal_angles),
             "protocol": protocol_name(args.success_at_tau),
@@ -193,6 +195,7 @@ def _inhand(args: argparse.Namespace) -> None:
                 InGraspConfig(
                     squeeze_gain=args.in_grasp_squeeze_gain, hold_angle=args.in_grasp_hold_angle
                 ),
+                args.stop_angle,
             ),
             args.json,
         )
@@ -233,8 +236,17 @@ def _experiment(args: argparse.Namespace) -> None:
             Path(args.out),
             _trial_options(args),
             success_at_tau=args.success_at_tau,
+            stop_angle=args.stop_angle,
         )
-        keys = ("agent", "objects", "trials", "protocol", "strategies", "paired_differences")
+        keys = (
+            "agent",
+            "objects",
+            "trials",
+            "protocol",
+            "stop_angle",
+            "strategies",
+            "paired_differences",
+        )
         _emit(
             {k: result[k] for k in keys},
             args.json,
@@ -250,8 +262,9 @@ def _experiment(args: argparse.Namespace) -> None:
             options=_trial_options(args),
             goals=args.goals,
             success_at_tau=args.success_at_tau,
+            stop_angle=args.stop_angle,
         )
-        keys = ("goals", "protocol", "pearson_r", "pearson_ci95", "pairs", "repeats")
+        keys = ("goals", "protocol", "stop_angle", "pearson_r", "pearson_ci95", "pairs", "repeats")
         _emit({k: result[k] for k in keys}, args.json)
 
 
@@ -397,6 +410,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="eval: also judge the same trials by the paper's protocol, within the success "
         "angle after the 10 s (success_at_tau_*); fit-critic, trace: trials judged so",
     )
+    inhand.add_argument(
+        "--stop-angle",
+        type=float,
+        default=0.0,
+        help="eval, trace: the agent stops (holds its targets) while its estimate is within this "
+        "angle [rad] of the goal (the paper's stop when the estimate reaches the goal; 0: never)",
+    )
     inhand.add_argument("--seed", type=int, default=0)
     inhand.add_argument("--json", default=None, help="write the figures here (eval)")
     inhand.add_argument(
@@ -437,6 +457,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="judge each trial within the success angle after the goal's 10 s (the paper's "
         "protocol), not at the first entry",
+    )
+    experiment.add_argument(
+        "--stop-angle",
+        type=float,
+        default=0.0,
+        help="the agent stops (holds its targets) while its estimate is within this angle [rad] "
+        "of the goal (the paper's stop when the estimate reaches the goal; 0: never)",
     )
     experiment.add_argument("--seed", type=int, default=0)
     experiment.add_argument("--out", default="out/experiments", help="output folder")

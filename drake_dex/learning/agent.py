@@ -18,6 +18,7 @@ import torch  # noqa: E402
 from pydrake.common.yaml import yaml_load_typed  # noqa: E402
 
 from drake_dex.assets import models_dir  # noqa: E402
+from drake_dex.geometry import from_6d, rotation_angle  # noqa: E402
 from drake_dex.io import atomic_write, write_text  # noqa: E402
 from drake_dex.learning.checkpoints import (  # noqa: E402
     load_agent_export,
@@ -27,7 +28,7 @@ from drake_dex.learning.checkpoints import (  # noqa: E402
 from drake_dex.learning.estimator import PoseEstimator  # noqa: E402
 from drake_dex.learning.networks import Actor, TwoHeadCritic  # noqa: E402
 from drake_dex.learning.train_inhand import InHandTrainConfig  # noqa: E402
-from drake_dex.observation import CRITIC_OBS_DIM, POLICY_OBS_DIM  # noqa: E402
+from drake_dex.observation import CRITIC_OBS_DIM, POLICY_OBS_DIM, SLICES  # noqa: E402
 
 
 @dataclass
@@ -100,6 +101,34 @@ class InHandAgent:
         """(v_dense, v_sparse) for (N, 374) critic observations."""
         v_d, v_s = self.critic(torch.as_tensor(critic_obs, dtype=torch.float32))
         return v_d.numpy(), v_s.numpy()
+
+
+def estimated_goal_distance(policy_obs: np.ndarray) -> np.ndarray:
+    """(N,) the angle [rad] of R_OG, the goal relative to the estimated orientation, read from
+    (N, 353) policy observations: how far the policy believes it is from the goal."""
+    return rotation_angle(from_6d(np.asarray(policy_obs, float)[:, SLICES.goal]))
+
+
+def check_stop_angle(stop_angle: float) -> None:
+    """A clear error for a stop angle outside (0, pi)."""
+    if not 0.0 < stop_angle < np.pi:
+        raise ValueError(f"stop_angle={stop_angle} must lie in (0, pi) [rad]")
+
+
+class StopAtGoal:
+    """A policy that stops (holds its joint targets: zero deltas) while the estimate is within
+    `stop_angle` [rad] of the goal, the paper's "stop when the estimate reaches the goal"
+    judged at every step: if the estimate drifts out again, the policy acts again. It sees
+    only the policy observation, as the policy does."""
+
+    def __init__(self, policy, stop_angle: float):
+        check_stop_angle(stop_angle)
+        self._policy, self.stop_angle = policy, float(stop_angle)
+
+    def __call__(self, policy_obs: np.ndarray) -> np.ndarray:
+        actions = np.array(self._policy(policy_obs), dtype=float)
+        actions[estimated_goal_distance(policy_obs) < self.stop_angle] = 0.0
+        return actions
 
 
 def export_agent(run_dir: Path, out_dir: Path) -> Path:

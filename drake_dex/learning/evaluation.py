@@ -19,7 +19,7 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from tqdm import tqdm
 
 from drake_dex.geometry import from_6d, rotations_within, uniform_rotations
-from drake_dex.learning.agent import InHandAgent
+from drake_dex.learning.agent import InHandAgent, StopAtGoal, check_stop_angle
 from drake_dex.learning.in_grasp import (
     DEFAULT_IN_GRASP,
     IN_GRASP_POLICIES,
@@ -176,6 +176,7 @@ class TrialChunk:
     policy: str = "agent"  # one of TRIAL_POLICIES
     success_at_timeout: bool = False  # judge the goal after its 10 s (the paper's protocol)
     in_grasp: InGraspConfig = DEFAULT_IN_GRASP  # gains of the scripted rotation (its policies)
+    stop_angle: float = 0.0  # [rad] the agent stops while the estimate is this near (0: off)
 
 
 _CHUNK_ENVIRONMENTS: dict[tuple[str, str, int, bool], tuple[InHandAgent, InHandEnv]] = {}
@@ -194,7 +195,7 @@ def run_trial_chunk(chunk: TrialChunk) -> dict[str, np.ndarray]:
         _CHUNK_ENVIRONMENTS[key] = (agent, env)
     agent, env = _CHUNK_ENVIRONMENTS[key]
     if chunk.policy == "agent":
-        policy = agent.act
+        policy = StopAtGoal(agent.act, chunk.stop_angle) if chunk.stop_angle else agent.act
     elif chunk.policy in IN_GRASP_POLICIES:
         config = replace(chunk.in_grasp, pose_source=IN_GRASP_POLICIES[chunk.policy])
         policy = InGraspRotation(env, config)
@@ -241,6 +242,7 @@ def run_trials_parallel(
     policy: str = "agent",
     success_at_timeout: bool = False,
     in_grasp: InGraspConfig = DEFAULT_IN_GRASP,
+    stop_angle: float = 0.0,
 ) -> dict[str, np.ndarray]:
     """Scripted trials split into chunks, run by `parallel_map`; outcomes in the order of
     `scripted` (see `run_scripted`), identical for any `workers` and `backend`.
@@ -249,11 +251,16 @@ def run_trials_parallel(
     privileged `InGraspRotation`) or "in-grasp-estimate" (the same on the tactile estimate).
     `success_at_timeout`: a trial succeeds if the object is within the success angle of the
     goal after its 10 s (the paper's protocol), not when it first gets there. `in_grasp`: the
-    scripted rotation's gains (its `pose_source` follows `policy`)."""
+    scripted rotation's gains (its `pose_source` follows `policy`). `stop_angle` [rad]: the
+    agent stops while its estimate is this near the goal (`StopAtGoal`; 0: it never stops)."""
     if not scripted:
         raise ValueError("no trials to run")
     if policy not in TRIAL_POLICIES:
         raise ValueError(f"policy={policy!r} must be one of {TRIAL_POLICIES}")
+    if stop_angle:
+        check_stop_angle(stop_angle)
+        if policy != "agent":
+            raise ValueError(f"stop_angle is the agent's; the {policy!r} policy has none")
     size = options.chunk_size
     chunks = [
         TrialChunk(
@@ -265,6 +272,7 @@ def run_trials_parallel(
             policy=policy,
             success_at_timeout=success_at_timeout,
             in_grasp=in_grasp,
+            stop_angle=stop_angle,
         )
         for index, start in enumerate(range(0, len(scripted), size))
     ]
@@ -341,6 +349,7 @@ def evaluate_agent(
     in_grasp_baseline: bool = False,
     success_at_tau: bool = False,
     in_grasp: InGraspConfig = DEFAULT_IN_GRASP,
+    stop_angle: float = 0.0,
 ) -> dict:
     """The issue's metrics for an agent and for holding still, on the same trials: a random
     stable grasp of the object (default: the agent's) and a goal uniform on SO(3) each, or,
@@ -351,7 +360,8 @@ def evaluate_agent(
     agent and holding still on the same trials judged by the paper's protocol, within the
     success angle after the 10 s (`success_at_tau_*`, `hold_still_success_at_tau_*`, and
     with `in_grasp_baseline` `in_grasp_success_at_tau_*`, `in_grasp_estimate_success_at_tau_*`).
-    `in_grasp`: the scripted rotation's gains (recorded under "in_grasp_config")."""
+    `in_grasp`: the scripted rotation's gains (recorded under "in_grasp_config"). `stop_angle`
+    [rad]: the agent stops while its estimate is this near the goal (`StopAtGoal`; 0: never)."""
     if trials < 1:
         raise ValueError(f"trials must be at least 1; got {trials}")
     agent = InHandAgent.load(agent_name)
@@ -360,7 +370,7 @@ def evaluate_agent(
         raise ValueError("the shape agent is evaluated on one named object: give --object NAME")
     grasps = load_grasps(agent.grasp_file(name), stable_only=True)
     scripted = draw_trials(grasps, trials, np.random.default_rng(seed), goal_angles)
-    policy = run_trials_parallel(agent, name, scripted, seed, options)
+    policy = run_trials_parallel(agent, name, scripted, seed, options, stop_angle=stop_angle)
     hold = run_trials_parallel(agent, name, scripted, seed, options, policy="hold-still")
     summary = summarize(policy)
     group = object_symmetry_group(get_object(name))
@@ -398,6 +408,7 @@ def evaluate_agent(
                     policy_name,
                     success_at_timeout=True,
                     in_grasp=in_grasp,
+                    stop_angle=stop_angle if policy_name == "agent" else 0.0,
                 )
             )
             for key, at_tau_key in AT_TAU_KEYS.items():
@@ -408,6 +419,7 @@ def evaluate_agent(
             "hold_angle": in_grasp.hold_angle,
         }
     summary["agent"] = agent.name
+    summary["stop_angle"] = stop_angle
     summary["object"] = name
     summary["seed"] = seed
     summary["goals"] = "uniform" if goal_angles is None else list(goal_angles)

@@ -29,7 +29,7 @@ from tqdm import tqdm  # noqa: E402
 
 from drake_dex.geometry import rotation_distance  # noqa: E402
 from drake_dex.io import atomic_write, write_json, write_text  # noqa: E402
-from drake_dex.learning.agent import InHandAgent  # noqa: E402
+from drake_dex.learning.agent import InHandAgent, StopAtGoal  # noqa: E402
 from drake_dex.learning.evaluation import (  # noqa: E402
     TRIAL_POLICIES,
     draw_trials,
@@ -131,12 +131,14 @@ def trace_trials(
     policy: str = "agent",
     success_at_timeout: bool = False,
     in_grasp: InGraspConfig = DEFAULT_IN_GRASP,
+    stop_angle: float = 0.0,
     progress: bool = True,
 ) -> GripTrace:
     """Traces `trials` one-goal trials of the agent's object (see the module docstring).
 
     `policy`: one of TRIAL_POLICIES ("agent", "hold-still" or the scripted rotations, whose
-    gains are `in_grasp`); `success_at_timeout`: judged after the 10 s (the paper's protocol).
+    gains are `in_grasp`); `success_at_timeout`: judged after the 10 s (the paper's protocol);
+    `stop_angle` [rad]: the agent stops while its estimate is this near the goal (0: never).
     """
     if not 1 <= trials <= MAX_TRACE_TRIALS:
         raise ValueError(f"trials={trials} must be in 1..{MAX_TRACE_TRIALS} (one env copy each)")
@@ -150,7 +152,7 @@ def trace_trials(
     env = InHandEnv(evaluation_env_config(agent, trials, seed, success_at_timeout))
     env.set_estimator_state(agent.estimator.state_dict())
     if policy == "agent":
-        act = agent.act
+        act = StopAtGoal(agent.act, stop_angle) if stop_angle else agent.act
     elif policy in IN_GRASP_POLICIES:
         act = InGraspRotation(env, replace(in_grasp, pose_source=IN_GRASP_POLICIES[policy]))
     else:

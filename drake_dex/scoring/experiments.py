@@ -143,11 +143,13 @@ def strategies_experiment(
     out_dir: Path,
     options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
     success_at_tau: bool = False,
+    stop_angle: float = 0.0,
 ) -> dict:
     """Runs every strategy on the same trials per object; writes Markdown, CSV, PNG, JSON.
 
     The trials of all strategies of an object run together in parallel (`run_trials_parallel`).
-    `success_at_tau`: judge each trial after its 10 s (the paper's protocol).
+    `success_at_tau`: judge each trial after its 10 s (the paper's protocol). `stop_angle`
+    [rad]: the agent stops while its estimate is this near the goal (0: never).
     """
     agent = InHandAgent.load(agent_name)
     for name in objects:
@@ -175,7 +177,13 @@ def strategies_experiment(
                 scripted.append((g, goal_in_hand(X_WH_final, trial.R_WG).matrix()))
                 chosen.append((strategy, g, yaw))
         outcomes = run_trials_parallel(
-            agent, name, scripted, seed, options, success_at_timeout=success_at_tau
+            agent,
+            name,
+            scripted,
+            seed,
+            options,
+            success_at_timeout=success_at_tau,
+            stop_angle=stop_angle,
         )
         per_object[name] = {}
         for k, strategy in enumerate(STRATEGIES):
@@ -199,6 +207,7 @@ def strategies_experiment(
         "seed": seed,
         "trials": trials,
         "protocol": protocol_name(success_at_tau),
+        "stop_angle": stop_angle,
         "strategies": aggregate,
         "paired_differences": {
             f"{better} - {worse}": dict(
@@ -307,6 +316,7 @@ def correlation_experiment(
     options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
     goals: str = "uniform",
     success_at_tau: bool = False,
+    stop_angle: float = 0.0,
 ) -> dict:
     """v_s(0) against success rate over (R_o(0), R_g) pairs, each repeated `repeats` times
     under domain randomisation (repeats share R_o(0) exactly, inside the paper's 0.3 rad bins).
@@ -315,7 +325,8 @@ def correlation_experiment(
     goal at exactly (k + 1/2) pi / pairs rad from its R_o(0), about a random axis, so the pairs
     span easy to hard goals and the success rates vary even for an agent that reaches only
     near goals (with uniform goals, most of which lie beyond 1.5 rad, r is then undefined).
-    `success_at_tau`: judge each trial after its 10 s (the paper's protocol).
+    `success_at_tau`: judge each trial after its 10 s (the paper's protocol). `stop_angle`
+    [rad]: the agent stops while its estimate is this near the goal (0: never).
     """
     if goals not in ("uniform", "stratified"):
         raise ValueError(f"goals={goals!r} unknown; use uniform or stratified")
@@ -339,7 +350,13 @@ def correlation_experiment(
         scores.append(table.best_value)
         scripted += [(int(g), R_WG)] * repeats
     outcomes = run_trials_parallel(
-        agent, object_name, scripted, seed, options, success_at_timeout=success_at_tau
+        agent,
+        object_name,
+        scripted,
+        seed,
+        options,
+        success_at_timeout=success_at_tau,
+        stop_angle=stop_angle,
     )
     success_rate = outcomes["success"].reshape(pairs, repeats).mean(axis=1)
     r, ci = pearson_with_ci(np.array(scores), success_rate)
@@ -349,6 +366,7 @@ def correlation_experiment(
         "seed": seed,
         "goals": goals,
         "protocol": protocol_name(success_at_tau),
+        "stop_angle": stop_angle,
         "pearson_r": r,
         "pearson_ci95": ci,
         "pairs": pairs,
