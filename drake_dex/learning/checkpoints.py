@@ -33,6 +33,7 @@ __all__ = [
     "TrainingProgress",
     "load_agent_export",
     "load_checkpoint",
+    "load_export_weights",
     "save_agent_export",
     "save_checkpoint",
 ]
@@ -194,6 +195,23 @@ def save_agent_export(path: Path, *, actor: Actor, critic: TwoHeadCritic, config
         "critic": float32(critic.state_dict()),
     }
     atomic_write(path, lambda file: torch.save(content, file), binary=True)
+
+
+def load_export_weights(path: Path, *, actor: Actor, critic: TwoHeadCritic) -> None:
+    """Loads an agent export's weights (and normalisers) into freshly built modules: a new
+    training run that starts from a trained agent.
+
+    Raises:
+        ValueError: The file is not an export, or its architecture differs from the given
+            modules'; the message names the values.
+    """
+    content = torch.load(path, weights_only=True)
+    if content.get("format") != EXPORT_FORMAT:
+        raise ValueError(f"{path} has format {content.get('format')!r}; expected {EXPORT_FORMAT}")
+    _check_spec(path, "actor", content["actor_spec"], actor.spec)
+    _check_spec(path, "critic", content["critic_spec"], critic.spec)
+    actor.load_state_dict(content["actor"])
+    critic.load_state_dict(content["critic"])
 
 
 def load_agent_export(path: Path) -> AgentExport:

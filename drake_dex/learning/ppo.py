@@ -79,6 +79,7 @@ from drake_dex.learning.batched_env import BatchedEnv, ConcatenatedWorkers
 from drake_dex.learning.checkpoints import (
     TrainingProgress,
     load_checkpoint,
+    load_export_weights,
     save_checkpoint,
 )
 from drake_dex.learning.networks import DEFAULT_HIDDEN_SIZES, Actor, TwoHeadCritic
@@ -444,6 +445,7 @@ def train(
     callbacks: Sequence[TrainCallback] = (),
     progress_bar: bool = True,
     teacher: Teacher | None = None,
+    init_export: Path | None = None,
 ) -> TrainResult:
     """Trains actor and critic with PPO on `env`, resuming from `run_dir/checkpoint.pt` if any.
 
@@ -459,6 +461,8 @@ def train(
         progress_bar: Show a tqdm bar with steps/s and success rate.
         teacher: Labels for the imitation term, for an env stepped in this process (workers
             build their own: see `drake_dex.learning.rollout.make_collector`).
+        init_export: An agent export (`agent.pt`) whose actor and critic start a new run;
+            counters, optimiser and learning rate start fresh. Unused when resuming.
 
     Returns:
         The trained modules and counters.
@@ -525,6 +529,8 @@ def train(
             callback.load_state_dict(state)
         imitation_replay.load_state_dict(progress.imitation_replay)
     else:
+        if init_export is not None:
+            load_export_weights(init_export, actor=actor, critic=critic)
         progress = TrainingProgress(config.learning_rate, 0, 0, [])
     learning_rate, env_steps = progress.learning_rate, progress.env_steps
     config_yaml = yaml_dump_typed(config)

@@ -2,7 +2,9 @@
 ECRL pose estimator trained between rollouts on the rollouts' true poses.
 
 `drake-dex inhand train --config models/agents/cuboid/config.yaml --run-dir runs/cuboid`
-resumes from `run_dir/checkpoint.pt` when present, so a killed run continues.
+resumes from `run_dir/checkpoint.pt` when present, so a killed run continues. With
+`init_agent`, a new run starts from a committed agent's actor, critic and estimator (a run
+folder that is gone can be continued from its export).
 
 With `teacher: in-grasp`, each worker also runs the privileged scripted rotation
 (`InGraspRotation`) in the states the student visits, and PPO's imitation term
@@ -20,6 +22,7 @@ import numpy as np
 import torch
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
+from drake_dex.assets import models_dir
 from drake_dex.config_io import load_config
 from drake_dex.io import atomic_write, write_text
 from drake_dex.learning.batched_env import SubprocessBatchedEnv
@@ -61,6 +64,19 @@ class InHandTrainConfig:
     teacher: str = ""  # one of TEACHERS: labels for ppo.imitation_coef
     teacher_hold_angle: float = 0.0  # [rad] the teacher holds still this near the goal
     teacher_squeeze_gain: float = 0.0  # [1/s] the teacher's InGraspConfig.squeeze_gain
+    init_agent: str = ""  # agent (name under models/agents, or folder) a new run starts from
+
+    def init_agent_folder(self) -> Path | None:
+        """The folder of `init_agent` (None without one); an error names a missing agent."""
+        if not self.init_agent:
+            return None
+        folder = Path(self.init_agent)
+        if not folder.is_dir():
+            folder = models_dir() / "agents" / self.init_agent
+        missing = [n for n in ("agent.pt", "estimator.pt") if not (folder / n).is_file()]
+        if missing:
+            raise ValueError(f"init_agent {self.init_agent!r}: {folder} has no {missing}")
+        return folder
 
     def teacher_gains(self) -> InGraspConfig:
         """The teacher's InGraspConfig (its pose source follows `teacher`); a bad gain is an
@@ -85,6 +101,7 @@ class InHandTrainConfig:
         if self.workers < 1:
             raise ValueError(f"workers={self.workers} must be at least 1")
         self.teacher_gains()
+        self.init_agent_folder()
         self.env.validate()
         self.ppo.validate()
 
@@ -144,16 +161,28 @@ class EstimatorCoupling(TrainCallback):
     did). It also logs the envs' goal-angle curriculum. `state_dict` waits for a running fit
     and sends its weights at once, and stores each worker's curriculum, so a run resumed from
     a checkpoint continues exactly as the uninterrupted run does (checkpoints written before
-    the curriculum was stored resume at `curriculum.start_angle`).
+    the curriculum was stored resume at `curriculum.start_angle`). `initial_estimator`: the
+    weights (`estimator.pt`) a new run starts from.
     """
 
     def __init__(
-        self, env: "SubprocessBatchedEnv | RayBatchedEnv", config: InHandEnvConfig, seed: int
+        self,
+        env: "SubprocessBatchedEnv | RayBatchedEnv",
+        config: InHandEnvConfig,
+        seed: int,
+        initial_estimator: Path | None = None,
     ):
         self._env = env
         self.estimator = PoseEstimator(
             config.estimator, generator=torch.Generator().manual_seed(seed)
         )
+        if initial_estimator is not None:
+            try:
+                self.estimator.load_state_dict(torch.load(initial_estimator, weights_only=True))
+            except RuntimeError as error:
+                raise ValueError(
+                    f"{initial_estimator} does not fit env.estimator {config.estimator}: {error}"
+                ) from None
         self._optimizer = make_optimizer(self.estimator)
         self._rng = np.random.default_rng(seed)
         self._config = config
@@ -237,11 +266,19 @@ def train_inhand(config: InHandTrainConfig, run_dir: Path, progress_bar: bool = 
     # ppo.train writes its own PPOConfig as config.yaml; the full config goes beside it.
     write_text(run_dir / "train_config.yaml", yaml_dump_typed(config))
     config.validate()
+    init = config.init_agent_folder()
     with make_batched_env(config) as env:
-        coupling = EstimatorCoupling(env, config.env, config.ppo.seed)
+        coupling = EstimatorCoupling(
+            env, config.env, config.ppo.seed, init / "estimator.pt" if init else None
+        )
         try:
             result = train(
-                config.ppo, env, run_dir, callbacks=[coupling], progress_bar=progress_bar
+                config.ppo,
+                env,
+                run_dir,
+                callbacks=[coupling],
+                progress_bar=progress_bar,
+                init_export=init / "agent.pt" if init else None,
             )
         finally:
             coupling.close()

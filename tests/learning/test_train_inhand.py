@@ -119,3 +119,47 @@ def test_in_grasp_teacher_labels_the_rollouts_and_bad_teacher_configs_are_named(
     config.teacher_hold_angle, config.teacher_squeeze_gain = 0.0, -2.0
     with pytest.raises(ValueError, match=r"teacher_squeeze_gain=-2.0"):
         config.validate()
+
+
+class _RecordingEnv:
+    """Stands in for the workers: records what the estimator coupling sends them."""
+
+    def __init__(self):
+        self.calls: list[str] = []
+
+    def call(self, name: str, *args):
+        self.calls.append(name)
+
+
+def test_a_new_run_starts_from_a_committed_agent(tmp_path: Path) -> None:
+    from drake_dex.learning.agent import InHandAgent, export_agent
+    from drake_dex.learning.train_inhand import EstimatorCoupling
+
+    train_inhand(tiny_config(2), tmp_path / "a", progress_bar=False)
+    folder = export_agent(tmp_path / "a", tmp_path / "agents" / "start")
+    start = InHandAgent.load(folder)
+    config = tiny_config(1)
+    config.init_agent = str(folder)
+    # A vanishing step: after one iteration the weights are still the agent's.
+    config.ppo.learning_rate = config.ppo.min_learning_rate = 1e-12
+    result, _ = train_inhand(config, tmp_path / "b", progress_bar=False)
+    fresh, _ = train_inhand(tiny_config(1), tmp_path / "c", progress_bar=False)
+    assert [row["iteration"] for row in rows(tmp_path / "b")] == ["0"]
+    for trained, module in ((result.actor, start.actor), (result.critic, start.critic)):
+        for name, value in module.state_dict().items():
+            if "normalizer" not in name:  # the statistics follow the new run's rollouts
+                torch.testing.assert_close(trained.state_dict()[name], value, atol=1e-6, rtol=0)
+    assert not torch.equal(fresh.actor.state_dict()["log_std"], start.actor.state_dict()["log_std"])
+
+    env = _RecordingEnv()
+    coupling = EstimatorCoupling(env, config.env, 0, folder / "estimator.pt")
+    for name, value in start.estimator.state_dict().items():
+        assert torch.equal(coupling.estimator.state_dict()[name], value)
+    assert env.calls == ["set_estimator_state"]
+    coupling.close()
+    config.env.estimator.encoder_hidden_sizes = [8]
+    with pytest.raises(ValueError, match="does not fit env.estimator"):
+        EstimatorCoupling(env, config.env, 0, folder / "estimator.pt")
+    config.init_agent = "no_such_agent"
+    with pytest.raises(ValueError, match="init_agent 'no_such_agent'"):
+        config.validate()
