@@ -138,6 +138,7 @@ def _inhand(args: argparse.Namespace) -> None:
                 _trial_options(args),
                 trials_file=Path(args.trials_file) if args.trials_file else None,
                 success_at_timeout=args.success_at_tau,
+                stop_angle=args.stop_angle,
             ),
             args.json,
         )
@@ -414,8 +415,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--stop-angle",
         type=float,
         default=0.0,
-        help="eval, trace: the agent stops (holds its targets) while its estimate is within this "
-        "angle [rad] of the goal (the paper's stop when the estimate reaches the goal; 0: never)",
+        help="eval, trace, fit-critic: the agent stops (holds its targets) while its estimate "
+        "is within this angle [rad] of the goal (the paper's stop when the estimate reaches the "
+        "goal; 0: never)",
     )
     inhand.add_argument("--seed", type=int, default=0)
     inhand.add_argument("--json", default=None, help="write the figures here (eval)")

@@ -17,7 +17,9 @@ refit agent acts exactly as the original; only its scores differ.
 
 With `success_at_timeout` (`--success-at-tau`), the trials are judged by the paper's
 protocol, within the success angle after the goal's 10 s, so v_s(0) is fitted to the
-discounted success at tau: what the at-tau experiments ask.
+discounted success at tau: what the at-tau experiments ask. With `stop_angle`
+(`--stop-angle`), the policy run is the agent that stops while its estimate is that near the
+goal (`StopAtGoal`), so the critic values what is then executed.
 """
 
 import shutil
@@ -49,6 +51,8 @@ from drake_dex.planning.grasp import Grasp, load_grasps  # noqa: E402
 from drake_dex.scoring.critic_scoring import trial_critic_inputs  # noqa: E402
 from drake_dex.scoring.experiments import pearson_with_ci, protocol_name  # noqa: E402
 
+PROTOCOL = ("success_at_timeout", "stop_angle")
+"""`CriticFitData`'s fields that say how the trials were run (files before them lack them)."""
 TRIALS_FILE = "critic_fit_trials.npz"
 """The simulated trials a refit agent was fitted to (refit again with `--trials-file`)."""
 
@@ -65,6 +69,7 @@ class CriticFitData:
     success: np.ndarray  # (n,) bool
     drop: np.ndarray  # (n,) bool
     success_at_timeout: bool = False  # judged after the 10 s (the paper's protocol)
+    stop_angle: float = 0.0  # [rad] the agent stopped this near the goal (0: never)
 
     def save(self, path: Path) -> Path:
         arrays = {name: getattr(self, name) for name in self.__dataclass_fields__}
@@ -72,16 +77,29 @@ class CriticFitData:
 
     @classmethod
     def load(cls, path: Path) -> "CriticFitData":
-        """The saved trials; files saved before `success_at_timeout` was stored were judged at
-        the first entry."""
+        """The saved trials; files saved before the protocol was stored were judged at the
+        first entry, with an agent that never stopped."""
         with np.load(path) as data:
-            required = set(cls.__dataclass_fields__) - {"success_at_timeout"}
+            protocol = {name: cls.__dataclass_fields__[name].default for name in PROTOCOL}
+            required = set(cls.__dataclass_fields__) - set(protocol)
             missing = required - set(data.files)
             if missing:
                 raise ValueError(f"{path} lacks the arrays {sorted(missing)}")
-            arrays = {name: data[name] for name in required}
-            at_timeout = bool(data["success_at_timeout"]) if "success_at_timeout" in data else False
-            return cls(**arrays, success_at_timeout=at_timeout)
+            for name, default in protocol.items():
+                if name in data.files:
+                    protocol[name] = type(default)(data[name])
+            return cls(**{name: data[name] for name in required}, **protocol)
+
+    def check_protocol(self, source: Path, success_at_timeout: bool, stop_angle: float) -> None:
+        """A clear error if these trials were run another way than the fit asks."""
+        wanted = {"success_at_timeout": success_at_timeout, "stop_angle": stop_angle}
+        differences = [
+            f"{name}={getattr(self, name)} (asked: {value})"
+            for name, value in wanted.items()
+            if getattr(self, name) != value
+        ]
+        if differences:
+            raise ValueError(f"{source} was run with {', '.join(differences)}")
 
 
 @dataclass(frozen=True)
@@ -139,14 +157,22 @@ def collect_fit_data(
     seed: int,
     options: TrialRunOptions = DEFAULT_TRIAL_OPTIONS,
     success_at_timeout: bool = False,
+    stop_angle: float = 0.0,
 ) -> CriticFitData:
     """Runs the agent's deterministic policy on `draw_fit_trials` (2 x `trials` trials);
-    `success_at_timeout`: judged after each goal's 10 s (the paper's protocol)."""
+    `success_at_timeout`: judged after each goal's 10 s (the paper's protocol); `stop_angle`:
+    the agent stops while its estimate is this near the goal (0: never)."""
     _check_single_object(agent)
     grasps = load_grasps(agent.grasp_file(agent.object_name), stable_only=True)
     scripted = draw_fit_trials(grasps, trials, np.random.default_rng(seed))
     outcomes = run_trials_parallel(
-        agent, agent.object_name, scripted, seed, options, success_at_timeout=success_at_timeout
+        agent,
+        agent.object_name,
+        scripted,
+        seed,
+        options,
+        success_at_timeout=success_at_timeout,
+        stop_angle=stop_angle,
     )
     return CriticFitData(
         grasp_index=np.array([g for g, _ in scripted]),
@@ -156,6 +182,7 @@ def collect_fit_data(
         success=outcomes["success"],
         drop=outcomes["drop"],
         success_at_timeout=success_at_timeout,
+        stop_angle=stop_angle,
     )
 
 
@@ -292,14 +319,15 @@ def refit_agent(
     fit_options: CriticFitOptions = CriticFitOptions(),
     trials_file: Path | None = None,
     success_at_timeout: bool = False,
+    stop_angle: float = 0.0,
 ) -> dict:
     """Writes `out_dir`: the agent (`agent.pt`, `estimator.pt`, `config.yaml`) with its
     critic refit to one-goal trials (see the module docstring), the trials
     (`critic_fit_trials.npz`), the losses per epoch (`critic_fit.csv`), a calibration plot
     (`critic_fit.png`) and the held-out metrics (`critic_fit.json`).
 
-    `trials_file`: fit to these saved trials instead of simulating new ones (judged as
-    `success_at_timeout` says: a file judged the other way is an error).
+    `trials_file`: fit to these saved trials instead of simulating new ones (run as
+    `success_at_timeout` and `stop_angle` say: a file run another way is an error).
     """
     agent = InHandAgent.load(agent_name)
     _check_single_object(agent)
@@ -308,13 +336,9 @@ def refit_agent(
         raise ValueError(f"out_dir {out_dir} is the agent's own folder; name a new agent")
     if trials_file is not None:
         data = CriticFitData.load(Path(trials_file))
-        if data.success_at_timeout != success_at_timeout:
-            raise ValueError(
-                f"{trials_file} was judged with success_at_timeout={data.success_at_timeout}, "
-                f"not {success_at_timeout}"
-            )
+        data.check_protocol(Path(trials_file), success_at_timeout, stop_angle)
     else:
-        data = collect_fit_data(agent, trials, seed, run_options, success_at_timeout)
+        data = collect_fit_data(agent, trials, seed, run_options, success_at_timeout, stop_angle)
     grasps = load_grasps(agent.grasp_file(agent.object_name), stable_only=True)
     if data.grasp_index.max(initial=0) >= len(grasps):
         raise ValueError(
@@ -352,6 +376,7 @@ def refit_agent(
         refit_agent=out_dir.name,
         seed=seed,
         protocol=protocol_name(success_at_timeout),
+        stop_angle=stop_angle,
         success_rate=float(data.success.mean()),
         drop_rate=float(data.drop.mean()),
         trials_file=str(trials_file) if trials_file else TRIALS_FILE,

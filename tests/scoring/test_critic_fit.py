@@ -14,6 +14,7 @@ from drake_dex.objects import get_object
 from drake_dex.observation import CRITIC_OBS_DIM, ShapeEncoder
 from drake_dex.planning.grasp import load_grasps
 from drake_dex.scoring.critic_fit import (
+    PROTOCOL,
     CriticFitData,
     CriticFitOptions,
     draw_fit_trials,
@@ -99,7 +100,7 @@ def test_refit_agent_keeps_the_actor_and_writes_its_files(tiny_agent, tmp_path, 
     for name in ("agent.pt", "estimator.pt", "config.yaml", "critic_fit.csv", "critic_fit.png"):
         assert (out / name).is_file(), name
     assert summary["after"]["v_sparse_mse"] <= summary["before"]["v_sparse_mse"]
-    assert summary["protocol"] == "first_entry"
+    assert summary["protocol"] == "first_entry" and summary["stop_angle"] == 0.0
     refit = InHandAgent.load(out)
     for key, value in agent.actor.state_dict().items():
         torch.testing.assert_close(refit.actor.state_dict()[key], value)
@@ -114,14 +115,15 @@ def test_refit_agent_keeps_the_actor_and_writes_its_files(tiny_agent, tmp_path, 
 def test_saved_trials_keep_their_protocol(tmp_path, grasps):
     data = synthetic_trials(grasps, 5, 0)
     assert not CriticFitData.load(data.save(tmp_path / "first_entry.npz")).success_at_timeout
-    data.success_at_timeout = True
+    data.success_at_timeout, data.stop_angle = True, 0.3
     loaded = CriticFitData.load(data.save(tmp_path / "at_tau.npz"))
-    assert loaded.success_at_timeout
+    assert loaded.success_at_timeout and loaded.stop_angle == 0.3
     np.testing.assert_array_equal(loaded.return_sparse, data.return_sparse)
-    # A file saved before the protocol was stored was judged at the first entry.
-    arrays = {k: getattr(data, k) for k in data.__dataclass_fields__ if k != "success_at_timeout"}
+    # A file saved before the protocol was stored: first entry, an agent that never stopped.
+    arrays = {k: getattr(data, k) for k in data.__dataclass_fields__ if k not in PROTOCOL}
     np.savez(tmp_path / "old.npz", **arrays)
-    assert not CriticFitData.load(tmp_path / "old.npz").success_at_timeout
+    old = CriticFitData.load(tmp_path / "old.npz")
+    assert not old.success_at_timeout and old.stop_angle == 0.0
 
 
 def test_bad_inputs_give_clear_errors(tiny_agent, tmp_path, grasps):
@@ -138,9 +140,19 @@ def test_bad_inputs_give_clear_errors(tiny_agent, tmp_path, grasps):
         )
     at_tau = synthetic_trials(grasps, 5, 0)
     at_tau.success_at_timeout = True
-    with pytest.raises(ValueError, match="judged with success_at_timeout=True, not False"):
+    with pytest.raises(ValueError, match=r"run with success_at_timeout=True \(asked: False\)"):
         refit_agent(
             str(tiny_agent), tmp_path / "out", 1, 0, trials_file=at_tau.save(tmp_path / "t.npz")
+        )
+    with pytest.raises(ValueError, match=r"stop_angle=0.0 \(asked: 0.3\)"):
+        refit_agent(
+            str(tiny_agent),
+            tmp_path / "out",
+            1,
+            0,
+            trials_file=at_tau.save(tmp_path / "t.npz"),
+            success_at_timeout=True,
+            stop_angle=0.3,
         )
     with pytest.raises(ValueError, match="one object; shapes is not"):
         refit_agent("shapes", tmp_path / "out", 1, 0)
