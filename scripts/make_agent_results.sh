@@ -7,17 +7,24 @@
 # agent whose critic alone was refit (`drake-dex inhand fit-critic`), whose evaluations are
 # those of the agent it was refit from. With `scoring-at-tau`, the same judged by the paper's
 # protocol (`--success-at-tau`: within 0.4 rad after the goal's 10 s), in docs/results/AGENT/at_tau/
-# (about 25 minutes: every held trial runs its full 10 s).
-#   bash scripts/make_agent_results.sh [AGENT] [scoring | scoring-at-tau]
+# (about 25 minutes: every held trial runs its full 10 s). A third argument STOP_ANGLE [rad]
+# stops the agent while its estimate is that near the goal (`--stop-angle`), in
+# docs/results/AGENT/at_tau_stop_STOP_ANGLE/ with `scoring-at-tau`.
+#   bash scripts/make_agent_results.sh [AGENT] [scoring | scoring-at-tau] [STOP_ANGLE]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 agent=${1:-cuboid_fingertips}
 mode=${2:-}
+stop=${3:-}
 out=docs/results/$agent
 protocol=()
 if [[ "$mode" == "scoring-at-tau" ]]; then
   out=$out/at_tau
   protocol=(--success-at-tau)
+fi
+if [[ -n "$stop" ]]; then
+  out=${out}_stop_$stop
+  protocol+=(--stop-angle "$stop")
 fi
 mkdir -p "$out"
 if [[ "$mode" != scoring* ]]; then
