@@ -11,7 +11,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
-from drake_dex.learning.agent import InHandAgent
+from drake_dex.learning.agent import InHandAgent, StopAtGoal
 from drake_dex.observation import (
     HISTORY_LENGTH,
     NUM_JOINTS,
@@ -95,8 +95,10 @@ class PolicySystem(LeafSystem):
         R_HG: RotationMatrix, the goal in the hand frame.
     Output ports:
         q_desired: (12,) held joint targets (for `hand_q_desired`).
-        goal_distance_estimate: (1,) estimated angle to the goal [rad]; the pipeline stops the
-            policy when it falls below the success threshold.
+        goal_distance_estimate: (1,) estimated angle to the goal [rad].
+
+    With `stop_angle` [rad] > 0 the policy stops (holds its targets) while the estimate is
+    within that angle of the goal, as `drake-dex inhand eval --stop-angle` runs it.
     """
 
     def __init__(
@@ -106,9 +108,11 @@ class PolicySystem(LeafSystem):
         period: float = POLICY_PERIOD,
         q_lower: np.ndarray | None = None,
         q_upper: np.ndarray | None = None,
+        stop_angle: float = 0.0,
     ):
         super().__init__()
         self._agent = agent
+        self._act = StopAtGoal(agent.act, stop_angle) if stop_angle else agent.act
         self._encoder = encoder
         self._action_scale = agent.config.env.action_scale
         self._q_lower = np.full(NUM_JOINTS, -np.inf) if q_lower is None else q_lower
@@ -144,7 +148,7 @@ class PolicySystem(LeafSystem):
         )
 
     def _update(self, context: Context, state: DiscreteValues) -> None:
-        action = np.clip(self._agent.act(self.observation(context))[0], -1.0, 1.0)
+        action = np.clip(self._act(self.observation(context))[0], -1.0, 1.0)
         q_d = context.get_discrete_state(self._q_desired).get_value() + self._action_scale * action
         state.set_value(self._q_desired, np.clip(q_d, self._q_lower, self._q_upper))
 
