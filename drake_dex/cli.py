@@ -161,7 +161,9 @@ def _inhand(args: argparse.Namespace) -> None:
             args.stop_angle,
         )
         goals = "uniform goals" if goal_angles is None else f"goals {goal_angles} rad away"
-        title = f"{args.agent}, {args.policy}, {args.trials} trials, {goals}, seed {args.seed}"
+        judged = "judged at tau" if args.success_at_tau else "judged at the first entry"
+        stop = f", stop at {args.stop_angle} rad" if args.stop_angle else ""
+        title = f"{args.agent}, {args.policy}{stop}, {args.trials} trials, {goals}, {judged}"
         out_dir = Path(args.out_dir or f"traces/{Path(args.agent).name}")
         files = write_trace(trace, out_dir, title)
         summary = trace_summary(trace) | {
