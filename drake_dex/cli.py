@@ -143,39 +143,7 @@ def _inhand(args: argparse.Namespace) -> None:
             args.json,
         )
     elif args.action == "trace":
-        from drake_dex.learning.in_grasp import InGraspConfig
-        from drake_dex.learning.trace import trace_summary, trace_trials, write_trace
-        from drake_dex.scoring.experiments import protocol_name
-
-        goal_angles = tuple(args.goal_angles) if args.goal_angles else None
-        trace = trace_trials(
-            args.agent,
-            args.trials,
-            args.seed,
-            goal_angles,
-            args.policy,
-            args.success_at_tau,
-            InGraspConfig(
-                squeeze_gain=args.in_grasp_squeeze_gain, hold_angle=args.in_grasp_hold_angle
-            ),
-            args.stop_angle,
-        )
-        goals = "uniform goals" if goal_angles is None else f"goals {goal_angles} rad away"
-        judged = "judged at tau" if args.success_at_tau else "judged at the first entry"
-        stop = f", stop at {args.stop_angle} rad" if args.stop_angle else ""
-        title = f"{args.agent}, {args.policy}{stop}, {args.trials} trials, {goals}, {judged}"
-        out_dir = Path(args.out_dir or f"traces/{Path(args.agent).name}")
-        files = write_trace(trace, out_dir, title)
-        summary = trace_summary(trace) | {
-            "agent": args.agent,
-            "policy": args.policy,
-            "stop_angle": args.stop_angle,
-            "seed": args.seed,
-            "goals": "uniform" if goal_angles is None else list(goal_angles),
-            "protocol": protocol_name(args.success_at_tau),
-            "files": {k: str(v) for k, v in files.items()},
-        }
-        _emit(summary, args.json)
+        _inhand_trace(args)
     elif args.action == "export":
         from drake_dex.assets import models_dir
         from drake_dex.learning.agent import export_agent
@@ -202,6 +170,41 @@ def _inhand(args: argparse.Namespace) -> None:
             ),
             args.json,
         )
+
+
+def _inhand_trace(args: argparse.Namespace) -> None:
+    """`inhand trace`: CSV, PNG and JSON of the grip over trials."""
+    from drake_dex.learning.in_grasp import InGraspConfig
+    from drake_dex.learning.trace import trace_summary, trace_trials, write_trace
+    from drake_dex.scoring.experiments import protocol_name
+
+    goal_angles = tuple(args.goal_angles) if args.goal_angles else None
+    trace = trace_trials(
+        args.agent,
+        args.trials,
+        args.seed,
+        goal_angles,
+        args.policy,
+        args.success_at_tau,
+        InGraspConfig(squeeze_gain=args.in_grasp_squeeze_gain, hold_angle=args.in_grasp_hold_angle),
+        args.stop_angle,
+    )
+    goals = "uniform goals" if goal_angles is None else f"goals {goal_angles} rad away"
+    judged = "judged at tau" if args.success_at_tau else "judged at the first entry"
+    stop = f", stop at {args.stop_angle} rad" if args.stop_angle else ""
+    title = f"{args.agent}, {args.policy}{stop}, {args.trials} trials, {goals}, {judged}"
+    out_dir = Path(args.out_dir or f"traces/{Path(args.agent).name}")
+    metadata = {
+        "agent": args.agent,
+        "policy": args.policy,
+        "stop_angle": args.stop_angle,
+        "seed": args.seed,
+        "goals": "uniform" if goal_angles is None else list(goal_angles),
+        "protocol": protocol_name(args.success_at_tau),
+    }
+    files = write_trace(trace, out_dir, title, metadata)
+    summary = trace_summary(trace) | metadata
+    _emit(summary | {"files": {k: str(v) for k, v in files.items()}}, args.json)
 
 
 def _trial_options(args: argparse.Namespace):
