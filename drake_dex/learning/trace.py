@@ -80,7 +80,7 @@ class GripTrace:
 
 
 def _contact_row(env: InHandEnv, friction: np.ndarray, weight: np.ndarray) -> np.ndarray:
-    """(N, 6) per copy: normal force, net force / weight, links in contact, max cone use,
+    """(N, 5) per copy: normal force, net force / weight, links in contact, max cone use,
     sliding share, from the plant's current contact results."""
     plant, context = env.plant, env.plant_context
     results = plant.get_contact_results_output_port().Eval(context)
