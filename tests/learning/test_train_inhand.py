@@ -143,13 +143,13 @@ def test_a_new_run_starts_from_a_committed_agent(tmp_path: Path) -> None:
     # A vanishing step: after one iteration the weights are still the agent's.
     config.ppo.learning_rate = config.ppo.min_learning_rate = 1e-12
     result, _ = train_inhand(config, tmp_path / "b", progress_bar=False)
-    fresh, _ = train_inhand(tiny_config(1), tmp_path / "c", progress_bar=False)
     assert [row["iteration"] for row in rows(tmp_path / "b")] == ["0"]
     for trained, module in ((result.actor, start.actor), (result.critic, start.critic)):
         for name, value in module.state_dict().items():
             if "normalizer" not in name:  # the statistics follow the new run's rollouts
                 torch.testing.assert_close(trained.state_dict()[name], value, atol=1e-6, rtol=0)
-    assert not torch.equal(fresh.actor.state_dict()["log_std"], start.actor.state_dict()["log_std"])
+    # A fresh run would start from init_log_std; the agent's was trained away from it.
+    assert not torch.allclose(start.actor.log_std, torch.tensor(config.ppo.init_log_std))
 
     env = _RecordingEnv()
     coupling = EstimatorCoupling(env, config.env, 0, folder / "estimator.pt")
