@@ -179,6 +179,19 @@ class TrialChunk:
     stop_angle: float = 0.0  # [rad] the agent stops while the estimate is this near (0: off)
 
 
+def make_trial_policy(
+    agent: InHandAgent, env: InHandEnv, policy: str, in_grasp: InGraspConfig, stop_angle: float
+) -> Callable[[np.ndarray], np.ndarray] | None:
+    """The callable that acts in `env` for one of TRIAL_POLICIES: the agent (stopping at
+    `stop_angle` when it is positive), the scripted rotation with gains `in_grasp`, or None
+    for holding still."""
+    if policy == "agent":
+        return StopAtGoal(agent.act, stop_angle) if stop_angle else agent.act
+    if policy in IN_GRASP_POLICIES:
+        return InGraspRotation(env, replace(in_grasp, pose_source=IN_GRASP_POLICIES[policy]))
+    return None
+
+
 _CHUNK_ENVIRONMENTS: dict[tuple[str, str, int, bool], tuple[InHandAgent, InHandEnv]] = {}
 
 
@@ -194,13 +207,7 @@ def run_trial_chunk(chunk: TrialChunk) -> dict[str, np.ndarray]:
         env.set_estimator_state(agent.estimator.state_dict())
         _CHUNK_ENVIRONMENTS[key] = (agent, env)
     agent, env = _CHUNK_ENVIRONMENTS[key]
-    if chunk.policy == "agent":
-        policy = StopAtGoal(agent.act, chunk.stop_angle) if chunk.stop_angle else agent.act
-    elif chunk.policy in IN_GRASP_POLICIES:
-        config = replace(chunk.in_grasp, pose_source=IN_GRASP_POLICIES[chunk.policy])
-        policy = InGraspRotation(env, config)
-    else:
-        policy = None  # hold-still
+    policy = make_trial_policy(agent, env, chunk.policy, chunk.in_grasp, chunk.stop_angle)
     ppo = agent.config.ppo
     return run_scripted(
         env,

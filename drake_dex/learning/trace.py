@@ -17,7 +17,7 @@ the steps as CSV, medians and quartiles over the trials of each outcome as a PNG
 outcome counts with the medians at the start and at the end as JSON.
 """
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -29,18 +29,14 @@ from tqdm import tqdm  # noqa: E402
 
 from drake_dex.geometry import rotation_distance  # noqa: E402
 from drake_dex.io import atomic_write, write_json, write_text  # noqa: E402
-from drake_dex.learning.agent import InHandAgent, StopAtGoal  # noqa: E402
+from drake_dex.learning.agent import InHandAgent  # noqa: E402
 from drake_dex.learning.evaluation import (  # noqa: E402
     TRIAL_POLICIES,
     draw_trials,
     evaluation_env_config,
+    make_trial_policy,
 )
-from drake_dex.learning.in_grasp import (  # noqa: E402
-    DEFAULT_IN_GRASP,
-    IN_GRASP_POLICIES,
-    InGraspConfig,
-    InGraspRotation,
-)
+from drake_dex.learning.in_grasp import DEFAULT_IN_GRASP, InGraspConfig  # noqa: E402
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv  # noqa: E402
 from drake_dex.planning.grasp import load_grasps  # noqa: E402
 from drake_dex.systems.contact_forces import analyze_contacts  # noqa: E402
@@ -151,12 +147,7 @@ def trace_trials(
     scripted = draw_trials(grasps, trials, np.random.default_rng(seed), goal_angles)
     env = InHandEnv(evaluation_env_config(agent, trials, seed, success_at_timeout))
     env.set_estimator_state(agent.estimator.state_dict())
-    if policy == "agent":
-        act = StopAtGoal(agent.act, stop_angle) if stop_angle else agent.act
-    elif policy in IN_GRASP_POLICIES:
-        act = InGraspRotation(env, replace(in_grasp, pose_source=IN_GRASP_POLICIES[policy]))
-    else:
-        act = None
+    act = make_trial_policy(agent, env, policy, in_grasp, stop_angle)
     env.set_coupling(0.0)
     env.set_trials(scripted)
     batch = env.reset(seed)
