@@ -205,13 +205,11 @@ def load_export_weights(path: Path, *, actor: Actor, critic: TwoHeadCritic) -> N
         ValueError: The file is not an export, or its architecture differs from the given
             modules'; the message names the values.
     """
-    content = torch.load(path, weights_only=True)
-    if content.get("format") != EXPORT_FORMAT:
-        raise ValueError(f"{path} has format {content.get('format')!r}; expected {EXPORT_FORMAT}")
-    _check_spec(path, "actor", content["actor_spec"], actor.spec)
-    _check_spec(path, "critic", content["critic_spec"], critic.spec)
-    actor.load_state_dict(content["actor"])
-    critic.load_state_dict(content["critic"])
+    export = load_agent_export(path)
+    _check_spec(path, "actor", export.actor.spec, actor.spec)
+    _check_spec(path, "critic", export.critic.spec, critic.spec)
+    actor.load_state_dict(export.actor.state_dict())
+    critic.load_state_dict(export.critic.state_dict())
 
 
 def load_agent_export(path: Path) -> AgentExport:

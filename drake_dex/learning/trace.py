@@ -75,15 +75,25 @@ class GripTrace:
     grasp_squeeze_rad: np.ndarray
 
 
-def _contact_row(env: InHandEnv, friction: np.ndarray, weight: np.ndarray) -> np.ndarray:
+@dataclass(frozen=True)
+class _EpisodeConstants:
+    """What `_step_values` needs of each copy that does not change within its trial."""
+
+    hand_bodies: list[set]  # each copy's hand BodyIndex set
+    friction: np.ndarray  # (N,) combined hand-object friction of the episode
+    weight: np.ndarray  # (N,) [N] the object's weight with the episode's mass
+
+
+def _contact_row(env: InHandEnv, constants: _EpisodeConstants) -> np.ndarray:
     """(N, 5) per copy: normal force, net force / weight, links in contact, max cone use,
     sliding share, from the plant's current contact results."""
     plant, context = env.plant, env.plant_context
     results = plant.get_contact_results_output_port().Eval(context)
+    weight = constants.weight
     row = np.zeros((env.num_envs, 5))
-    for k, (hand, body) in enumerate(zip(env.hand_instances, env.object_bodies, strict=True)):
+    for k, body in enumerate(env.object_bodies):
         records = analyze_contacts(
-            plant, context, results, body.index(), set(plant.GetBodyIndices(hand)), friction[k]
+            plant, context, results, body.index(), constants.hand_bodies[k], constants.friction[k]
         )
         if not records:
             continue
@@ -100,12 +110,12 @@ def _contact_row(env: InHandEnv, friction: np.ndarray, weight: np.ndarray) -> np
     return row
 
 
-def _step_values(env: InHandEnv, friction: np.ndarray, weight: np.ndarray) -> dict:
+def _step_values(env: InHandEnv, constants: _EpisodeConstants) -> dict:
     """Every copy's QUANTITIES at the end of the last policy step."""
     X_HO, R_HG, p_HO_start = env.privileged_state()
     X_HO_hat, _, _ = env.estimated_state()
     squeeze, _ = env.squeeze_state()
-    contact = _contact_row(env, friction, weight)
+    contact = _contact_row(env, constants)
     return {
         "goal_error_rad": rotation_distance(X_HO[:, :3, :3], R_HG),
         "estimator_error_rad": rotation_distance(X_HO[:, :3, :3], X_HO_hat[:, :3, :3]),
@@ -151,8 +161,11 @@ def trace_trials(
     env.set_coupling(0.0)
     env.set_trials(scripted)
     batch = env.reset(seed)
-    friction, _ = env.contact_parameters()
-    weight = GRAVITY * np.array([b.get_mass(env.plant_context) for b in env.object_bodies])
+    constants = _EpisodeConstants(
+        hand_bodies=[set(env.plant.GetBodyIndices(hand)) for hand in env.hand_instances],
+        friction=env.contact_parameters()[0],
+        weight=GRAVITY * np.array([b.get_mass(env.plant_context) for b in env.object_bodies]),
+    )
     grasp_squeeze = np.linalg.norm(env.squeeze_state()[1], axis=1)
     rows: dict[str, list[np.ndarray]] = {name: [] for name in QUANTITIES}
     outcome = np.full(trials, "", dtype=object)
@@ -169,7 +182,7 @@ def trace_trials(
         running &= ~ended
         bar.update(int(ended.sum()))
         # An ended trial's copy has already been reset into a new episode: not recorded.
-        for name, value in _step_values(env, friction, weight).items():
+        for name, value in _step_values(env, constants).items():
             rows[name].append(np.where(running, value, np.nan))
     bar.close()
     env.close()
