@@ -21,6 +21,24 @@ def models_dir() -> Path:
     return path
 
 
+def agent_folder(name_or_dir: str | Path, needs: tuple[str, ...] = ("agent.pt",)) -> Path:
+    """The folder of an agent: `name_or_dir` if it is a folder, else `models/agents/<name>`;
+    an error names the files in `needs` it lacks and lists the known agents."""
+    folder = Path(name_or_dir)
+    if not folder.is_dir():
+        folder = models_dir() / "agents" / str(name_or_dir)
+    missing = [name for name in needs if not (folder / name).is_file()]
+    if missing:
+        known = sorted(
+            p.name for p in (models_dir() / "agents").iterdir() if (p / "agent.pt").is_file()
+        )
+        raise ValueError(
+            f"agent {str(name_or_dir)!r} not found ({folder} has no {', '.join(missing)}); "
+            f"known agents: {', '.join(known) or 'none'}"
+        )
+    return folder
+
+
 def sims_dir() -> Path:
     """The repository's scenario folder `sims/` (a source checkout or editable install)."""
     path = Path(__file__).resolve().parent.parent / "sims"

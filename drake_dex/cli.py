@@ -10,6 +10,7 @@ Commands:
   inhand eval          success, drop, time to goal vs holding still (--json PATH)
   inhand compare       several training runs' logs against environment steps in one PNG
   inhand fit-critic    refit an agent's critic to one-goal trials (what scoring asks)
+  inhand fit-estimator refit an agent's tactile estimator to its own trials (DAgger rounds)
   inhand trace         the grip over trials step by step: wind-up, contact forces, slip
   bench scoring        200 grasps x 90 yaws scored by the critic, factored vs naive
   experiment strategies  All / Most Robust / Highest Scoring (+ move base) / Lowest Scoring
@@ -142,6 +143,30 @@ def _inhand(args: argparse.Namespace) -> None:
             ),
             args.json,
         )
+    elif args.action == "fit-estimator":
+        from drake_dex.assets import models_dir
+        from drake_dex.learning.estimator_refit import EstimatorRefitOptions, refit_estimator
+
+        if not args.out_agent:
+            raise ValueError("fit-estimator needs --out-agent NAME (a new models/agents/NAME)")
+        options = EstimatorRefitOptions(
+            rounds=args.rounds,
+            trials=args.trials,
+            epochs=args.epochs,
+            goal_angles=tuple(args.goal_angles) if args.goal_angles else None,
+            success_at_timeout=args.success_at_tau,
+            stop_angle=args.stop_angle,
+        )
+        _emit(
+            refit_estimator(
+                args.agent,
+                models_dir() / "agents" / args.out_agent,
+                args.seed,
+                options,
+                _trial_options(args),
+            ),
+            args.json,
+        )
     elif args.action == "trace":
         _inhand_trace(args)
     elif args.action == "export":
@@ -175,7 +200,7 @@ def _inhand(args: argparse.Namespace) -> None:
 def _inhand_trace(args: argparse.Namespace) -> None:
     """`inhand trace`: CSV, PNG and JSON of the grip over trials."""
     from drake_dex.learning.in_grasp import InGraspConfig
-    from drake_dex.learning.trace import trace_summary, trace_trials, write_trace
+    from drake_dex.learning.trace import trace_trials, write_trace
     from drake_dex.scoring.experiments import protocol_name
 
     goal_angles = tuple(args.goal_angles) if args.goal_angles else None
@@ -202,8 +227,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "protocol": protocol_name(args.success_at_tau),
     }
-    files = write_trace(trace, out_dir, title, metadata)
-    summary = trace_summary(trace) | metadata
+    files, summary = write_trace(trace, out_dir, title, metadata)
     _emit(summary | {"files": {k: str(v) for k, v in files.items()}}, args.json)
 
 
@@ -348,7 +372,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     inhand = sub.add_parser("inhand", help="the tactile in-hand agent")
     inhand.add_argument(
-        "action", choices=["train", "export", "eval", "compare", "fit-critic", "trace"]
+        "action",
+        choices=["train", "export", "eval", "compare", "fit-critic", "fit-estimator", "trace"],
     )
     inhand.add_argument(
         "--runs", nargs="+", help="LABEL=RUN_DIR or LABEL=progress.csv, one per run (compare)"
@@ -360,7 +385,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--trials",
         type=int,
         default=200,
-        help="eval, trace: trials (trace: at most 64); fit-critic: trials per goal set",
+        help="eval, trace: trials (trace: at most 64); fit-critic: trials per goal set; "
+        "fit-estimator: trials per round",
+    )
+    inhand.add_argument(
+        "--rounds", type=int, default=3, help="fit-estimator: rounds of trials and fits"
+    )
+    inhand.add_argument(
+        "--epochs",
+        type=int,
+        default=4,
+        help="fit-estimator: passes over all rounds' sequences after each round",
     )
     inhand.add_argument(
         "--policy",
@@ -373,7 +408,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--out-dir", default=None, help="trace: CSV, PNG and JSON here (default traces/AGENT)"
     )
     inhand.add_argument(
-        "--out-agent", default=None, help="fit-critic: the refit agent's name (models/agents)"
+        "--out-agent",
+        default=None,
+        help="fit-critic, fit-estimator: the refit agent's name (models/agents)",
     )
     inhand.add_argument(
         "--trials-file", default=None, help="fit-critic: refit to these saved trials (.npz)"
@@ -387,8 +424,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         metavar=("MIN", "MAX"),
         default=None,
-        help="eval, trace: goals this far [rad] from the grasp's orientation (default: uniform "
-        "SO(3))",
+        help="eval, trace, fit-estimator: goals this far [rad] from the grasp's orientation "
+        "(default: uniform SO(3))",
     )
     inhand.add_argument(
         "--in-grasp-baseline",
@@ -414,15 +451,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--success-at-tau",
         action="store_true",
         help="eval: also judge the same trials by the paper's protocol, within the success "
-        "angle after the 10 s (success_at_tau_*); fit-critic, trace: trials judged so",
+        "angle after the 10 s (success_at_tau_*); fit-critic, fit-estimator, trace: trials "
+        "judged so (each runs its full 10 s unless dropped)",
     )
     inhand.add_argument(
         "--stop-angle",
         type=float,
         default=0.0,
-        help="eval, trace, fit-critic: the agent stops (holds its targets) while its estimate "
-        "is within this angle [rad] of the goal (the paper's stop when the estimate reaches the "
-        "goal; 0: never)",
+        help="eval, trace, fit-critic, fit-estimator: the agent stops (holds its targets) while "
+        "its estimate is within this angle [rad] of the goal (the paper's stop when the estimate "
+        "reaches the goal; 0: never)",
     )
     inhand.add_argument("--seed", type=int, default=0)
     inhand.add_argument("--json", default=None, help="write the figures here (eval)")

@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from pydrake.common.yaml import yaml_load_typed  # noqa: E402
 
-from drake_dex.assets import models_dir  # noqa: E402
+from drake_dex.assets import agent_folder  # noqa: E402
 from drake_dex.geometry import from_6d, rotation_angle  # noqa: E402
 from drake_dex.io import atomic_write, write_text  # noqa: E402
 from drake_dex.learning.checkpoints import (  # noqa: E402
@@ -58,17 +58,7 @@ class InHandAgent:
     @classmethod
     def load(cls, name_or_dir: str | Path) -> "InHandAgent":
         """Loads `models/agents/<name>/` (or a folder path); errors list the known agents."""
-        folder = Path(name_or_dir)
-        if not folder.is_dir():
-            folder = models_dir() / "agents" / str(name_or_dir)
-        if not (folder / "agent.pt").is_file():
-            known = sorted(
-                p.name for p in (models_dir() / "agents").iterdir() if (p / "agent.pt").is_file()
-            )
-            raise ValueError(
-                f"agent {str(name_or_dir)!r} not found (no agent.pt); "
-                f"known agents: {', '.join(known) or 'none'}"
-            )
+        folder = agent_folder(name_or_dir)
         export = load_agent_export(folder / "agent.pt")
         config = yaml_load_typed(
             schema=InHandTrainConfig,

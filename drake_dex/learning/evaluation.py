@@ -20,6 +20,7 @@ from tqdm import tqdm
 
 from drake_dex.geometry import from_6d, rotations_within, uniform_rotations
 from drake_dex.learning.agent import InHandAgent, StopAtGoal, check_stop_angle
+from drake_dex.learning.batched_env import StepBatch
 from drake_dex.learning.in_grasp import (
     DEFAULT_IN_GRASP,
     IN_GRASP_POLICIES,
@@ -93,6 +94,7 @@ def run_scripted(
     progress: bool = True,
     gamma_dense: float = 0.99,
     gamma_sparse: float = 0.99,
+    on_step: Callable[[StepBatch], None] | None = None,
 ) -> dict[str, np.ndarray]:
     """Runs scripted (grasp index, R_HG) single-goal trials in one env.
 
@@ -103,6 +105,8 @@ def run_scripted(
         seed: Reset seed (randomisation and the vision error of the initial estimate).
         progress: Show a tqdm bar.
         gamma_dense, gamma_sparse: Discounts of the returns below (the critic's).
+        on_step: Called with every step's batch, until the last trial has ended (copies
+            whose trial ended run unscripted episodes meanwhile).
 
     Returns:
         Per-trial arrays "success", "drop", "time_to_goal" [s] (when the object first came
@@ -126,6 +130,8 @@ def run_scripted(
     bar = tqdm(total=n, desc="trials", disable=not progress)
     while not done.all():
         batch = env.step(hold if policy is None else policy(batch.policy_obs))
+        if on_step is not None:
+            on_step(batch)
         running_dense += gamma_dense**steps * batch.reward_dense
         running_sparse += gamma_sparse**steps * batch.reward_sparse
         steps += 1
@@ -177,6 +183,7 @@ class TrialChunk:
     success_at_timeout: bool = False  # judge the goal after its 10 s (the paper's protocol)
     in_grasp: InGraspConfig = DEFAULT_IN_GRASP  # gains of the scripted rotation (its policies)
     stop_angle: float = 0.0  # [rad] the agent stops while the estimate is this near (0: off)
+    estimator_state: dict | None = None  # weights the env's estimator runs (None: the agent's)
 
 
 def make_trial_policy(
@@ -195,18 +202,26 @@ def make_trial_policy(
 _CHUNK_ENVIRONMENTS: dict[tuple[str, str, int, bool], tuple[InHandAgent, InHandEnv]] = {}
 
 
-def run_trial_chunk(chunk: TrialChunk) -> dict[str, np.ndarray]:
-    """Outcomes of one chunk (a worker builds its agent and env once and reuses them)."""
+def chunk_environment(chunk: TrialChunk) -> tuple[InHandAgent, InHandEnv]:
+    """The chunk's agent and env, its estimator running `chunk.estimator_state` (a worker
+    builds each agent and env once and reuses them)."""
     key = (chunk.agent, chunk.object_name, chunk.num_copies, chunk.success_at_timeout)
     if key not in _CHUNK_ENVIRONMENTS:
         agent = InHandAgent.load(chunk.agent)
         env_config = evaluation_env_config(agent, chunk.num_copies, 0, chunk.success_at_timeout)
         env_config.object = chunk.object_name
         env_config.grasps = str(agent.grasp_file(chunk.object_name))
-        env = InHandEnv(env_config)
-        env.set_estimator_state(agent.estimator.state_dict())
-        _CHUNK_ENVIRONMENTS[key] = (agent, env)
+        _CHUNK_ENVIRONMENTS[key] = (agent, InHandEnv(env_config))
     agent, env = _CHUNK_ENVIRONMENTS[key]
+    env.set_estimator_state(chunk.estimator_state or agent.estimator.state_dict())
+    return agent, env
+
+
+def run_trial_chunk(
+    chunk: TrialChunk, on_step: Callable[[StepBatch], None] | None = None
+) -> dict[str, np.ndarray]:
+    """Outcomes of one chunk (see `run_scripted` for `on_step`)."""
+    agent, env = chunk_environment(chunk)
     policy = make_trial_policy(agent, env, chunk.policy, chunk.in_grasp, chunk.stop_angle)
     ppo = agent.config.ppo
     return run_scripted(
@@ -217,6 +232,7 @@ def run_trial_chunk(chunk: TrialChunk) -> dict[str, np.ndarray]:
         progress=False,
         gamma_dense=ppo.gamma_dense,
         gamma_sparse=ppo.gamma_sparse,
+        on_step=on_step,
     )
 
 
@@ -238,6 +254,30 @@ class TrialRunOptions:
 
 
 DEFAULT_TRIAL_OPTIONS = TrialRunOptions()
+
+
+def trial_chunks(
+    agent: InHandAgent,
+    object_name: str,
+    scripted: list[tuple[int, np.ndarray]],
+    seed: int,
+    options: TrialRunOptions,
+    **fields,
+) -> list[TrialChunk]:
+    """`scripted` in chunks of `options.chunk_size` trials, each with its own seed derived
+    from `seed` and its index; `fields`: the other `TrialChunk` fields."""
+    size = options.chunk_size
+    return [
+        TrialChunk(
+            agent=str(agent.folder),
+            object_name=object_name,
+            num_copies=options.num_copies,
+            seed=int(np.random.SeedSequence([seed, index]).generate_state(1)[0]),
+            trials=tuple(scripted[start : start + size]),
+            **fields,
+        )
+        for index, start in enumerate(range(0, len(scripted), size))
+    ]
 
 
 def run_trials_parallel(
@@ -268,21 +308,17 @@ def run_trials_parallel(
         check_stop_angle(stop_angle)
         if policy != "agent":
             raise ValueError(f"stop_angle is the agent's; the {policy!r} policy has none")
-    size = options.chunk_size
-    chunks = [
-        TrialChunk(
-            agent=str(agent.folder),
-            object_name=object_name,
-            num_copies=options.num_copies,
-            seed=int(np.random.SeedSequence([seed, index]).generate_state(1)[0]),
-            trials=tuple(scripted[start : start + size]),
-            policy=policy,
-            success_at_timeout=success_at_timeout,
-            in_grasp=in_grasp,
-            stop_angle=stop_angle,
-        )
-        for index, start in enumerate(range(0, len(scripted), size))
-    ]
+    chunks = trial_chunks(
+        agent,
+        object_name,
+        scripted,
+        seed,
+        options,
+        policy=policy,
+        success_at_timeout=success_at_timeout,
+        in_grasp=in_grasp,
+        stop_angle=stop_angle,
+    )
     results = parallel_map(
         run_trial_chunk,
         chunks,

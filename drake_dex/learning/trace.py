@@ -254,9 +254,10 @@ def _plot(trace: GripTrace, path: Path, title: str) -> Path:
 
 def write_trace(
     trace: GripTrace, out_dir: Path, title: str, metadata: dict | None = None
-) -> dict[str, Path]:
-    """`trace.csv` (one row per trial and recorded step), `trace.png`, and
-    `trace_summary.json` (`trace_summary` with `metadata`, e.g. how the trials were run)."""
+) -> tuple[dict[str, Path], dict]:
+    """Writes `trace.csv` (one row per trial and recorded step), `trace.png`, and
+    `trace_summary.json` (`trace_summary` with `metadata`, e.g. how the trials were run);
+    returns the files and that summary."""
     out_dir = Path(out_dir)
     names = list(QUANTITIES)
     lines = [",".join(["trial", "outcome", "time_s", *names])]
@@ -265,8 +266,9 @@ def write_trace(
             values = ",".join(f"{trace.steps[name][i, t]:.6g}" for name in names)
             lines.append(f"{i},{outcome},{trace.time_s[t]:.3f},{values}")
     summary = trace_summary(trace) | (metadata or {})
-    return {
+    files = {
         "csv": write_text(out_dir / "trace.csv", "\n".join(lines) + "\n"),
         "png": _plot(trace, out_dir / "trace.png", title),
         "json": write_json(out_dir / "trace_summary.json", summary),
     }
+    return files, summary

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
-from drake_dex.assets import models_dir
+from drake_dex.assets import agent_folder
 from drake_dex.config_io import load_config
 from drake_dex.io import atomic_write, write_text
 from drake_dex.learning.batched_env import SubprocessBatchedEnv
@@ -70,13 +70,10 @@ class InHandTrainConfig:
         """The folder of `init_agent` (None without one); an error names a missing agent."""
         if not self.init_agent:
             return None
-        folder = Path(self.init_agent)
-        if not folder.is_dir():
-            folder = models_dir() / "agents" / self.init_agent
-        missing = [n for n in ("agent.pt", "estimator.pt") if not (folder / n).is_file()]
-        if missing:
-            raise ValueError(f"init_agent {self.init_agent!r}: {folder} has no {missing}")
-        return folder
+        try:
+            return agent_folder(self.init_agent, needs=("agent.pt", "estimator.pt"))
+        except ValueError as error:
+            raise ValueError(f"init_agent {self.init_agent!r}: {error}") from None
 
     def teacher_gains(self) -> InGraspConfig:
         """The teacher's InGraspConfig (its pose source follows `teacher`); a bad gain is an
