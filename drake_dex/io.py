@@ -57,3 +57,13 @@ def write_json(path: Path | str, data: dict) -> Path:
 
 def write_text(path: Path | str, text: str) -> Path:
     return atomic_write(path, lambda f: f.write(text))
+
+
+def write_png(path: Path | str, figure, dpi: int = 100) -> Path:
+    """Saves a matplotlib figure as PNG, atomically, and closes it."""
+    import matplotlib.pyplot as plt
+
+    try:
+        return atomic_write(path, lambda f: figure.savefig(f, format="png", dpi=dpi), binary=True)
+    finally:
+        plt.close(figure)

@@ -19,7 +19,7 @@ from pydrake.common.yaml import yaml_load_typed  # noqa: E402
 
 from drake_dex.assets import agent_folder  # noqa: E402
 from drake_dex.geometry import from_6d, rotation_angle  # noqa: E402
-from drake_dex.io import atomic_write, write_text  # noqa: E402
+from drake_dex.io import atomic_write, write_png, write_text  # noqa: E402
 from drake_dex.learning.checkpoints import (  # noqa: E402
     load_agent_export,
     load_checkpoint,
@@ -208,9 +208,7 @@ def plot_learning_curve(progress_csv: Path, path: Path) -> Path:
     for ax in axes[1]:
         ax.set_xlabel("environment steps")
     fig.tight_layout()
-    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=100), binary=True)
-    plt.close(fig)
-    return Path(path)
+    return write_png(path, fig)
 
 
 TRAINING_RUN_COLUMNS = (
@@ -246,6 +244,4 @@ def plot_training_runs(runs: dict[str, Path], path: Path, window: int = 40) -> P
         ax.set_xlabel("environment steps")
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
-    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=100), binary=True)
-    plt.close(fig)
-    return Path(path)
+    return write_png(path, fig)

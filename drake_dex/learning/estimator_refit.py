@@ -28,7 +28,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from drake_dex.io import atomic_write, write_json, write_text  # noqa: E402
+from drake_dex.io import atomic_write, write_json, write_png, write_text  # noqa: E402
 from drake_dex.learning.agent import InHandAgent, check_stop_angle  # noqa: E402
 from drake_dex.learning.batched_env import StepBatch  # noqa: E402
 from drake_dex.learning.estimator import (  # noqa: E402
@@ -47,7 +47,6 @@ from drake_dex.learning.evaluation import (  # noqa: E402
     trial_chunks,
 )
 from drake_dex.learning.inhand_env import SHAPES  # noqa: E402
-from drake_dex.parallel import parallel_map  # noqa: E402
 from drake_dex.planning.grasp import load_grasps  # noqa: E402
 
 __all__ = [
@@ -134,9 +133,7 @@ def _plot_rounds(path: Path, rows: list[dict], agent_name: str) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=100), binary=True)
-    plt.close(fig)
-    return Path(path)
+    return write_png(path, fig)
 
 
 def refit_estimator(
@@ -186,15 +183,7 @@ def refit_estimator(
             stop_angle=options.stop_angle,
             estimator_state={k: v.clone() for k, v in estimator.state_dict().items()},
         )
-        results = parallel_map(
-            record_chunk,
-            chunks,
-            workers=run_options.workers,
-            backend=run_options.backend,
-            ray_address=run_options.ray_address,
-            description=f"round {round_index} trials",
-            progress=run_options.progress,
-        )
+        results = run_options.map(record_chunk, chunks, f"round {round_index} trials")
         outcomes = {key: np.concatenate([r[0][key] for r in results]) for key in results[0][0]}
         measured = summarize(outcomes)
         row = {

@@ -252,6 +252,18 @@ class TrialRunOptions:
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1; got {getattr(self, name)}")
 
+    def map(self, function: Callable, chunks: list, description: str) -> list:
+        """`parallel_map(function, chunks)` on these workers and backend, in chunk order."""
+        return parallel_map(
+            function,
+            chunks,
+            workers=self.workers,
+            backend=self.backend,
+            ray_address=self.ray_address,
+            description=description,
+            progress=self.progress,
+        )
+
 
 DEFAULT_TRIAL_OPTIONS = TrialRunOptions()
 
@@ -319,15 +331,7 @@ def run_trials_parallel(
         in_grasp=in_grasp,
         stop_angle=stop_angle,
     )
-    results = parallel_map(
-        run_trial_chunk,
-        chunks,
-        workers=options.workers,
-        backend=options.backend,
-        ray_address=options.ray_address,
-        description=f"{object_name} {policy} trials",
-        progress=options.progress,
-    )
+    results = options.map(run_trial_chunk, chunks, f"{object_name} {policy} trials")
     return {key: np.concatenate([r[key] for r in results]) for key in results[0]}
 
 

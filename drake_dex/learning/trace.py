@@ -28,7 +28,7 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from drake_dex.geometry import rotation_distance  # noqa: E402
-from drake_dex.io import atomic_write, write_json, write_text  # noqa: E402
+from drake_dex.io import write_json, write_png, write_text  # noqa: E402
 from drake_dex.learning.agent import InHandAgent  # noqa: E402
 from drake_dex.learning.evaluation import (  # noqa: E402
     TRIAL_POLICIES,
@@ -247,9 +247,7 @@ def _plot(trace: GripTrace, path: Path, title: str) -> Path:
     axes.flat[0].legend(fontsize=8)
     fig.suptitle(title + " (median and quartiles over the trials)", fontsize=10)
     fig.tight_layout()
-    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=90), binary=True)
-    plt.close(fig)
-    return path
+    return write_png(path, fig, dpi=90)
 
 
 def write_trace(

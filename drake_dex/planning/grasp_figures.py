@@ -12,7 +12,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 from pydrake.geometry import Box, Capsule, Meshcat, Sphere  # noqa: E402
 from pydrake.systems.framework import DiagramBuilder  # noqa: E402
 
-from drake_dex.io import atomic_write, write_text  # noqa: E402
+from drake_dex.io import write_png, write_text  # noqa: E402
 from drake_dex.objects import ObjectSpec  # noqa: E402
 from drake_dex.planning.closing import set_hand_positions, set_object_pose  # noqa: E402
 from drake_dex.planning.grasp import Grasp  # noqa: E402
@@ -75,9 +75,7 @@ def plot_grasps(spec: ObjectSpec, grasps: list[Grasp], path: Path, columns: int 
         ax.set_title(f"quality {grasp.quality:.2f} N{stable}", fontsize=9)
     fig.suptitle(f"candidate grasps of {spec.name} (torque-budget epsilon quality)")
     fig.tight_layout()
-    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=100), binary=True)
-    plt.close(fig)
-    return Path(path)
+    return write_png(path, fig)
 
 
 def grasps_meshcat_html(

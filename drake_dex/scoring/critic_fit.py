@@ -35,7 +35,7 @@ import torch  # noqa: E402
 from scipy.stats import mannwhitneyu  # noqa: E402
 
 from drake_dex.geometry import rotations_at_angles, uniform_rotations  # noqa: E402
-from drake_dex.io import atomic_write, write_json, write_text  # noqa: E402
+from drake_dex.io import atomic_write, write_json, write_png, write_text  # noqa: E402
 from drake_dex.learning.agent import InHandAgent  # noqa: E402
 from drake_dex.learning.checkpoints import save_agent_export  # noqa: E402
 from drake_dex.learning.evaluation import (  # noqa: E402
@@ -305,9 +305,7 @@ def _plot_calibration(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=100), binary=True)
-    plt.close(fig)
-    return Path(path)
+    return write_png(path, fig)
 
 
 def refit_agent(

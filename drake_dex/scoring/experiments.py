@@ -24,7 +24,7 @@ import trimesh  # noqa: E402
 from pydrake.math import RigidTransform, RotationMatrix  # noqa: E402
 
 from drake_dex.geometry import rotations_at_angles, uniform_rotations  # noqa: E402
-from drake_dex.io import atomic_write, write_json, write_text  # noqa: E402
+from drake_dex.io import write_json, write_png, write_text  # noqa: E402
 from drake_dex.learning.agent import InHandAgent  # noqa: E402
 from drake_dex.learning.evaluation import (  # noqa: E402
     DEFAULT_TRIAL_OPTIONS,
@@ -288,10 +288,7 @@ def _write_strategy_outputs(result: dict, out_dir: Path) -> None:
     ax.set_ylabel("success rate")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    atomic_write(
-        out_dir / "strategies.png", lambda f: fig.savefig(f, format="png", dpi=100), binary=True
-    )
-    plt.close(fig)
+    write_png(out_dir / "strategies.png", fig)
 
 
 def pearson_with_ci(x: np.ndarray, y: np.ndarray) -> tuple[float, tuple[float, float]]:
@@ -393,8 +390,5 @@ def correlation_experiment(
     ax.set_ylabel("success rate")
     ax.set_title(f"{object_name}: Pearson r = {r:.2f}")
     fig.tight_layout()
-    atomic_write(
-        out_dir / "correlation.png", lambda f: fig.savefig(f, format="png", dpi=100), binary=True
-    )
-    plt.close(fig)
+    write_png(out_dir / "correlation.png", fig)
     return result

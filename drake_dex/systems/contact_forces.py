@@ -20,7 +20,7 @@ from pydrake.multibody.plant import ContactResults, MultibodyPlant  # noqa: E402
 from pydrake.multibody.tree import BodyIndex  # noqa: E402
 from pydrake.systems.framework import Context, EventStatus, LeafSystem  # noqa: E402
 
-from drake_dex.io import atomic_write  # noqa: E402
+from drake_dex.io import atomic_write, write_png  # noqa: E402
 
 
 @dataclass
@@ -200,5 +200,4 @@ def plot_contact_forces(
     axes[2].set_xlabel("time [s]")
     axes[2].legend(fontsize=8)
     fig.tight_layout()
-    atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110), binary=True)
-    plt.close(fig)
+    write_png(path, fig, dpi=110)
