@@ -136,6 +136,17 @@ def _plot_rounds(path: Path, rows: list[dict], agent_name: str) -> Path:
     return write_png(path, fig)
 
 
+def _write_round(out_dir: Path, estimator: PoseEstimator, summary: dict) -> None:
+    """The refit so far: weights, CSV and PNG of the rounds, and the summary JSON."""
+    rows = summary["rounds_measured"]
+    atomic_write(out_dir / "estimator.pt", partial(torch.save, estimator.state_dict()), True)
+    columns = list(rows[0])
+    lines = [",".join(f"{row.get(c, float('nan')):.6g}" for c in columns) for row in rows]
+    write_text(out_dir / "estimator_refit.csv", "\n".join([",".join(columns), *lines]) + "\n")
+    _plot_rounds(out_dir / "estimator_refit.png", rows, summary["agent"])
+    write_json(out_dir / "estimator_refit.json", summary)
+
+
 def refit_estimator(
     agent_name: str,
     out_dir: Path,
@@ -168,6 +179,18 @@ def refit_estimator(
     out_dir.mkdir(parents=True, exist_ok=True)
     for name in ("agent.pt", "config.yaml"):
         shutil.copyfile(agent.folder / name, out_dir / name)
+    summary = {
+        "agent": agent.name,
+        "refit_agent": out_dir.name,
+        "seed": seed,
+        "rounds": options.rounds,
+        "trials_per_round": options.trials,
+        "epochs": options.epochs,
+        "window": options.window,
+        "goals": "uniform" if options.goal_angles is None else list(options.goal_angles),
+        "success_at_timeout": options.success_at_timeout,
+        "stop_angle": options.stop_angle,
+    }
     for round_index in range(options.rounds + 1):
         round_seed = int(np.random.SeedSequence([seed, round_index]).generate_state(1)[0])
         scripted = draw_trials(
@@ -203,29 +226,5 @@ def refit_estimator(
             row["fit_position_error_m"] = stats["estimator/position_error"]
             row["fit_loss"] = stats["estimator/loss"]
         rows.append(row)
-        atomic_write(out_dir / "estimator.pt", partial(torch.save, estimator.state_dict()), True)
-        columns = list(rows[0])
-        write_text(
-            out_dir / "estimator_refit.csv",
-            ",".join(columns)
-            + "\n"
-            + "".join(
-                ",".join(f"{row.get(c, float('nan')):.6g}" for c in columns) + "\n" for row in rows
-            ),
-        )
-        _plot_rounds(out_dir / "estimator_refit.png", rows, agent.name)
-        summary = {
-            "agent": agent.name,
-            "refit_agent": out_dir.name,
-            "seed": seed,
-            "rounds": options.rounds,
-            "trials_per_round": options.trials,
-            "epochs": options.epochs,
-            "window": options.window,
-            "goals": "uniform" if options.goal_angles is None else list(options.goal_angles),
-            "success_at_timeout": options.success_at_timeout,
-            "stop_angle": options.stop_angle,
-            "rounds_measured": rows,
-        }
-        write_json(out_dir / "estimator_refit.json", summary)
-    return summary
+        _write_round(out_dir, estimator, summary | {"rounds_measured": rows})
+    return summary | {"rounds_measured": rows}
