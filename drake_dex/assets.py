@@ -21,9 +21,12 @@ def models_dir() -> Path:
     return path
 
 
-def agent_folder(name_or_dir: str | Path, needs: tuple[str, ...] = ("agent.pt",)) -> Path:
+def agent_folder(
+    name_or_dir: str | Path, needs: tuple[str, ...] = ("agent.pt",), role: str = "agent"
+) -> Path:
     """The folder of an agent: `name_or_dir` if it is a folder, else `models/agents/<name>`;
-    an error names the files in `needs` it lacks and lists the known agents."""
+    an error, naming it as `role` (e.g. the config field), names the files in `needs` it
+    lacks and lists the known agents."""
     folder = Path(name_or_dir)
     if not folder.is_dir():
         folder = models_dir() / "agents" / str(name_or_dir)
@@ -33,7 +36,7 @@ def agent_folder(name_or_dir: str | Path, needs: tuple[str, ...] = ("agent.pt",)
             p.name for p in (models_dir() / "agents").iterdir() if (p / "agent.pt").is_file()
         )
         raise ValueError(
-            f"agent {str(name_or_dir)!r} not found ({folder} has no {', '.join(missing)}); "
+            f"{role} {str(name_or_dir)!r} not found ({folder} has no {', '.join(missing)}); "
             f"known agents: {', '.join(known) or 'none'}"
         )
     return folder

@@ -125,15 +125,12 @@ def _inhand(args: argparse.Namespace) -> None:
             raise SystemExit(f"compare needs --runs LABEL=RUN_DIR_OR_CSV ...; missing: {missing}")
         print(plot_training_runs(runs, Path(args.out)))
     elif args.action == "fit-critic":
-        from drake_dex.assets import models_dir
         from drake_dex.scoring.critic_fit import refit_agent
 
-        if not args.out_agent:
-            raise ValueError("fit-critic needs --out-agent NAME (a new models/agents/NAME)")
         _emit(
             refit_agent(
                 args.agent,
-                models_dir() / "agents" / args.out_agent,
+                _out_agent_folder(args),
                 args.trials,
                 args.seed,
                 _trial_options(args),
@@ -144,11 +141,8 @@ def _inhand(args: argparse.Namespace) -> None:
             args.json,
         )
     elif args.action == "fit-estimator":
-        from drake_dex.assets import models_dir
         from drake_dex.learning.estimator_refit import EstimatorRefitOptions, refit_estimator
 
-        if not args.out_agent:
-            raise ValueError("fit-estimator needs --out-agent NAME (a new models/agents/NAME)")
         options = EstimatorRefitOptions(
             rounds=args.rounds,
             trials=args.trials,
@@ -160,7 +154,7 @@ def _inhand(args: argparse.Namespace) -> None:
         _emit(
             refit_estimator(
                 args.agent,
-                models_dir() / "agents" / args.out_agent,
+                _out_agent_folder(args),
                 args.seed,
                 options,
                 _trial_options(args),
@@ -229,6 +223,15 @@ def _inhand_trace(args: argparse.Namespace) -> None:
     }
     files, summary = write_trace(trace, out_dir, title, metadata)
     _emit(summary | {"files": {k: str(v) for k, v in files.items()}}, args.json)
+
+
+def _out_agent_folder(args: argparse.Namespace) -> Path:
+    """models/agents/<--out-agent> of a refit; an error if it is not given."""
+    from drake_dex.assets import models_dir
+
+    if not args.out_agent:
+        raise ValueError(f"{args.action} needs --out-agent NAME (a new models/agents/NAME)")
+    return models_dir() / "agents" / args.out_agent
 
 
 def _trial_options(args: argparse.Namespace):

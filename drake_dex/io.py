@@ -59,6 +59,14 @@ def write_text(path: Path | str, text: str) -> Path:
     return atomic_write(path, lambda f: f.write(text))
 
 
+def write_rows_csv(path: Path | str, rows: list[dict], columns: list[str] | None = None) -> Path:
+    """Numeric rows as CSV (%.6g), atomically; columns default to the first row's keys, and a
+    row without a column writes nan there."""
+    columns = columns or list(rows[0])
+    lines = [",".join(f"{row.get(c, float('nan')):.6g}" for c in columns) for row in rows]
+    return write_text(path, "\n".join([",".join(columns), *lines]) + "\n")
+
+
 def write_png(path: Path | str, figure, dpi: int = 100) -> Path:
     """Saves a matplotlib figure as PNG, atomically, and closes it."""
     import matplotlib.pyplot as plt

@@ -17,7 +17,7 @@ ends; those steps are recorded too.
 """
 
 import shutil
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from functools import partial
 from pathlib import Path
 
@@ -28,7 +28,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from drake_dex.io import atomic_write, write_json, write_png, write_text  # noqa: E402
+from drake_dex.io import atomic_write, write_json, write_png, write_rows_csv  # noqa: E402
 from drake_dex.learning.agent import InHandAgent, check_stop_angle  # noqa: E402
 from drake_dex.learning.batched_env import StepBatch  # noqa: E402
 from drake_dex.learning.estimator import (  # noqa: E402
@@ -93,21 +93,17 @@ def window_sequences(sequences: PoseSequences, window: int) -> PoseSequences:
     if not 1 <= window <= num_steps:
         raise ValueError(f"window={window} must lie in [1, {num_steps}] (the recorded steps)")
     starts = range(0, num_steps - window + 1, window)
-    return PoseSequences.concatenate(
-        [
-            PoseSequences(
-                z=sequences.z[:, t : t + window],
-                shape=sequences.shape[:, t : t + window],
-                true_pose=sequences.true_pose[:, t : t + window],
-                pose_before=sequences.pose_before[:, t : t + window],
-                state_before=None
-                if sequences.state_before is None
-                else sequences.state_before[:, t : t + window],
-                restart=None if sequences.restart is None else sequences.restart[:, t : t + window],
-            )
-            for t in starts
-        ]
-    )
+
+    def window_at(t: int) -> PoseSequences:
+        return PoseSequences(
+            **{
+                f.name: None if value is None else value[:, t : t + window]
+                for f in fields(PoseSequences)
+                for value in [getattr(sequences, f.name)]
+            }
+        )
+
+    return PoseSequences.concatenate([window_at(t) for t in starts])
 
 
 def record_chunk(chunk: TrialChunk) -> tuple[dict[str, np.ndarray], PoseSequences]:
@@ -140,9 +136,7 @@ def _write_round(out_dir: Path, estimator: PoseEstimator, summary: dict) -> None
     """The refit so far: weights, CSV and PNG of the rounds, and the summary JSON."""
     rows = summary["rounds_measured"]
     atomic_write(out_dir / "estimator.pt", partial(torch.save, estimator.state_dict()), True)
-    columns = list(rows[0])
-    lines = [",".join(f"{row.get(c, float('nan')):.6g}" for c in columns) for row in rows]
-    write_text(out_dir / "estimator_refit.csv", "\n".join([",".join(columns), *lines]) + "\n")
+    write_rows_csv(out_dir / "estimator_refit.csv", rows)
     _plot_rounds(out_dir / "estimator_refit.png", rows, summary["agent"])
     write_json(out_dir / "estimator_refit.json", summary)
 

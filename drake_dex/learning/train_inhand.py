@@ -70,10 +70,7 @@ class InHandTrainConfig:
         """The folder of `init_agent` (None without one); an error names a missing agent."""
         if not self.init_agent:
             return None
-        try:
-            return agent_folder(self.init_agent, needs=("agent.pt", "estimator.pt"))
-        except ValueError as error:
-            raise ValueError(f"init_agent {self.init_agent!r}: {error}") from None
+        return agent_folder(self.init_agent, ("agent.pt", "estimator.pt"), role="init_agent")
 
     def teacher_gains(self) -> InGraspConfig:
         """The teacher's InGraspConfig (its pose source follows `teacher`); a bad gain is an

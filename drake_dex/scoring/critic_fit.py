@@ -35,7 +35,7 @@ import torch  # noqa: E402
 from scipy.stats import mannwhitneyu  # noqa: E402
 
 from drake_dex.geometry import rotations_at_angles, uniform_rotations  # noqa: E402
-from drake_dex.io import atomic_write, write_json, write_png, write_text  # noqa: E402
+from drake_dex.io import atomic_write, write_json, write_png, write_rows_csv  # noqa: E402
 from drake_dex.learning.agent import InHandAgent  # noqa: E402
 from drake_dex.learning.checkpoints import save_agent_export  # noqa: E402
 from drake_dex.learning.evaluation import (  # noqa: E402
@@ -354,13 +354,7 @@ def refit_agent(
         out_dir / "agent.pt", actor=agent.actor, critic=critic, config=agent.config.ppo
     )
     data.save(out_dir / TRIALS_FILE)
-    columns = list(history[0]) if history else ["epoch"]
-    write_text(
-        out_dir / "critic_fit.csv",
-        ",".join(columns)
-        + "\n"
-        + "".join(",".join(f"{row[c]:.6g}" for c in columns) + "\n" for row in history),
-    )
+    write_rows_csv(out_dir / "critic_fit.csv", history, None if history else ["epoch"])
     validation, _ = split_trials(len(inputs), fit_options.validation_fraction, seed)
     x = torch.as_tensor(inputs[validation])
     with torch.no_grad():
