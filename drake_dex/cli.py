@@ -186,6 +186,7 @@ def _inhand(args: argparse.Namespace) -> None:
                     squeeze_gain=args.in_grasp_squeeze_gain, hold_angle=args.in_grasp_hold_angle
                 ),
                 args.stop_angle,
+                Path(args.trials_csv) if args.trials_csv else None,
             ),
             args.json,
         )
@@ -467,6 +468,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     inhand.add_argument("--seed", type=int, default=0)
     inhand.add_argument("--json", default=None, help="write the figures here (eval)")
+    inhand.add_argument(
+        "--trials-csv",
+        default=None,
+        help="eval: also every trial's outcomes here, one row per trial and a column group "
+        "per policy and protocol run",
+    )
     inhand.add_argument(
         "--config", default="models/agents/cuboid/config.yaml", help="InHandTrainConfig YAML"
     )

@@ -13,12 +13,14 @@ scripted (grasp, goal) pairs run in fixed, seeded chunks in worker processes or 
 
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from tqdm import tqdm
 
-from drake_dex.geometry import from_6d, rotations_within, uniform_rotations
+from drake_dex.geometry import from_6d, rotation_distance, rotations_within, uniform_rotations
+from drake_dex.io import write_rows_csv
 from drake_dex.learning.agent import InHandAgent, StopAtGoal, check_stop_angle
 from drake_dex.learning.batched_env import StepBatch
 from drake_dex.learning.in_grasp import (
@@ -377,6 +379,27 @@ def draw_trials(
     return [(int(g), R_HG) for g, R_HG in zip(chosen, goals, strict=True)]
 
 
+def trial_rows(
+    grasps: list[Grasp],
+    scripted: list[tuple[int, np.ndarray]],
+    passes: dict[str, dict[str, np.ndarray]],
+) -> list[dict]:
+    """One row per trial: its index, grasp, goal angle [rad] from the grasp's object
+    orientation, and for each pass (`run_trials_parallel` outcomes on these trials, by
+    column prefix) `PREFIX_success`, `_drop`, `_time_to_goal_s` and `_estimator_error_rad`."""
+    rows = []
+    for t, (g, R_HG) in enumerate(scripted):
+        R_HO = grasps[g].X_OH.inverse().rotation().matrix()
+        row = {"trial": t, "grasp": g, "goal_angle_rad": float(rotation_distance(R_HO, R_HG))}
+        for prefix, outcomes in passes.items():
+            row[f"{prefix}_success"] = int(outcomes["success"][t])
+            row[f"{prefix}_drop"] = int(outcomes["drop"][t])
+            row[f"{prefix}_time_to_goal_s"] = outcomes["time_to_goal"][t]
+            row[f"{prefix}_estimator_error_rad"] = outcomes["estimator_rotation_error"][t]
+        rows.append(row)
+    return rows
+
+
 AT_TAU_KEYS = {
     "success_rate": "success_at_tau_rate",
     "success_rate_ci95": "success_at_tau_rate_ci95",
@@ -397,6 +420,7 @@ def evaluate_agent(
     success_at_tau: bool = False,
     in_grasp: InGraspConfig = DEFAULT_IN_GRASP,
     stop_angle: float = 0.0,
+    trials_csv: Path | None = None,
 ) -> dict:
     """The issue's metrics for an agent and for holding still, on the same trials: a random
     stable grasp of the object (default: the agent's) and a goal uniform on SO(3) each, or,
@@ -408,7 +432,8 @@ def evaluate_agent(
     success angle after the 10 s (`success_at_tau_*`, `hold_still_success_at_tau_*`, and
     with `in_grasp_baseline` `in_grasp_success_at_tau_*`, `in_grasp_estimate_success_at_tau_*`).
     `in_grasp`: the scripted rotation's gains (recorded under "in_grasp_config"). `stop_angle`
-    [rad]: the agent stops while its estimate is this near the goal (`StopAtGoal`; 0: never)."""
+    [rad]: the agent stops while its estimate is this near the goal (`StopAtGoal`; 0: never).
+    `trials_csv`: also every trial's outcomes there, one row per trial (`trial_rows`)."""
     if trials < 1:
         raise ValueError(f"trials must be at least 1; got {trials}")
     agent = InHandAgent.load(agent_name)
@@ -419,6 +444,7 @@ def evaluate_agent(
     scripted = draw_trials(grasps, trials, np.random.default_rng(seed), goal_angles)
     policy = run_trials_parallel(agent, name, scripted, seed, options, stop_angle=stop_angle)
     hold = run_trials_parallel(agent, name, scripted, seed, options, policy="hold-still")
+    passes = {"agent": policy, "hold_still": hold}  # outcomes by trial_rows' column prefix
     summary = summarize(policy)
     group = object_symmetry_group(get_object(name))
     errors_modulo = rotation_distances_modulo_symmetry(
@@ -436,30 +462,32 @@ def evaluate_agent(
         else []
     )
     for prefix, policy_name in baselines:
-        scripted_rotation = summarize(
-            run_trials_parallel(
-                agent, name, scripted, seed, options, policy=policy_name, in_grasp=in_grasp
-            )
+        outcomes = run_trials_parallel(
+            agent, name, scripted, seed, options, policy=policy_name, in_grasp=in_grasp
         )
+        passes[prefix.rstrip("_")] = outcomes
+        scripted_rotation = summarize(outcomes)
         for key in ("success_rate", "success_rate_ci95", "drop_rate"):
             summary[prefix + key] = scripted_rotation[key]
     if success_at_tau:
         for prefix, policy_name in [("", "agent"), ("hold_still_", "hold-still"), *baselines]:
-            at_tau = summarize(
-                run_trials_parallel(
-                    agent,
-                    name,
-                    scripted,
-                    seed,
-                    options,
-                    policy_name,
-                    success_at_timeout=True,
-                    in_grasp=in_grasp,
-                    stop_angle=stop_angle if policy_name == "agent" else 0.0,
-                )
+            outcomes = run_trials_parallel(
+                agent,
+                name,
+                scripted,
+                seed,
+                options,
+                policy_name,
+                success_at_timeout=True,
+                in_grasp=in_grasp,
+                stop_angle=stop_angle if policy_name == "agent" else 0.0,
             )
+            passes[(prefix or "agent_") + "at_tau"] = outcomes
+            at_tau = summarize(outcomes)
             for key, at_tau_key in AT_TAU_KEYS.items():
                 summary[prefix + at_tau_key] = at_tau[key]
+    if trials_csv is not None:
+        write_rows_csv(trials_csv, trial_rows(grasps, scripted, passes))
     if in_grasp_baseline:
         summary["in_grasp_config"] = {
             "squeeze_gain": in_grasp.squeeze_gain,

@@ -104,11 +104,29 @@ def test_inhand_eval_command(tiny_agent, tmp_path):
                 "--success-at-tau",
                 "--json",
                 str(tmp_path / "e.json"),
+                "--trials-csv",
+                str(tmp_path / "e.csv"),
             ]
         )
         == 0
     )
     result = json.loads((tmp_path / "e.json").read_text())
+    # The per-trial CSV holds what the summary's rates are made of.
+    table = np.genfromtxt(tmp_path / "e.csv", delimiter=",", names=True)
+    assert len(table) == 2
+    for column, key in [
+        ("agent_success", "success_rate"),
+        ("agent_drop", "drop_rate"),
+        ("hold_still_success", "hold_still_success_rate"),
+        ("agent_at_tau_success", "success_at_tau_rate"),
+        ("hold_still_at_tau_drop", None),
+    ]:
+        assert set(table[column]) <= {0.0, 1.0}
+        if key:
+            assert table[column].mean() == pytest.approx(result[key])
+    errors = table["agent_estimator_error_rad"]
+    assert np.median(errors) == pytest.approx(result["estimator_rot_err_median_rad"], abs=1e-5)
+    assert np.all((table["goal_angle_rad"] >= 0.0) & (table["goal_angle_rad"] <= np.pi))
     # Each trial has its own env copy, so a trial runs as in the first-entry run until it
     # would have ended there: in the region after the 10 s implies it got there before.
     assert result["success_at_tau_rate"] <= result["success_rate"]
