@@ -374,7 +374,7 @@ def draw_trials(
     if goal_angles is None:
         goals = uniform_rotations(rng, trials)
     else:
-        R_HO = np.stack([grasps[g].X_OH.inverse().rotation().matrix() for g in chosen])
+        R_HO = np.stack([grasps[g].X_HO.rotation().matrix() for g in chosen])
         goals = rotations_within(rng, R_HO, goal_angles[1], goal_angles[0])
     return [(int(g), R_HG) for g, R_HG in zip(chosen, goals, strict=True)]
 
@@ -389,7 +389,7 @@ def trial_rows(
     column prefix) `PREFIX_success`, `_drop`, `_time_to_goal_s` and `_estimator_error_rad`."""
     rows = []
     for t, (g, R_HG) in enumerate(scripted):
-        R_HO = grasps[g].X_OH.inverse().rotation().matrix()
+        R_HO = grasps[g].X_HO.rotation().matrix()
         row = {"trial": t, "grasp": g, "goal_angle_rad": float(rotation_distance(R_HO, R_HG))}
         for prefix, outcomes in passes.items():
             row[f"{prefix}_success"] = int(outcomes["success"][t])
@@ -444,7 +444,8 @@ def evaluate_agent(
     scripted = draw_trials(grasps, trials, np.random.default_rng(seed), goal_angles)
     policy = run_trials_parallel(agent, name, scripted, seed, options, stop_angle=stop_angle)
     hold = run_trials_parallel(agent, name, scripted, seed, options, policy="hold-still")
-    passes = {"agent": policy, "hold_still": hold}  # outcomes by trial_rows' column prefix
+    # Outcomes by trial_rows' column prefix: the policy's name, with "_at_tau" at tau.
+    passes = {"agent": policy, "hold_still": hold}
     summary = summarize(policy)
     group = object_symmetry_group(get_object(name))
     errors_modulo = rotation_distances_modulo_symmetry(
@@ -465,7 +466,7 @@ def evaluate_agent(
         outcomes = run_trials_parallel(
             agent, name, scripted, seed, options, policy=policy_name, in_grasp=in_grasp
         )
-        passes[prefix.rstrip("_")] = outcomes
+        passes[policy_name.replace("-", "_")] = outcomes
         scripted_rotation = summarize(outcomes)
         for key in ("success_rate", "success_rate_ci95", "drop_rate"):
             summary[prefix + key] = scripted_rotation[key]
@@ -482,7 +483,7 @@ def evaluate_agent(
                 in_grasp=in_grasp,
                 stop_angle=stop_angle if policy_name == "agent" else 0.0,
             )
-            passes[(prefix or "agent_") + "at_tau"] = outcomes
+            passes[policy_name.replace("-", "_") + "_at_tau"] = outcomes
             at_tau = summarize(outcomes)
             for key, at_tau_key in AT_TAU_KEYS.items():
                 summary[prefix + at_tau_key] = at_tau[key]
