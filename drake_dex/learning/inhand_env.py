@@ -122,6 +122,9 @@ class CurriculumConfig:
     step: float = 0.1  # growth when the recent success rate exceeds `threshold`
     threshold: float = 0.5
     window: int = 50  # goal attempts averaged (per worker; about 5 are judged per iteration)
+    uniform_fraction: float = 0.0
+    """Fraction of the goals drawn from the whole band up to pi (the evaluation's uniform
+    goals, less `min_angle`); the rest lie within the curriculum's angle."""
 
 
 @dataclass
@@ -191,6 +194,10 @@ class InHandEnvConfig:
             raise ValueError(
                 f"curriculum.min_angle={cc.min_angle} must satisfy "
                 f"0 <= min_angle < curriculum.start_angle={cc.start_angle}"
+            )
+        if not 0.0 <= cc.uniform_fraction <= 1.0:
+            raise ValueError(
+                f"curriculum.uniform_fraction={cc.uniform_fraction} must lie in [0, 1]"
             )
         steps = self.policy_period / self.sensor_period
         if abs(steps - round(steps)) > 1e-9:
@@ -637,8 +644,13 @@ class InHandEnv:
         )
 
     def _draw_goals(self, rng: np.random.Generator, R_HO: np.ndarray) -> np.ndarray:
-        """Goals (N, 3, 3) in the curriculum's band of angles from the orientations R_HO."""
-        return rotations_within(rng, R_HO, self._max_goal_angle, self.config.curriculum.min_angle)
+        """Goals (N, 3, 3) in the curriculum's band of angles from the orientations R_HO, a
+        `uniform_fraction` of them in the band that reaches pi."""
+        cc = self.config.curriculum
+        max_angle = np.full(len(R_HO), self._max_goal_angle)
+        if cc.uniform_fraction > 0.0:
+            max_angle[rng.uniform(size=len(R_HO)) < cc.uniform_fraction] = np.pi
+        return rotations_within(rng, R_HO, max_angle, cc.min_angle)
 
     def _new_goal(self, k: np.ndarray, R_HO: np.ndarray) -> None:
         self._R_HG[k] = self._draw_goals(self._rng, R_HO)

@@ -156,6 +156,27 @@ def test_goals_start_outside_the_curriculum_minimum_angle():
     assert np.max(distances) <= config.curriculum.start_angle + 0.05
 
 
+def test_uniform_fraction_mixes_the_evaluation_goals_into_the_curriculum():
+    """With `uniform_fraction` 1 every goal comes from the band up to pi (97 % of them lie
+    beyond 0.85 rad); at 0 none lies beyond the curriculum's 0.8 rad."""
+    config = InHandEnvConfig(num_copies=4, seed=0)
+    config.curriculum.min_angle = config.success_angle
+    env = InHandEnv(config)
+    beyond = {}
+    for fraction in (0.0, 1.0):
+        env.config.curriculum.uniform_fraction = fraction
+        distances = []
+        for seed in range(4):
+            env.reset(seed)
+            distances.append(env.step(np.zeros((4, 12))).info["info/goal_distance"])
+        beyond[fraction] = np.mean(np.concatenate(distances) > config.curriculum.start_angle + 0.05)
+    assert beyond[0.0] == 0.0 and beyond[1.0] > 0.75
+    bad = InHandEnvConfig()
+    bad.curriculum.uniform_fraction = 1.5
+    with pytest.raises(ValueError, match="uniform_fraction=1.5"):
+        InHandEnv(bad)
+
+
 def test_success_modulo_symmetry_counts_a_half_turn_of_the_cuboid_as_reached():
     """The cuboid's turn by pi about its long axis maps it onto itself: with
     `success_modulo_symmetry` a goal there is reached at once; with the paper's plain
