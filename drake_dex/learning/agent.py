@@ -185,19 +185,22 @@ def _smoothed(values: np.ndarray, window: int = 10) -> np.ndarray:
 
 
 def plot_learning_curve(progress_csv: Path, path: Path) -> Path:
-    """Success rate, returns and estimator error against environment steps."""
+    """Success rate, drops, returns, curriculum and estimator error against environment
+    steps."""
     log = read_progress(progress_csv)
     steps = log["charts/env_steps"]
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+    fig, axes = plt.subplots(2, 3, figsize=(14, 7), sharex=True)
     for ax, (name, label) in zip(
         axes.ravel(),
         [
             ("charts/success_rate", "success rate per judged goal"),
+            ("info/drop", "drops per step"),
             ("charts/reward_dense", "mean dense reward per step"),
             ("charts/goal_max_angle", "curriculum: max goal angle [rad]"),
             ("estimator/rotation_error", "estimator rotation error [rad]"),
+            ("reward/rotation", "rotation reward per step"),
         ],
-        strict=False,
+        strict=True,
     ):
         values = log.get(name, np.full(len(steps), np.nan))
         ax.plot(steps, values, ".", ms=2, alpha=0.4)
