@@ -242,6 +242,7 @@ def _trial_options(args: argparse.Namespace):
         workers=args.workers,
         backend="ray" if args.ray else "processes",
         ray_address=args.ray_address,
+        chunk_cache=args.chunk_cache,
     )
 
 
@@ -252,6 +253,13 @@ def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--ray-address", default=None, help="Ray cluster address (default: RAY_ADDRESS or local)"
+    )
+    parser.add_argument(
+        "--chunk-cache",
+        default=None,
+        metavar="DIR",
+        help="keep each finished chunk of trials in DIR and reuse it: a killed run given the "
+        "same DIR resumes where it stopped (empty it after a code change)",
     )
 
 

@@ -9,6 +9,7 @@ identical results on every backend and for any number of workers.
 Ray is an optional dependency: `pip install "drake-dex[ray]"`.
 """
 
+import functools
 import multiprocessing
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
@@ -56,6 +57,7 @@ def parallel_map(
     ray_address: str | None = None,
     description: str = "tasks",
     progress: bool = True,
+    on_result: Callable[[int, Result], None] | None = None,
 ) -> list[Result]:
     """`[function(task) for task in tasks]`, computed in parallel, in task order.
 
@@ -68,6 +70,8 @@ def parallel_map(
         ray_address: Cluster address for "ray" (None: RAY_ADDRESS or a local instance).
         description: Progress-bar label.
         progress: Show a tqdm bar over finished tasks.
+        on_result: Called in this process as `on_result(index, result)` as each task
+            finishes (in the order they finish), e.g. to keep finished work.
 
     Returns:
         The results, in the order of `tasks`.
@@ -77,35 +81,44 @@ def parallel_map(
     if workers < 1:
         raise ValueError(f"workers must be at least 1; got {workers}")
     bar = tqdm(total=len(tasks), desc=description, disable=not progress)
+    results: list[Any] = [None] * len(tasks)
+
+    def finished(index: int, result: Result) -> None:
+        results[index] = result
+        if on_result is not None:
+            on_result(index, result)
+        bar.update(1)
+
     try:
         if backend == "ray":
-            return _ray_map(function, tasks, workers, ray_address, bar)
-        if workers == 1 or len(tasks) <= 1:
-            results = []
-            for task in tasks:
-                results.append(function(task))
-                bar.update(1)
-            return results
-        context = multiprocessing.get_context("forkserver")
-        with context.Pool(min(workers, len(tasks))) as pool:
-            results = []
-            for result in pool.imap(function, tasks):
-                results.append(result)
-                bar.update(1)
-            return results
+            _ray_map(function, tasks, workers, ray_address, finished)
+        elif workers == 1 or len(tasks) <= 1:
+            for index, task in enumerate(tasks):
+                finished(index, function(task))
+        else:
+            context = multiprocessing.get_context("forkserver")
+            with context.Pool(min(workers, len(tasks))) as pool:
+                indexed = functools.partial(_call_indexed, function)
+                for index, result in pool.imap_unordered(indexed, enumerate(tasks)):
+                    finished(index, result)
+        return results
     finally:
         bar.close()
 
 
-def _ray_map(function, tasks, workers: int, address: str | None, bar: tqdm) -> list:
+def _call_indexed(function: Callable[[Task], Result], item: tuple[int, Task]) -> tuple[int, Result]:
+    index, task = item
+    return index, function(task)
+
+
+def _ray_map(
+    function, tasks, workers: int, address: str | None, finished: Callable[[int, Any], None]
+) -> None:
     ray = init_ray(address, num_cpus=workers)
     remote = ray.remote(num_cpus=1)(function)
     pending = [remote.remote(task) for task in tasks]
     index = {ref: i for i, ref in enumerate(pending)}
-    results: list[Any] = [None] * len(tasks)
     while pending:
         done, pending = ray.wait(pending, num_returns=1)
         for ref in done:
-            results[index[ref]] = ray.get(ref)
-            bar.update(1)
-    return results
+            finished(index[ref], ray.get(ref))

@@ -27,3 +27,16 @@ def test_bad_arguments_are_named() -> None:
         parallel_map(square_and_pid, [1], backend="dask")
     with pytest.raises(ValueError, match="workers must be at least 1; got 0"):
         parallel_map(square_and_pid, [1], workers=0)
+
+
+def test_each_result_is_reported_once_with_its_task_index() -> None:
+    for workers in (1, 2):
+        reported: dict[int, int] = {}
+        results = parallel_map(
+            square_and_pid,
+            [3, 1, 2],
+            workers=workers,
+            progress=False,
+            on_result=reported.__setitem__,
+        )
+        assert results == [9, 1, 4] and reported == {0: 9, 1: 1, 2: 4}

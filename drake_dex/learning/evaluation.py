@@ -11,8 +11,9 @@ scripted (grasp, goal) pairs run in fixed, seeded chunks in worker processes or 
 (`run_trials_parallel`); the experiments in `drake_dex.scoring.experiments` use the same.
 """
 
+import hashlib
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,7 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from tqdm import tqdm
 
 from drake_dex.geometry import from_6d, rotation_distance, rotations_within, uniform_rotations
-from drake_dex.io import write_rows_csv
+from drake_dex.io import atomic_write, write_rows_csv
 from drake_dex.learning.agent import InHandAgent, StopAtGoal, check_stop_angle
 from drake_dex.learning.batched_env import StepBatch
 from drake_dex.learning.in_grasp import (
@@ -187,6 +188,30 @@ class TrialChunk:
     stop_angle: float = 0.0  # [rad] the agent stops while the estimate is this near (0: off)
     estimator_state: dict | None = None  # weights the env's estimator runs (None: the agent's)
 
+    def digest(self, files: list[Path]) -> str:
+        """A hex digest of everything that fixes this chunk's outcomes: its fields, its
+        trials, the estimator weights it runs and the bytes of `files` (the agent's weights,
+        config and grasps, so an agent retrained under the same name gets new digests; a
+        folder stands for the files in it)."""
+        digest = hashlib.sha256()
+        for field in fields(self):
+            value = getattr(self, field.name)
+            if field.name == "trials":
+                for grasp, R_HG in value:
+                    digest.update(f"{int(grasp)}".encode())
+                    digest.update(np.ascontiguousarray(R_HG, float).tobytes())
+            elif field.name == "estimator_state" and value is not None:
+                for name in sorted(value):
+                    digest.update(name.encode())
+                    digest.update(np.ascontiguousarray(value[name].cpu().numpy()).tobytes())
+            else:
+                digest.update(f"{field.name}={value!r};".encode())
+        for path in map(Path, files):
+            for file in sorted(path.rglob("*")) if path.is_dir() else [path]:
+                if file.is_file():
+                    digest.update(file.read_bytes())
+        return digest.hexdigest()
+
 
 def make_trial_policy(
     agent: InHandAgent, env: InHandEnv, policy: str, in_grasp: InGraspConfig, stop_angle: float
@@ -248,14 +273,44 @@ class TrialRunOptions:
     backend: str = "processes"  # processes | ray
     ray_address: str | None = None  # Ray cluster (None: RAY_ADDRESS or local)
     progress: bool = True
+    chunk_cache: str | None = None
+    """Folder that keeps each finished chunk's outcomes (one .npz, written atomically, named
+    by `TrialChunk.digest`) and gives them back instead of running the chunk again: a killed
+    run given the same folder resumes where it stopped. A code change that alters outcomes
+    is not in the digest: start such a run with an empty folder."""
 
     def __post_init__(self) -> None:
         for name in ("num_copies", "chunk_size", "workers"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1; got {getattr(self, name)}")
 
-    def map(self, function: Callable, chunks: list, description: str) -> list:
-        """`parallel_map(function, chunks)` on these workers and backend, in chunk order."""
+    def map(
+        self, function: Callable, chunks: list, description: str, keys: list[str] | None = None
+    ) -> list:
+        """`parallel_map(function, chunks)` on these workers and backend, in chunk order.
+        With `keys` (one a chunk) and `chunk_cache`, outcomes (dicts of arrays) already in
+        the cache are read back and the rest are written there as each chunk finishes."""
+        if self.chunk_cache is None or keys is None:
+            return self._parallel_map(function, chunks, description)
+        paths = [Path(self.chunk_cache) / f"{key}.npz" for key in keys]
+        results = [_read_outcomes(path) if path.is_file() else None for path in paths]
+        to_run = [i for i, result in enumerate(results) if result is None]
+
+        def keep(index: int, outcomes: dict[str, np.ndarray]) -> None:
+            atomic_write(paths[to_run[index]], lambda f: np.savez(f, **outcomes), binary=True)
+
+        ran = self._parallel_map(function, [chunks[i] for i in to_run], description, keep)
+        for i, outcomes in zip(to_run, ran, strict=True):
+            results[i] = outcomes
+        return results
+
+    def _parallel_map(
+        self,
+        function: Callable,
+        chunks: list,
+        description: str,
+        on_result: Callable[[int, dict], None] | None = None,
+    ) -> list:
         return parallel_map(
             function,
             chunks,
@@ -264,7 +319,13 @@ class TrialRunOptions:
             ray_address=self.ray_address,
             description=description,
             progress=self.progress,
+            on_result=on_result,
         )
+
+
+def _read_outcomes(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path) as data:
+        return {key: data[key] for key in data.files}
 
 
 DEFAULT_TRIAL_OPTIONS = TrialRunOptions()
@@ -333,7 +394,10 @@ def run_trials_parallel(
         in_grasp=in_grasp,
         stop_angle=stop_angle,
     )
-    results = options.map(run_trial_chunk, chunks, f"{object_name} {policy} trials")
+    files = [agent.folder / name for name in ("agent.pt", "estimator.pt", "config.yaml")]
+    files.append(agent.grasp_file(object_name))
+    keys = [chunk.digest(files) for chunk in chunks] if options.chunk_cache else None
+    results = options.map(run_trial_chunk, chunks, f"{object_name} {policy} trials", keys)
     return {key: np.concatenate([r[key] for r in results]) for key in results[0]}
 
 

@@ -197,7 +197,7 @@ def test_mean_interval_is_the_normal_one_for_many_values_and_stays_in_range_for_
     assert np.all(np.isnan(mean_interval(np.array([1.5]))))  # one value: no interval
 
 
-def test_parallel_trials_are_identical_for_any_workers_and_backend(tiny_agent):
+def test_parallel_trials_are_identical_for_any_workers_and_backend(tiny_agent, tmp_path):
     from drake_dex.learning.agent import InHandAgent
     from drake_dex.learning.evaluation import TrialRunOptions, run_trials_parallel
     from drake_dex.planning.grasp import load_grasps
@@ -217,7 +217,8 @@ def test_parallel_trials_are_identical_for_any_workers_and_backend(tiny_agent):
 
     serial = run(workers=1)
     assert serial["success"].shape == (5,) and 0 < serial["success"].sum() < 5
-    runs = [run(workers=2)]
+    cache = tmp_path / "chunks"
+    runs = [run(workers=2, chunk_cache=str(cache))]
     if importlib.util.find_spec("ray") is not None:
         runs.append(run(workers=2, backend="ray"))
     for outcomes in runs:
@@ -230,6 +231,19 @@ def test_parallel_trials_are_identical_for_any_workers_and_backend(tiny_agent):
             "return_sparse",
         ):
             np.testing.assert_array_equal(outcomes[key], serial[key])
+    # The cache keeps one file a chunk; a resumed run reads the kept chunks back (here one
+    # marked by hand) and runs only the missing one.
+    kept = sorted(cache.glob("*.npz"))
+    assert len(kept) == 3
+    kept[0].unlink()
+    with np.load(kept[1]) as data:
+        marked = {key: data[key] for key in data.files}
+    marked["time_to_goal"] = np.full_like(marked["time_to_goal"], -1.0)
+    np.savez(kept[1], **marked)
+    resumed = run(workers=1, chunk_cache=str(cache))
+    assert len(list(cache.glob("*.npz"))) == 3
+    assert np.sum(resumed["time_to_goal"] == -1.0) == len(marked["time_to_goal"])
+    np.testing.assert_array_equal(resumed["success"], serial["success"])
     # Holding still reaches a goal equal to the start orientation at once, and no other.
     held = run("hold-still", workers=1)
     assert held["success"].tolist() == [False, True, False, True, False]
