@@ -443,6 +443,42 @@ def draw_trials(
     return [(int(g), R_HG) for g, R_HG in zip(chosen, goals, strict=True)]
 
 
+def goal_angles_from_grasps(
+    grasps: list[Grasp], scripted: list[tuple[int, np.ndarray]]
+) -> np.ndarray:
+    """Each trial's goal angle [rad] from its grasp's object orientation R_HO."""
+    return np.array(
+        [rotation_distance(grasps[g].X_HO.rotation().matrix(), R_HG) for g, R_HG in scripted]
+    )
+
+
+GOAL_ANGLE_BINS = (0.0, 0.8, 1.6, 2.4, np.pi)
+"""[rad] Edges of the goal-angle bins `by_goal_angle` reports (the first is the curriculum's
+band; beyond 1.6 rad no in-grasp agent has reached a goal)."""
+
+
+def by_goal_angle(
+    outcomes: dict[str, np.ndarray], goal_angles: np.ndarray, edges=GOAL_ANGLE_BINS
+) -> list[dict]:
+    """Success and drop rates (95 % Wilson intervals) of the trials in each goal-angle bin
+    [edges[i], edges[i + 1]) (the last bin includes pi)."""
+    bins = np.clip(np.searchsorted(edges, goal_angles, side="right") - 1, 0, len(edges) - 2)
+    rows = []
+    for i in range(len(edges) - 1):
+        success, drop = outcomes["success"][bins == i], outcomes["drop"][bins == i]
+        n = len(success)
+        rows.append(
+            {
+                "goal_angle_rad": [float(edges[i]), float(edges[i + 1])],
+                "trials": n,
+                "success_rate": float(success.mean()) if n else float("nan"),
+                "success_rate_ci95": wilson_interval(int(success.sum()), n),
+                "drop_rate": float(drop.mean()) if n else float("nan"),
+            }
+        )
+    return rows
+
+
 def trial_rows(
     grasps: list[Grasp],
     scripted: list[tuple[int, np.ndarray]],
@@ -452,9 +488,9 @@ def trial_rows(
     orientation, and for each pass (`run_trials_parallel` outcomes on these trials, by
     column prefix) `PREFIX_success`, `_drop`, `_time_to_goal_s` and `_estimator_error_rad`."""
     rows = []
-    for t, (g, R_HG) in enumerate(scripted):
-        R_HO = grasps[g].X_HO.rotation().matrix()
-        row = {"trial": t, "grasp": g, "goal_angle_rad": float(rotation_distance(R_HO, R_HG))}
+    angles = goal_angles_from_grasps(grasps, scripted)
+    for t, (g, _) in enumerate(scripted):
+        row = {"trial": t, "grasp": g, "goal_angle_rad": float(angles[t])}
         for prefix, outcomes in passes.items():
             row[f"{prefix}_success"] = int(outcomes["success"][t])
             row[f"{prefix}_drop"] = int(outcomes["drop"][t])
@@ -497,7 +533,9 @@ def evaluate_agent(
     with `in_grasp_baseline` `in_grasp_success_at_tau_*`, `in_grasp_estimate_success_at_tau_*`).
     `in_grasp`: the scripted rotation's gains (recorded under "in_grasp_config"). `stop_angle`
     [rad]: the agent stops while its estimate is this near the goal (`StopAtGoal`; 0: never).
-    `trials_csv`: also every trial's outcomes there, one row per trial (`trial_rows`)."""
+    `trials_csv`: also every trial's outcomes there, one row per trial (`trial_rows`).
+    `by_goal_angle` (and `success_at_tau_by_goal_angle`): the agent's rates in bins of the
+    goal's angle from the grasp's orientation (`GOAL_ANGLE_BINS`)."""
     if trials < 1:
         raise ValueError(f"trials must be at least 1; got {trials}")
     agent = InHandAgent.load(agent_name)
@@ -520,6 +558,8 @@ def evaluate_agent(
     summary["hold_still_success_rate"] = held["success_rate"]
     summary["hold_still_success_rate_ci95"] = held["success_rate_ci95"]
     summary["hold_still_drop_rate"] = held["drop_rate"]
+    goal_angles_rad = goal_angles_from_grasps(grasps, scripted)
+    summary["by_goal_angle"] = by_goal_angle(policy, goal_angles_rad)
     # (key prefix, policy) of the scripted rotations: in_grasp_*, in_grasp_estimate_*.
     baselines = (
         [(policy_name.replace("-", "_") + "_", policy_name) for policy_name in IN_GRASP_POLICIES]
@@ -551,6 +591,8 @@ def evaluate_agent(
             at_tau = summarize(outcomes)
             for key, at_tau_key in AT_TAU_KEYS.items():
                 summary[prefix + at_tau_key] = at_tau[key]
+            if policy_name == "agent":
+                summary["success_at_tau_by_goal_angle"] = by_goal_angle(outcomes, goal_angles_rad)
     if trials_csv is not None:
         write_rows_csv(trials_csv, trial_rows(grasps, scripted, passes))
     if in_grasp_baseline:

@@ -127,6 +127,9 @@ def test_inhand_eval_command(tiny_agent, tmp_path):
     errors = table["agent_estimator_error_rad"]
     assert np.median(errors) == pytest.approx(result["estimator_rot_err_median_rad"], abs=1e-5)
     assert np.all((table["goal_angle_rad"] >= 0.0) & (table["goal_angle_rad"] <= np.pi))
+    in_band = table["goal_angle_rad"] < 0.8
+    assert result["by_goal_angle"][0]["trials"] == in_band.sum()
+    assert sum(row["trials"] for row in result["success_at_tau_by_goal_angle"]) == 2
     # Each trial has its own env copy, so a trial runs as in the first-entry run until it
     # would have ended there: in the region after the 10 s implies it got there before.
     assert result["success_at_tau_rate"] <= result["success_rate"]
@@ -147,6 +150,22 @@ def test_inhand_eval_command(tiny_agent, tmp_path):
     # The cuboid's turns by pi about its axes are symmetries: modulo them no error is larger.
     modulo = result["estimator_rot_err_modulo_symmetry_median_rad"]
     assert 0.0 <= modulo <= result["estimator_rot_err_median_rad"] + 1e-6
+
+
+def test_rates_by_goal_angle_count_each_trial_in_its_bin():
+    from drake_dex.learning.evaluation import by_goal_angle
+
+    angles = np.array([0.1, 0.5, 1.0, 2.0, 3.0, np.pi])
+    outcomes = {
+        "success": np.array([True, False, True, False, False, False]),
+        "drop": np.array([False, False, False, True, False, True]),
+    }
+    rows = by_goal_angle(outcomes, angles)
+    assert [row["trials"] for row in rows] == [2, 1, 1, 2]  # pi falls in the last bin
+    assert [row["success_rate"] for row in rows] == [0.5, 1.0, 0.0, 0.0]
+    assert [row["drop_rate"] for row in rows] == [0.0, 0.0, 1.0, 0.5]
+    assert rows[0]["success_rate_ci95"] == pytest.approx(wilson_interval(1, 2))
+    assert rows[3]["goal_angle_rad"] == [2.4, pytest.approx(np.pi)]
 
 
 def test_trials_with_goal_angles_lie_in_the_band_from_their_grasp():
