@@ -194,11 +194,14 @@ def _inhand(args: argparse.Namespace) -> None:
 
 def _inhand_trace(args: argparse.Namespace) -> None:
     """`inhand trace`: CSV, PNG and JSON of the grip over trials."""
+    from drake_dex.io import write_text
     from drake_dex.learning.in_grasp import InGraspConfig
+    from drake_dex.learning.replay import TrialReplay
     from drake_dex.learning.trace import trace_trials, write_trace
     from drake_dex.scoring.experiments import protocol_name
 
     goal_angles = tuple(args.goal_angles) if args.goal_angles else None
+    replay = TrialReplay() if args.replay else None
     trace = trace_trials(
         args.agent,
         args.trials,
@@ -208,6 +211,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         args.success_at_tau,
         InGraspConfig(squeeze_gain=args.in_grasp_squeeze_gain, hold_angle=args.in_grasp_hold_angle),
         args.stop_angle,
+        replay=replay,
     )
     goals = "uniform goals" if goal_angles is None else f"goals {goal_angles} rad away"
     judged = "judged at tau" if args.success_at_tau else "judged at the first entry"
@@ -223,6 +227,8 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "protocol": protocol_name(args.success_at_tau),
     }
     files, summary = write_trace(trace, out_dir, title, metadata)
+    if replay is not None:
+        files["replay"] = write_text(out_dir / "replay.html", replay.html())
     _emit(summary | {"files": {k: str(v) for k, v in files.items()}}, args.json)
 
 
@@ -418,6 +424,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     inhand.add_argument(
         "--out-dir", default=None, help="trace: CSV, PNG and JSON here (default traces/AGENT)"
+    )
+    inhand.add_argument(
+        "--replay",
+        action="store_true",
+        help="trace: also replay.html, a standalone Meshcat replay of the trials side by side "
+        "(each object with triads at its goal orientation, long, and at its estimate, short)",
     )
     inhand.add_argument(
         "--out-agent",

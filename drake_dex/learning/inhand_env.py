@@ -259,6 +259,45 @@ def _copy_objects(config: InHandEnvConfig) -> list[_CopyObject]:
     return [loaded[f] for f in chosen]
 
 
+def copy_X_WH(k: int) -> RigidTransform:
+    """The (welded) hand pose of copy k: palm down, COPY_SPACING apart along x."""
+    return RigidTransform([k * COPY_SPACING, 0, 0]) @ palm_down_X_WH()
+
+
+def add_hand_object_copies(
+    builder: DiagramBuilder, config: InHandEnvConfig, objects: list[ObjectSpec]
+) -> tuple:
+    """Adds a finalized MultibodyPlant (SAP at `config.time_step`) with one hand, welded at
+    `copy_X_WH(k)`, and one free object a copy; returns (plant, scene_graph, hand model
+    instances, object model instances). The env and its Meshcat replay build the same plant,
+    so their position vectors match."""
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(
+            time_step=config.time_step,
+            discrete_contact_approximation="sap",
+            sap_near_rigid_threshold=0.01,
+        ),
+        builder,
+    )
+    parser = Parser(plant)
+    ConfigureParser(parser)
+    parser.SetAutoRenaming(True)
+    hands, object_instances = [], []
+    for k, spec in enumerate(objects):
+        (hand,) = parser.AddModels(url=HAND_URL)
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("hand_base", hand), copy_X_WH(k))
+        configure_pd_actuators(plant, hand, config.impedance)
+        obj = add_object(parser, spec, f"object_{k}")
+        for instance in (hand, obj):
+            set_contact_properties(
+                plant, scene_graph, instance, config.hand_friction, config.contact_stiffness
+            )
+        hands.append(hand)
+        object_instances.append(obj)
+    plant.Finalize()
+    return plant, scene_graph, hands, object_instances
+
+
 class InHandEnv:
     """`BatchedEnv` over `num_copies` hand-object copies in one plant."""
 
@@ -281,34 +320,10 @@ class InHandEnv:
             self._groups = [groups[id(c)] for c in self._copies]
 
         builder = DiagramBuilder()
-        plant, scene_graph = AddMultibodyPlant(
-            MultibodyPlantConfig(
-                time_step=config.time_step,
-                discrete_contact_approximation="sap",
-                sap_near_rigid_threshold=0.01,
-            ),
-            builder,
+        plant, scene_graph, self._hands, self._objects = add_hand_object_copies(
+            builder, config, self.object_specs
         )
-        parser = Parser(plant)
-        ConfigureParser(parser)
-        parser.SetAutoRenaming(True)
-        self._hands, self._objects, self._X_WH = [], [], []
-        for k in range(n):
-            (hand,) = parser.AddModels(url=HAND_URL)
-            X_WH = RigidTransform([k * COPY_SPACING, 0, 0]) @ palm_down_X_WH()
-            plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("hand_base", hand), X_WH)
-            configure_pd_actuators(plant, hand, config.impedance)
-            obj = add_object(parser, self._copies[k].spec, f"object_{k}")
-            set_contact_properties(
-                plant, scene_graph, hand, config.hand_friction, config.contact_stiffness
-            )
-            set_contact_properties(
-                plant, scene_graph, obj, config.hand_friction, config.contact_stiffness
-            )
-            self._hands.append(hand)
-            self._objects.append(obj)
-            self._X_WH.append(X_WH.GetAsMatrix4())
-        plant.Finalize()
+        self._X_WH = [copy_X_WH(k).GetAsMatrix4() for k in range(n)]
         self._plant = plant
         self._scene_graph = scene_graph
         self._desired_ports = []
@@ -446,6 +461,16 @@ class InHandEnv:
     def hand_instances(self) -> list:
         """Each copy's hand ModelInstanceIndex."""
         return list(self._hands)
+
+    @property
+    def object_instances(self) -> list:
+        """Each copy's object ModelInstanceIndex."""
+        return list(self._objects)
+
+    @property
+    def object_specs(self) -> list[ObjectSpec]:
+        """Each copy's object."""
+        return [c.spec for c in self._copies]
 
     @property
     def object_bodies(self) -> list:

@@ -38,6 +38,7 @@ from drake_dex.learning.evaluation import (  # noqa: E402
 )
 from drake_dex.learning.in_grasp import DEFAULT_IN_GRASP, InGraspConfig  # noqa: E402
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv  # noqa: E402
+from drake_dex.learning.replay import TrialReplay  # noqa: E402
 from drake_dex.planning.grasp import load_grasps  # noqa: E402
 from drake_dex.systems.contact_forces import analyze_contacts  # noqa: E402
 
@@ -139,12 +140,15 @@ def trace_trials(
     in_grasp: InGraspConfig = DEFAULT_IN_GRASP,
     stop_angle: float = 0.0,
     progress: bool = True,
+    replay: TrialReplay | None = None,
 ) -> GripTrace:
     """Traces `trials` one-goal trials of the agent's object (see the module docstring).
 
     `policy`: one of TRIAL_POLICIES ("agent", "hold-still" or the scripted rotations, whose
     gains are `in_grasp`); `success_at_timeout`: judged after the 10 s (the paper's protocol);
-    `stop_angle` [rad]: the agent stops while its estimate is this near the goal (0: never).
+    `stop_angle` [rad]: the agent stops while its estimate is this near the goal (0: never);
+    `replay`: also records the trials there (after the reset and every step) for a Meshcat
+    replay.
     """
     if not 1 <= trials <= MAX_TRACE_TRIALS:
         raise ValueError(f"trials={trials} must be in 1..{MAX_TRACE_TRIALS} (one env copy each)")
@@ -171,6 +175,8 @@ def trace_trials(
     outcome = np.full(trials, "", dtype=object)
     running = np.ones(trials, bool)
     hold = np.zeros((trials, env.action_dim))
+    if replay is not None:
+        replay.record(env, running)
     bar = tqdm(total=trials, desc="trace", disable=not progress)
     while running.any():  # every trial ends: a drop, a success or its goal's timeout
         batch = env.step(hold if act is None else act(batch.policy_obs))
@@ -180,6 +186,8 @@ def trace_trials(
         outcome[ended & drop] = "dropped"
         outcome[ended & ~success & ~drop] = "kept"
         running &= ~ended
+        if replay is not None:
+            replay.record(env, running)
         bar.update(int(ended.sum()))
         # An ended trial's copy has already been reset into a new episode: not recorded.
         for name, value in _step_values(env, constants).items():

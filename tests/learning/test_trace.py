@@ -5,15 +5,28 @@ import json
 
 import numpy as np
 import pytest
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.geometry import Meshcat
 
 from drake_dex.cli import main
+from drake_dex.geometry import rotation_distance
+from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
+from drake_dex.learning.replay import TrialReplay
 from drake_dex.learning.trace import MAX_TRACE_TRIALS, QUANTITIES, trace_trials
 
 
 @pytest.fixture(scope="module")
-def held_trace(tiny_agent):
-    """Two trials of the tiny agent's cuboid (0.5 s each) with the grasp's targets held."""
-    return trace_trials(str(tiny_agent), 2, seed=0, policy="hold-still", progress=False)
+def held_replay():
+    return TrialReplay()
+
+
+@pytest.fixture(scope="module")
+def held_trace(tiny_agent, held_replay):
+    """Two trials of the tiny agent's cuboid (0.5 s each) with the grasp's targets held,
+    recorded in `held_replay`."""
+    return trace_trials(
+        str(tiny_agent), 2, seed=0, policy="hold-still", progress=False, replay=held_replay
+    )
 
 
 def test_a_hand_holding_still_carries_the_weight_and_keeps_the_object(held_trace):
@@ -43,17 +56,53 @@ def test_a_hand_holding_still_carries_the_weight_and_keeps_the_object(held_trace
     assert np.all(normal[np.isfinite(normal)] > 0)
 
 
+def test_the_replay_shows_each_trial_as_traced_and_then_holds_it(held_trace, held_replay):
+    frames = held_replay.frames
+    assert len(frames) == len(held_trace.time_s) + 1  # the reset, then every step
+    np.testing.assert_allclose([f.time for f in frames[1:]], held_trace.time_s)
+    goal_error = held_trace.steps["goal_error_rad"]
+    num_hand = 16  # 4 fingers x (proximal, knuckle, middle, distal)
+    for k in range(2):
+        traced = np.flatnonzero(np.isfinite(goal_error[k]))
+        for t in traced[:: max(1, len(traced) // 4)]:
+            # The replayed object's orientation is as far from the drawn goal as traced.
+            wxyz = frames[t + 1].positions[k][num_hand : num_hand + 4]
+            R_WO = Quaternion(wxyz / np.linalg.norm(wxyz)).rotation()
+            R_WG = frames[t + 1].X_WG[k][:3, :3]
+            assert rotation_distance(R_WO, R_WG) == pytest.approx(goal_error[k, t], abs=1e-6)
+    meshcat = Meshcat()
+    html = held_replay.html(meshcat)
+    assert "<html" in html[:200].lower() and meshcat.HasPath("goals/1/x")
+
+
+def test_a_copy_whose_trial_ended_stays_as_it_last_was():
+    env = InHandEnv(InHandEnvConfig(num_copies=2, seed=0))
+    env.reset(0)
+    replay = TrialReplay()
+    rng = np.random.default_rng(0)
+    for running in ([True, True], [True, True], [True, False], [True, False]):
+        replay.record(env, np.array(running))
+        env.step(rng.uniform(-1.0, 1.0, (2, 12)))
+    first, last = replay.frames[1], replay.frames[3]
+    np.testing.assert_array_equal(last.positions[1], first.positions[1])
+    np.testing.assert_array_equal(last.X_WE[1], first.X_WE[1])
+    assert not np.array_equal(last.positions[0], first.positions[0])
+    with pytest.raises(ValueError, match="one env"):
+        replay.record(InHandEnv(InHandEnvConfig(num_copies=2, seed=0)), np.array([True, True]))
+
+
 def test_the_trace_command_writes_its_files(tiny_agent, tmp_path):
     out = tmp_path / "trace"
     argv = ["inhand", "trace", "--agent", str(tiny_agent), "--trials", "2", "--seed", "1"]
     argv += ["--policy", "hold-still", "--out-dir", str(out), "--json", str(tmp_path / "t.json")]
-    assert main(argv) == 0
+    assert main([*argv, "--replay"]) == 0
     summary = json.loads((tmp_path / "t.json").read_text())
     assert summary["policy"] == "hold-still" and summary["protocol"] == "first_entry"
     assert sum(summary[k]["trials"] for k in ("success", "kept", "dropped")) == 2
     header = (out / "trace.csv").read_text().splitlines()[0].split(",")
     assert header == ["trial", "outcome", "time_s", *QUANTITIES]
     assert (out / "trace.png").stat().st_size > 0
+    assert "<html" in (out / "replay.html").read_text()[:200].lower()
 
 
 def test_bad_trace_inputs_give_clear_errors(tiny_agent):
