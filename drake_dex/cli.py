@@ -163,6 +163,20 @@ def _inhand(args: argparse.Namespace) -> None:
         )
     elif args.action == "trace":
         _inhand_trace(args)
+    elif args.action == "reach":
+        from drake_dex.io import write_rows_csv
+        from drake_dex.learning.in_grasp_reach import reach_trials
+
+        summary, rows = reach_trials(
+            args.agent,
+            args.trials,
+            args.seed,
+            tuple(args.goal_angles) if args.goal_angles else None,
+            workers=args.workers,
+        )
+        if args.trials_csv:
+            write_rows_csv(args.trials_csv, rows)
+        _emit(summary, args.json)
     elif args.action == "export":
         from drake_dex.assets import models_dir
         from drake_dex.learning.agent import export_agent
@@ -391,7 +405,16 @@ def build_parser() -> argparse.ArgumentParser:
     inhand = sub.add_parser("inhand", help="the tactile in-hand agent")
     inhand.add_argument(
         "action",
-        choices=["train", "export", "eval", "compare", "fit-critic", "fit-estimator", "trace"],
+        choices=[
+            "train",
+            "export",
+            "eval",
+            "compare",
+            "fit-critic",
+            "fit-estimator",
+            "trace",
+            "reach",
+        ],
     )
     inhand.add_argument(
         "--runs", nargs="+", help="LABEL=RUN_DIR or LABEL=progress.csv, one per run (compare)"
@@ -403,7 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--trials",
         type=int,
         default=200,
-        help="eval, trace: trials (trace: at most 64); fit-critic: trials per goal set; "
+        help="eval, trace, reach: trials (trace: at most 64); fit-critic: trials per goal set; "
         "fit-estimator: trials per round",
     )
     inhand.add_argument(
@@ -492,7 +515,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--trials-csv",
         default=None,
         help="eval: also every trial's outcomes here, one row per trial and a column group "
-        "per policy and protocol run",
+        "per policy and protocol run; reach: each trial's reach",
     )
     inhand.add_argument(
         "--config", default="models/agents/cuboid/config.yaml", help="InHandTrainConfig YAML"

@@ -460,22 +460,22 @@ band; beyond 1.6 rad no in-grasp agent has reached a goal)."""
 def by_goal_angle(
     outcomes: dict[str, np.ndarray], goal_angles: np.ndarray, edges=GOAL_ANGLE_BINS
 ) -> list[dict]:
-    """Success and drop rates (95 % Wilson intervals) of the trials in each goal-angle bin
-    [edges[i], edges[i + 1]) (the last bin includes pi)."""
+    """The rate of each boolean outcome (`KEY_rate`, with its 95 % Wilson interval
+    `KEY_rate_ci95`) over the trials in each goal-angle bin [edges[i], edges[i + 1]) (the
+    last bin includes pi)."""
     bins = np.clip(np.searchsorted(edges, goal_angles, side="right") - 1, 0, len(edges) - 2)
     rows = []
     for i in range(len(edges) - 1):
-        success, drop = outcomes["success"][bins == i], outcomes["drop"][bins == i]
-        n = len(success)
-        rows.append(
-            {
-                "goal_angle_rad": [float(edges[i]), float(edges[i + 1])],
-                "trials": n,
-                "success_rate": float(success.mean()) if n else float("nan"),
-                "success_rate_ci95": wilson_interval(int(success.sum()), n),
-                "drop_rate": float(drop.mean()) if n else float("nan"),
-            }
-        )
+        in_bin = bins == i
+        row: dict = {
+            "goal_angle_rad": [float(edges[i]), float(edges[i + 1])],
+            "trials": int(in_bin.sum()),
+        }
+        for key, values in outcomes.items():
+            chosen = np.asarray(values, bool)[in_bin]
+            row[f"{key}_rate"] = float(chosen.mean()) if len(chosen) else float("nan")
+            row[f"{key}_rate_ci95"] = wilson_interval(int(chosen.sum()), len(chosen))
+        rows.append(row)
     return rows
 
 
@@ -559,7 +559,9 @@ def evaluate_agent(
     summary["hold_still_success_rate_ci95"] = held["success_rate_ci95"]
     summary["hold_still_drop_rate"] = held["drop_rate"]
     goal_angles_rad = goal_angles_from_grasps(grasps, scripted)
-    summary["by_goal_angle"] = by_goal_angle(policy, goal_angles_rad)
+    summary["by_goal_angle"] = by_goal_angle(
+        {"success": policy["success"], "drop": policy["drop"]}, goal_angles_rad
+    )
     # (key prefix, policy) of the scripted rotations: in_grasp_*, in_grasp_estimate_*.
     baselines = (
         [(policy_name.replace("-", "_") + "_", policy_name) for policy_name in IN_GRASP_POLICIES]
@@ -592,7 +594,9 @@ def evaluate_agent(
             for key, at_tau_key in AT_TAU_KEYS.items():
                 summary[prefix + at_tau_key] = at_tau[key]
             if policy_name == "agent":
-                summary["success_at_tau_by_goal_angle"] = by_goal_angle(outcomes, goal_angles_rad)
+                summary["success_at_tau_by_goal_angle"] = by_goal_angle(
+                    {"success": outcomes["success"], "drop": outcomes["drop"]}, goal_angles_rad
+                )
     if trials_csv is not None:
         write_rows_csv(trials_csv, trial_rows(grasps, scripted, passes))
     if in_grasp_baseline:

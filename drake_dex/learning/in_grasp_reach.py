@@ -1,0 +1,261 @@
+"""In-grasp reach: whether the hand can turn its object to a goal without letting go
+(`drake-dex inhand reach`), a kinematic bound on what an in-grasp policy can reach.
+
+`InGraspReach.reach` walks the geodesic from the grasp's object orientation R_HO toward
+the goal R_HG in steps of `ReachConfig.step` and, at each waypoint, solves an inverse
+kinematics problem (`pydrake.multibody.inverse_kinematics.InverseKinematics`, SNOPT) for the
+hand's joints and the object's pose, from the last waypoint's solution:
+
+- the object's orientation is the waypoint's; its position is free;
+- every hand geometry that touches the object at the grasp keeps touching it (a distance
+  constraint on the pair: it may roll and slide anywhere on the surface, over edges too);
+- joints within their limits, each distal joint equal to its middle one (the coupling);
+- no pair of geometries penetrates more than `penetration` (the compliant contact's depth);
+- each joint and the object's position move at most a step from the last waypoint, so the
+  waypoints make one continuous motion, not a jump to another solution.
+
+The goal is within reach when the walk gets within the success angle of it. Forces are left
+out (whether the contacts carry the weight and the joint torques suffice), as are the
+dynamics and the estimate, so the rate bounds from above what a policy that keeps its
+contacts can reach on the same trials, up to the local solver missing a feasible waypoint.
+"""
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from pydrake.math import RotationMatrix
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.solvers import Solve
+from pydrake.systems.framework import DiagramBuilder
+from scipy.spatial.transform import Rotation
+
+from drake_dex.learning.agent import InHandAgent
+from drake_dex.learning.evaluation import (
+    by_goal_angle,
+    draw_trials,
+    goal_angles_from_grasps,
+    wilson_interval,
+)
+from drake_dex.learning.inhand_env import SHAPES, InHandEnvConfig, add_hand_object_copies
+from drake_dex.modelgen.hand import FINGER_NAMES
+from drake_dex.objects import ObjectSpec, get_object
+from drake_dex.parallel import parallel_map
+from drake_dex.planning.grasp import Grasp, load_grasps
+
+JOINT_NAMES = ("proximal", "knuckle", "middle", "distal")
+
+
+@dataclass(frozen=True)
+class ReachConfig:
+    """How the walk toward a goal is checked."""
+
+    step: float = 0.2  # [rad] between waypoints along the geodesic
+    success_angle: float = 0.4  # [rad] the goal counts as reached this near (the env's)
+    max_joint_step: float = 0.3  # [rad] a joint's change between waypoints
+    max_position_step: float = 0.02  # [m] the object's move between waypoints
+    penetration: float = 0.003  # [m] allowed depth of the other geometry
+    contact_tolerance: float = 0.001  # [m] hand geometry this near the object touches it
+
+    def __post_init__(self) -> None:
+        for name in ("step", "success_angle", "max_joint_step", "max_position_step"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"ReachConfig.{name}={getattr(self, name)} must be positive")
+
+
+@dataclass(frozen=True)
+class Reach:
+    """The walk toward one goal."""
+
+    reached: bool  # got within the success angle of the goal
+    turned_rad: float  # how far along the geodesic the hand held the object
+    needed_rad: float  # how far it had to turn (goal angle less the success angle, >= 0)
+    X_HO: np.ndarray  # (4, 4) the object's pose at the last waypoint held
+
+
+class InGraspReach:
+    """The hand and the object, free, in one plant for the reach's inverse kinematics."""
+
+    def __init__(self, spec: ObjectSpec, config: ReachConfig = ReachConfig()):
+        self.config = config
+        builder = DiagramBuilder()
+        plant, _, (hand,), (obj,) = add_hand_object_copies(
+            builder, InHandEnvConfig(object=spec.name), [spec]
+        )
+        self._diagram = builder.Build()
+        self._root = self._diagram.CreateDefaultContext()
+        self._plant = plant
+        self._context = plant.GetMyMutableContextFromRoot(self._root)
+        self._body = plant.GetBodyByName("object", obj)
+        self._hand_frame = plant.GetFrameByName("hand_base", hand)
+        self._object_geometries = set(plant.GetCollisionGeometriesForBody(self._body))
+        joints = [
+            [plant.GetJointByName(f"{f}_{j}", hand).position_start() for j in JOINT_NAMES]
+            for f in FINGER_NAMES
+        ]
+        self._joint_index = np.array(joints)  # (4 fingers, proximal/knuckle/middle/distal)
+        self._hand_q = np.sort(self._joint_index.ravel())
+        start = self._body.floating_positions_start()
+        self._object_quaternion, self._object_p = start + np.arange(4), start + np.arange(4, 7)
+
+    def _set_grasp(self, grasp: Grasp) -> np.ndarray:
+        """The plant at the grasp (the hand's joints, the object at X_HO); its positions."""
+        q = self._plant.GetPositions(self._context).copy()
+        driven = grasp.q.reshape(len(FINGER_NAMES), 3)
+        q[self._joint_index[:, :3]] = driven
+        q[self._joint_index[:, 3]] = driven[:, 2]
+        self._plant.SetPositions(self._context, q)
+        X_WH = self._hand_frame.CalcPoseInWorld(self._context)
+        self._plant.SetFreeBodyPose(self._context, self._body, X_WH @ grasp.X_HO)
+        return self._plant.GetPositions(self._context).copy()
+
+    def _query(self):
+        return self._plant.get_geometry_query_input_port().Eval(self._context)
+
+    def contacts(self, grasp: Grasp) -> list[tuple]:
+        """(hand geometry, object geometry) pairs within `contact_tolerance` at the grasp."""
+        self._set_grasp(grasp)
+        pairs = self._query().ComputeSignedDistancePairwiseClosestPoints(
+            self.config.contact_tolerance
+        )
+        contacts = []
+        for pair in pairs:
+            if pair.id_B in self._object_geometries:
+                contacts.append((pair.id_A, pair.id_B))
+            elif pair.id_A in self._object_geometries:
+                contacts.append((pair.id_B, pair.id_A))
+        return sorted(contacts, key=lambda c: (c[0].get_value(), c[1].get_value()))
+
+    def _waypoint(
+        self, contacts: list[tuple], R_HO: RotationMatrix, q_previous: np.ndarray
+    ) -> np.ndarray | None:
+        """Positions near `q_previous` that hold the object at orientation R_HO, or None."""
+        c, plant = self.config, self._plant
+        ik = InverseKinematics(plant, self._context, with_joint_limits=True)
+        q = ik.q()
+        ik.AddOrientationConstraint(
+            self._hand_frame, R_HO, self._body.body_frame(), RotationMatrix(), 1e-3
+        )
+        for pair in contacts:
+            ik.AddDistanceConstraint(pair, -c.penetration, c.contact_tolerance)
+        prog = ik.prog()
+        for middle, distal in self._joint_index[:, 2:]:
+            prog.AddLinearEqualityConstraint(q[middle] - q[distal] == 0)
+        for index, step in (
+            (self._hand_q, c.max_joint_step),
+            (self._object_p, c.max_position_step),
+        ):
+            prog.AddBoundingBoxConstraint(
+                q_previous[index] - step, q_previous[index] + step, q[index]
+            )
+        ik.AddMinimumDistanceLowerBoundConstraint(-c.penetration, 0.01)
+        guess = q_previous.copy()  # the object turned in place to the waypoint
+        R_WH = self._hand_frame.CalcPoseInWorld(self._context).rotation()
+        guess[self._object_quaternion] = (R_WH @ R_HO).ToQuaternion().wxyz()
+        result = Solve(prog, guess)
+        return result.GetSolution(q) if result.is_success() else None
+
+    def reach(self, grasp: Grasp, R_HG: np.ndarray) -> Reach:
+        """Walks from the grasp toward the goal R_HG (see the module docstring)."""
+        contacts = self.contacts(grasp)
+        q = self._set_grasp(grasp)
+        R_HO = grasp.X_HO.rotation().matrix()
+        rotvec = Rotation.from_matrix(R_HO.T @ np.asarray(R_HG)).as_rotvec()
+        angle = float(np.linalg.norm(rotvec))
+        needed = max(0.0, angle - self.config.success_angle)
+        if needed == 0.0:
+            return Reach(True, 0.0, 0.0, grasp.X_HO.GetAsMatrix4())
+        if not contacts:
+            return Reach(False, 0.0, needed, grasp.X_HO.GetAsMatrix4())
+        num_steps = int(np.ceil(needed / self.config.step))
+        turned = 0.0
+        for t in np.linspace(needed / num_steps, needed, num_steps):
+            turn = Rotation.from_rotvec(rotvec * t / angle).as_matrix()
+            q_next = self._waypoint(contacts, RotationMatrix(R_HO @ turn), q)
+            if q_next is None:
+                return Reach(False, turned, needed, self._X_HO(q))
+            q, turned = q_next, float(t)
+        return Reach(True, turned, needed, self._X_HO(q))
+
+    def _X_HO(self, q: np.ndarray) -> np.ndarray:
+        self._plant.SetPositions(self._context, q)
+        return self._plant.CalcRelativeTransform(
+            self._context, self._hand_frame, self._body.body_frame()
+        ).GetAsMatrix4()
+
+
+@dataclass(frozen=True)
+class ReachChunk:
+    """Trials (grasp index, R_HG) of one object's grasp file, walked in one worker."""
+
+    object_name: str
+    grasp_file: str
+    config: ReachConfig
+    trials: tuple[tuple[int, np.ndarray], ...]
+
+
+_REACHES: dict[tuple[str, ReachConfig], InGraspReach] = {}
+
+
+def run_reach_chunk(chunk: ReachChunk) -> list[Reach]:
+    """`InGraspReach.reach` on each trial (a worker builds each object's plant once)."""
+    key = (chunk.object_name, chunk.config)
+    if key not in _REACHES:
+        _REACHES[key] = InGraspReach(get_object(chunk.object_name), chunk.config)
+    grasps = load_grasps(chunk.grasp_file, stable_only=True)
+    return [_REACHES[key].reach(grasps[g], R_HG) for g, R_HG in chunk.trials]
+
+
+def reach_trials(
+    agent_name: str,
+    trials: int,
+    seed: int,
+    goal_angles: tuple[float, float] | None = None,
+    config: ReachConfig = ReachConfig(),
+    workers: int = 2,
+    progress: bool = True,
+) -> tuple[dict, list[dict]]:
+    """The reach on the trials that `inhand eval` runs with the same agent, trials, seed and
+    goal angles (the same grasps and goals, in the same order): a summary (the reachable
+    rate with its 95 % interval, by goal angle too) and one row per trial."""
+    if trials < 1:
+        raise ValueError(f"trials must be at least 1; got {trials}")
+    agent = InHandAgent.load(agent_name)
+    if agent.object_name == SHAPES:
+        raise ValueError(f"the reach follows one object; {agent.name} is the shape agent")
+    grasp_file = agent.grasp_file(agent.object_name)
+    grasps = load_grasps(grasp_file, stable_only=True)
+    scripted = draw_trials(grasps, trials, np.random.default_rng(seed), goal_angles)
+    size = 8
+    chunks = [
+        ReachChunk(agent.object_name, str(grasp_file), config, tuple(scripted[i : i + size]))
+        for i in range(0, len(scripted), size)
+    ]
+    parts = parallel_map(
+        run_reach_chunk, chunks, workers=workers, description="reach", progress=progress
+    )
+    reaches = [reach for part in parts for reach in part]
+    reachable = np.array([r.reached for r in reaches])
+    angles = goal_angles_from_grasps(grasps, scripted)
+    rows = [
+        {
+            "trial": t,
+            "grasp": g,
+            "goal_angle_rad": float(angles[t]),
+            "reachable": int(r.reached),
+            "turned_rad": r.turned_rad,
+            "needed_rad": r.needed_rad,
+        }
+        for t, ((g, _), r) in enumerate(zip(scripted, reaches, strict=True))
+    ]
+    summary = {
+        "agent": agent.name,
+        "object": agent.object_name,
+        "seed": seed,
+        "trials": trials,
+        "goals": "uniform" if goal_angles is None else list(goal_angles),
+        "reachable_rate": float(reachable.mean()),
+        "reachable_rate_ci95": wilson_interval(int(reachable.sum()), trials),
+        "by_goal_angle": by_goal_angle({"reachable": reachable}, angles),
+        "config": asdict(config),
+    }
+    return summary, rows

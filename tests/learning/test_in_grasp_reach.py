@@ -1,0 +1,60 @@
+"""The in-grasp reach: its walk ends where it says, its step bounds bind, and the command
+runs the eval's trials."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from drake_dex.cli import main
+from drake_dex.geometry import rotation_distance
+from drake_dex.learning.in_grasp_reach import InGraspReach, ReachConfig
+from drake_dex.objects import get_object
+from drake_dex.planning.grasp import load_grasps
+
+
+@pytest.fixture(scope="module")
+def grasp():
+    return load_grasps("models/grasps/cuboid_fingertips.npz", stable_only=True)[0]
+
+
+def turned(grasp, angle: float, axis=(1.0, 0.0, 0.0)) -> np.ndarray:
+    """The grasp's object orientation turned by `angle` about `axis` (in O)."""
+    return grasp.X_HO.rotation().matrix() @ Rotation.from_rotvec(angle * np.array(axis)).as_matrix()
+
+
+def test_a_goal_within_the_success_angle_needs_no_turn(grasp):
+    reach = InGraspReach(get_object("cuboid")).reach(grasp, turned(grasp, 0.3))
+    assert reach.reached and reach.needed_rad == 0.0 and reach.turned_rad == 0.0
+
+
+def test_the_walk_ends_at_the_orientation_it_reports_and_its_step_bound_binds(grasp):
+    R_HG = turned(grasp, 0.8)
+    reach = InGraspReach(get_object("cuboid")).reach(grasp, R_HG)
+    assert reach.needed_rad == pytest.approx(0.4)
+    assert reach.reached and reach.turned_rad == pytest.approx(0.4)
+    # The object ends within the success angle of the goal, 0.4 rad from where it started.
+    R_HO = reach.X_HO[:3, :3]
+    assert rotation_distance(R_HO, R_HG) == pytest.approx(0.4, abs=2e-3)
+    assert rotation_distance(R_HO, grasp.X_HO.rotation().matrix()) == pytest.approx(0.4, abs=2e-3)
+    # Joints that may not move cannot turn the object at all.
+    frozen = InGraspReach(get_object("cuboid"), ReachConfig(max_joint_step=1e-4))
+    stuck = frozen.reach(grasp, R_HG)
+    assert not stuck.reached and stuck.turned_rad == 0.0
+
+
+def test_the_reach_command_runs_the_eval_trials(tiny_agent, tmp_path, capsys):
+    argv = ["inhand", "reach", "--agent", str(tiny_agent), "--trials", "3", "--workers", "1"]
+    argv += ["--goal-angles", "0.4", "0.8", "--json", str(tmp_path / "r.json")]
+    assert main([*argv, "--trials-csv", str(tmp_path / "r.csv")]) == 0
+    summary = json.loads((tmp_path / "r.json").read_text())
+    table = np.genfromtxt(tmp_path / "r.csv", delimiter=",", names=True)
+    assert len(table) == 3 and summary["trials"] == 3
+    assert summary["reachable_rate"] == pytest.approx(table["reachable"].mean())
+    assert np.all((table["goal_angle_rad"] >= 0.4) & (table["goal_angle_rad"] <= 0.8))
+    assert sum(row["trials"] for row in summary["by_goal_angle"]) == 3
+    assert main(["inhand", "reach", "--agent", str(tiny_agent), "--trials", "0"]) == 2
+    assert "trials must be at least 1; got 0" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=r"ReachConfig.step=0.0 must be positive"):
+        ReachConfig(step=0.0)
