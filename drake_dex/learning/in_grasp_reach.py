@@ -10,7 +10,8 @@ hand's joints and the object's pose, from the last waypoint's solution:
 - every hand geometry that touches the object at the grasp keeps touching it (a distance
   constraint on the pair: it may roll and slide anywhere on the surface, over edges too);
 - joints within their limits, each distal joint equal to its middle one (the coupling);
-- no pair of geometries penetrates more than `penetration` (the compliant contact's depth);
+- no pair of geometries penetrates more than `penetration` (the compliant contact's depth;
+  the hand's internal pairs are filtered, as in the simulation);
 - each joint and the object's position move at most a step from the last waypoint, so the
   waypoints make one continuous motion, not a jump to another solution.
 
