@@ -13,7 +13,7 @@ scripted (grasp, goal) pairs run in fixed, seeded chunks in worker processes or 
 
 import hashlib
 from collections.abc import Callable
-from dataclasses import dataclass, fields, replace
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -600,9 +600,9 @@ def evaluate_agent(
     if trials_csv is not None:
         write_rows_csv(trials_csv, trial_rows(grasps, scripted, passes))
     if in_grasp_baseline:
+        # Every gain (each baseline run sets its own pose_source from its policy).
         summary["in_grasp_config"] = {
-            "squeeze_gain": in_grasp.squeeze_gain,
-            "hold_angle": in_grasp.hold_angle,
+            key: value for key, value in asdict(in_grasp).items() if key != "pose_source"
         }
     summary["agent"] = agent.name
     summary["stop_angle"] = stop_angle
