@@ -165,13 +165,14 @@ def _inhand(args: argparse.Namespace) -> None:
         _inhand_trace(args)
     elif args.action == "reach":
         from drake_dex.io import write_rows_csv
-        from drake_dex.learning.in_grasp_reach import reach_trials
+        from drake_dex.learning.in_grasp_reach import ReachConfig, reach_trials
 
         summary, rows = reach_trials(
             args.agent,
             args.trials,
             args.seed,
             tuple(args.goal_angles) if args.goal_angles else None,
+            ReachConfig(contacts=args.reach_contacts),
             workers=args.workers,
         )
         if args.trials_csv:
@@ -447,6 +448,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     inhand.add_argument(
         "--out-dir", default=None, help="trace: CSV, PNG and JSON here (default traces/AGENT)"
+    )
+    inhand.add_argument(
+        "--reach-contacts",
+        choices=["slide", "fixed"],
+        default="slide",
+        help="reach: contacts may roll and slide over the object, or stay where they touch",
     )
     inhand.add_argument(
         "--replay",

@@ -8,7 +8,8 @@ hand's joints and the object's pose, from the last waypoint's solution:
 
 - the object's orientation is the waypoint's; its position is free;
 - every hand geometry that touches the object at the grasp keeps touching it (a distance
-  constraint on the pair: it may roll and slide anywhere on the surface, over edges too);
+  constraint on the pair: it may roll and slide anywhere on the surface, over edges too;
+  with `contacts: fixed` it also stays at the points of both where it touches);
 - joints within their limits, each distal joint equal to its middle one (the coupling);
 - no pair of geometries penetrates more than `penetration` (the compliant contact's depth;
   the hand's internal pairs are filtered, as in the simulation);
@@ -56,11 +57,27 @@ class ReachConfig:
     max_position_step: float = 0.02  # [m] the object's move between waypoints
     penetration: float = 0.003  # [m] allowed depth of the other geometry
     contact_tolerance: float = 0.001  # [m] hand geometry this near the object touches it
+    contacts: str = "slide"
+    """"slide": a contact may roll and slide anywhere on the object; "fixed": it stays at
+    the points of hand and object where it touches at the grasp (as the scripted rotation
+    moves the fingertips)."""
 
     def __post_init__(self) -> None:
+        if self.contacts not in ("slide", "fixed"):
+            raise ValueError(f"ReachConfig.contacts={self.contacts!r} must be 'slide' or 'fixed'")
         for name in ("step", "success_angle", "max_joint_step", "max_position_step"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"ReachConfig.{name}={getattr(self, name)} must be positive")
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A hand geometry touching the object at the grasp."""
+
+    geometries: tuple  # (hand GeometryId, object GeometryId)
+    finger_frame: object  # the hand body's frame F
+    p_FC: np.ndarray  # the contact point on the hand geometry, in F
+    p_OC: np.ndarray  # the contact point on the object, in O
 
 
 @dataclass(frozen=True)
@@ -112,22 +129,32 @@ class InGraspReach:
     def _query(self):
         return self._plant.get_geometry_query_input_port().Eval(self._context)
 
-    def contacts(self, grasp: Grasp) -> list[tuple]:
-        """(hand geometry, object geometry) pairs within `contact_tolerance` at the grasp."""
+    def contacts(self, grasp: Grasp) -> list[Contact]:
+        """The hand geometries within `contact_tolerance` of the object at the grasp."""
         self._set_grasp(grasp)
-        pairs = self._query().ComputeSignedDistancePairwiseClosestPoints(
-            self.config.contact_tolerance
-        )
+        query = self._query()
+        inspector = query.inspector()
         contacts = []
-        for pair in pairs:
+        for pair in query.ComputeSignedDistancePairwiseClosestPoints(self.config.contact_tolerance):
             if pair.id_B in self._object_geometries:
-                contacts.append((pair.id_A, pair.id_B))
+                hand, obj, p_HandC, p_ObjC = pair.id_A, pair.id_B, pair.p_ACa, pair.p_BCb
             elif pair.id_A in self._object_geometries:
-                contacts.append((pair.id_B, pair.id_A))
-        return sorted(contacts, key=lambda c: (c[0].get_value(), c[1].get_value()))
+                hand, obj, p_HandC, p_ObjC = pair.id_B, pair.id_A, pair.p_BCb, pair.p_ACa
+            else:
+                continue
+            body = self._plant.GetBodyFromFrameId(inspector.GetFrameId(hand))
+            contacts.append(
+                Contact(
+                    geometries=(hand, obj),
+                    finger_frame=body.body_frame(),
+                    p_FC=inspector.GetPoseInFrame(hand) @ p_HandC,
+                    p_OC=inspector.GetPoseInFrame(obj) @ p_ObjC,
+                )
+            )
+        return sorted(contacts, key=lambda c: [g.get_value() for g in c.geometries])
 
     def _waypoint(
-        self, contacts: list[tuple], R_HO: RotationMatrix, q_previous: np.ndarray
+        self, contacts: list[Contact], R_HO: RotationMatrix, q_previous: np.ndarray
     ) -> np.ndarray | None:
         """Positions near `q_previous` that hold the object at orientation R_HO, or None."""
         c, plant = self.config, self._plant
@@ -136,8 +163,17 @@ class InGraspReach:
         ik.AddOrientationConstraint(
             self._hand_frame, R_HO, self._body.body_frame(), RotationMatrix(), 1e-3
         )
-        for pair in contacts:
-            ik.AddDistanceConstraint(pair, -c.penetration, c.contact_tolerance)
+        for contact in contacts:
+            ik.AddDistanceConstraint(contact.geometries, -c.penetration, c.contact_tolerance)
+            if c.contacts == "fixed":
+                tolerance = np.full(3, c.contact_tolerance)
+                ik.AddPositionConstraint(
+                    contact.finger_frame,
+                    contact.p_FC,
+                    self._body.body_frame(),
+                    contact.p_OC - tolerance,
+                    contact.p_OC + tolerance,
+                )
         prog = ik.prog()
         for middle, distal in self._joint_index[:, 2:]:
             prog.AddLinearEqualityConstraint(q[middle] - q[distal] == 0)

@@ -29,15 +29,20 @@ def test_a_goal_within_the_success_angle_needs_no_turn(grasp):
     assert reach.reached and reach.needed_rad == 0.0 and reach.turned_rad == 0.0
 
 
-def test_the_walk_ends_at_the_orientation_it_reports_and_its_step_bound_binds(grasp):
+@pytest.mark.parametrize("contacts", ["slide", "fixed"])
+def test_the_walk_ends_at_the_orientation_it_reports(grasp, contacts):
     R_HG = turned(grasp, 0.8)
-    reach = InGraspReach(get_object("cuboid")).reach(grasp, R_HG)
+    reach = InGraspReach(get_object("cuboid"), ReachConfig(contacts=contacts)).reach(grasp, R_HG)
     assert reach.needed_rad == pytest.approx(0.4)
     assert reach.reached and reach.turned_rad == pytest.approx(0.4)
     # The object ends within the success angle of the goal, 0.4 rad from where it started.
     R_HO = reach.X_HO[:3, :3]
     assert rotation_distance(R_HO, R_HG) == pytest.approx(0.4, abs=2e-3)
     assert rotation_distance(R_HO, grasp.X_HO.rotation().matrix()) == pytest.approx(0.4, abs=2e-3)
+
+
+def test_the_step_bound_binds(grasp):
+    R_HG = turned(grasp, 0.8)
     # Joints that may not move cannot turn the object at all.
     frozen = InGraspReach(get_object("cuboid"), ReachConfig(max_joint_step=1e-4))
     stuck = frozen.reach(grasp, R_HG)
@@ -58,3 +63,5 @@ def test_the_reach_command_runs_the_eval_trials(tiny_agent, tmp_path, capsys):
     assert "trials must be at least 1; got 0" in capsys.readouterr().err
     with pytest.raises(ValueError, match=r"ReachConfig.step=0.0 must be positive"):
         ReachConfig(step=0.0)
+    with pytest.raises(ValueError, match=r"ReachConfig.contacts='glue'"):
+        ReachConfig(contacts="glue")
