@@ -188,7 +188,7 @@ def plot_learning_curve(progress_csv: Path, path: Path) -> Path:
     """Success rate, drops, returns, curriculum and estimator error against environment
     steps."""
     log = read_progress(progress_csv)
-    steps = log["charts/env_steps"]
+    steps = log["charts/env_steps"] / 1e6
     fig, axes = plt.subplots(2, 3, figsize=(14, 7), sharex=True)
     for ax, (name, label) in zip(
         axes.ravel(),
@@ -209,7 +209,7 @@ def plot_learning_curve(progress_csv: Path, path: Path) -> Path:
         ax.set_title(label, fontsize=10)
         ax.grid(alpha=0.3)
     for ax in axes[1]:
-        ax.set_xlabel("environment steps")
+        ax.set_xlabel("environment steps [millions]")
     fig.tight_layout()
     return write_png(path, fig)
 
