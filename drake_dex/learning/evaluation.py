@@ -443,6 +443,20 @@ def draw_trials(
     return [(int(g), R_HG) for g, R_HG in zip(chosen, goals, strict=True)]
 
 
+def evaluation_trials(
+    agent: InHandAgent,
+    object_name: str,
+    trials: int,
+    seed: int,
+    goal_angles: tuple[float, float] | None = None,
+) -> tuple[list[Grasp], list[tuple[int, np.ndarray]]]:
+    """The object's stable grasps for the agent and the trials `inhand eval` runs for this
+    trial count, seed and goal angles (`draw_trials`): `inhand trace` and `inhand reach`
+    follow the same trials, row for row."""
+    grasps = load_grasps(agent.grasp_file(object_name), stable_only=True)
+    return grasps, draw_trials(grasps, trials, np.random.default_rng(seed), goal_angles)
+
+
 def goal_angles_from_grasps(
     grasps: list[Grasp], scripted: list[tuple[int, np.ndarray]]
 ) -> np.ndarray:
@@ -542,8 +556,7 @@ def evaluate_agent(
     name = object_name or agent.object_name
     if name == SHAPES:
         raise ValueError("the shape agent is evaluated on one named object: give --object NAME")
-    grasps = load_grasps(agent.grasp_file(name), stable_only=True)
-    scripted = draw_trials(grasps, trials, np.random.default_rng(seed), goal_angles)
+    grasps, scripted = evaluation_trials(agent, name, trials, seed, goal_angles)
     policy = run_trials_parallel(agent, name, scripted, seed, options, stop_angle=stop_angle)
     hold = run_trials_parallel(agent, name, scripted, seed, options, policy="hold-still")
     # Outcomes by trial_rows' column prefix: the policy's name, with "_at_tau" at tau.

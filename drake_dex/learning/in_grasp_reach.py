@@ -34,7 +34,7 @@ from scipy.spatial.transform import Rotation
 from drake_dex.learning.agent import InHandAgent
 from drake_dex.learning.evaluation import (
     by_goal_angle,
-    draw_trials,
+    evaluation_trials,
     goal_angles_from_grasps,
     wilson_interval,
 )
@@ -45,6 +45,7 @@ from drake_dex.parallel import parallel_map
 from drake_dex.planning.grasp import Grasp, load_grasps
 
 JOINT_NAMES = ("proximal", "knuckle", "middle", "distal")
+REACH_CONTACTS = ("slide", "fixed")  # `ReachConfig.contacts`
 
 
 @dataclass(frozen=True)
@@ -63,7 +64,7 @@ class ReachConfig:
     moves the fingertips)."""
 
     def __post_init__(self) -> None:
-        if self.contacts not in ("slide", "fixed"):
+        if self.contacts not in REACH_CONTACTS:
             raise ValueError(f"ReachConfig.contacts={self.contacts!r} must be 'slide' or 'fixed'")
         for name in ("step", "success_angle", "max_joint_step", "max_position_step"):
             if not getattr(self, name) > 0:
@@ -193,8 +194,8 @@ class InGraspReach:
 
     def reach(self, grasp: Grasp, R_HG: np.ndarray) -> Reach:
         """Walks from the grasp toward the goal R_HG (see the module docstring)."""
-        contacts = self.contacts(grasp)
-        q = self._set_grasp(grasp)
+        contacts = self.contacts(grasp)  # (this sets the plant to the grasp)
+        q = self._plant.GetPositions(self._context).copy()
         R_HO = grasp.X_HO.rotation().matrix()
         rotvec = Rotation.from_matrix(R_HO.T @ np.asarray(R_HG)).as_rotvec()
         angle = float(np.linalg.norm(rotvec))
@@ -259,9 +260,8 @@ def reach_trials(
     agent = InHandAgent.load(agent_name)
     if agent.object_name == SHAPES:
         raise ValueError(f"the reach follows one object; {agent.name} is the shape agent")
+    grasps, scripted = evaluation_trials(agent, agent.object_name, trials, seed, goal_angles)
     grasp_file = agent.grasp_file(agent.object_name)
-    grasps = load_grasps(grasp_file, stable_only=True)
-    scripted = draw_trials(grasps, trials, np.random.default_rng(seed), goal_angles)
     size = 8
     chunks = [
         ReachChunk(agent.object_name, str(grasp_file), config, tuple(scripted[i : i + size]))

@@ -32,14 +32,13 @@ from drake_dex.io import write_json, write_png, write_text  # noqa: E402
 from drake_dex.learning.agent import InHandAgent  # noqa: E402
 from drake_dex.learning.evaluation import (  # noqa: E402
     TRIAL_POLICIES,
-    draw_trials,
     evaluation_env_config,
+    evaluation_trials,
     make_trial_policy,
 )
 from drake_dex.learning.in_grasp import DEFAULT_IN_GRASP, InGraspConfig  # noqa: E402
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv  # noqa: E402
 from drake_dex.learning.replay import TrialReplay  # noqa: E402
-from drake_dex.planning.grasp import load_grasps  # noqa: E402
 from drake_dex.systems.contact_forces import analyze_contacts  # noqa: E402
 
 GRAVITY = 9.81  # [m/s^2]
@@ -157,8 +156,7 @@ def trace_trials(
     agent = InHandAgent.load(agent_name)
     if agent.object_name == SHAPES:
         raise ValueError(f"trace follows one object; {agent.name} is the shape agent")
-    grasps = load_grasps(agent.grasp_file(agent.object_name), stable_only=True)
-    scripted = draw_trials(grasps, trials, np.random.default_rng(seed), goal_angles)
+    _, scripted = evaluation_trials(agent, agent.object_name, trials, seed, goal_angles)
     env = InHandEnv(evaluation_env_config(agent, trials, seed, success_at_timeout))
     env.set_estimator_state(agent.estimator.state_dict())
     act = make_trial_policy(agent, env, policy, in_grasp, stop_angle)
