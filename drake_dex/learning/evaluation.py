@@ -188,12 +188,12 @@ class TrialChunk:
     stop_angle: float = 0.0  # [rad] the agent stops while the estimate is this near (0: off)
     estimator_state: dict | None = None  # weights the env's estimator runs (None: the agent's)
 
-    def digest(self, files: list[Path]) -> str:
+    def digest(self, files_digest: str) -> str:
         """A hex digest of everything that fixes this chunk's outcomes: its fields, its
-        trials, the estimator weights it runs and the bytes of `files` (the agent's weights,
-        config and grasps, so an agent retrained under the same name gets new digests; a
-        folder stands for the files in it)."""
-        digest = hashlib.sha256()
+        trials, the estimator weights it runs and `files_digest` (`digest_files` of the
+        agent's weights, config and grasps, so an agent retrained under the same name gets
+        new digests)."""
+        digest = hashlib.sha256(files_digest.encode())
         for field in fields(self):
             value = getattr(self, field.name)
             if field.name == "trials":
@@ -206,11 +206,17 @@ class TrialChunk:
                     digest.update(np.ascontiguousarray(value[name].cpu().numpy()).tobytes())
             else:
                 digest.update(f"{field.name}={value!r};".encode())
-        for path in map(Path, files):
-            for file in sorted(path.rglob("*")) if path.is_dir() else [path]:
-                if file.is_file():
-                    digest.update(file.read_bytes())
         return digest.hexdigest()
+
+
+def digest_files(files: list[Path]) -> str:
+    """A hex digest of the bytes of `files` (a folder stands for the files in it)."""
+    digest = hashlib.sha256()
+    for path in map(Path, files):
+        for file in sorted(path.rglob("*")) if path.is_dir() else [path]:
+            if file.is_file():
+                digest.update(file.read_bytes())
+    return digest.hexdigest()
 
 
 def make_trial_policy(
@@ -394,9 +400,11 @@ def run_trials_parallel(
         in_grasp=in_grasp,
         stop_angle=stop_angle,
     )
-    files = [agent.folder / name for name in ("agent.pt", "estimator.pt", "config.yaml")]
-    files.append(agent.grasp_file(object_name))
-    keys = [chunk.digest(files) for chunk in chunks] if options.chunk_cache else None
+    keys = None
+    if options.chunk_cache:
+        files = [agent.folder / name for name in ("agent.pt", "estimator.pt", "config.yaml")]
+        files_digest = digest_files([*files, agent.grasp_file(object_name)])
+        keys = [chunk.digest(files_digest) for chunk in chunks]
     results = options.map(run_trial_chunk, chunks, f"{object_name} {policy} trials", keys)
     return {key: np.concatenate([r[key] for r in results]) for key in results[0]}
 
