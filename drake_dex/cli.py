@@ -165,7 +165,8 @@ def _inhand(args: argparse.Namespace) -> None:
         _inhand_trace(args)
     elif args.action == "reach":
         from drake_dex.io import write_rows_csv
-        from drake_dex.learning.in_grasp_reach import ReachConfig, reach_trials
+        from drake_dex.learning.in_grasp_reach import ReachConfig
+        from drake_dex.learning.reach_evaluation import reach_trials
 
         summary, rows = reach_trials(
             args.agent,
@@ -174,6 +175,7 @@ def _inhand(args: argparse.Namespace) -> None:
             tuple(args.goal_angles) if args.goal_angles else None,
             ReachConfig(contacts=args.reach_contacts),
             workers=args.workers,
+            follow=_trial_options(args) if args.follow else None,
         )
         if args.trials_csv:
             write_rows_csv(args.trials_csv, rows)
@@ -442,9 +444,9 @@ def build_parser() -> argparse.ArgumentParser:
     inhand.add_argument(
         "--policy",
         default="agent",
-        choices=["agent", "hold-still", "in-grasp", "in-grasp-estimate"],
-        help="trace: who acts (the agent, holding the grasp's targets, or the scripted rotation "
-        "on the true pose or on the tactile estimate)",
+        choices=["agent", "hold-still", "in-grasp", "in-grasp-estimate", "reach-following"],
+        help="trace: who acts (the agent, holding the grasp's targets, the scripted rotation "
+        "on the true pose or on the tactile estimate, or the reach follower)",
     )
     inhand.add_argument(
         "--out-dir", default=None, help="trace: CSV, PNG and JSON here (default traces/AGENT)"
@@ -454,6 +456,12 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["slide", "fixed"],
         default="slide",
         help="reach: contacts may roll and slide over the object, or stay where they touch",
+    )
+    inhand.add_argument(
+        "--follow",
+        action="store_true",
+        help="reach: also run the reach follower in simulation on the same trials (followed_*): "
+        "the privileged policy that tracks the walk's waypoints, contacts rolling and sliding",
     )
     inhand.add_argument(
         "--replay",

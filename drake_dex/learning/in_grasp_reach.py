@@ -1,5 +1,6 @@
-"""In-grasp reach: whether the hand can turn its object to a goal without letting go
-(`drake-dex inhand reach`), a kinematic bound on what an in-grasp policy can reach.
+"""In-grasp reach: whether the hand can turn its object to a goal without letting go, a
+kinematic bound on what an in-grasp policy can reach (`drake-dex inhand reach` runs it on
+the eval's trials, `drake_dex.learning.reach_evaluation`).
 
 `InGraspReach.reach` walks the geodesic from the grasp's object orientation R_HO toward
 the goal R_HG in steps of `ReachConfig.step` and, at each waypoint, solves an inverse
@@ -22,27 +23,19 @@ dynamics and the estimate, so the rate bounds from above what a policy that keep
 contacts can reach on the same trials, up to the local solver missing a feasible waypoint.
 """
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
-from pydrake.math import RotationMatrix
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import Solve
 from pydrake.systems.framework import DiagramBuilder
 from scipy.spatial.transform import Rotation
 
-from drake_dex.learning.agent import InHandAgent
-from drake_dex.learning.evaluation import (
-    by_goal_angle,
-    evaluation_trials,
-    goal_angles_from_grasps,
-    wilson_interval,
-)
-from drake_dex.learning.inhand_env import SHAPES, InHandEnvConfig, add_hand_object_copies
+from drake_dex.learning.inhand_env import InHandEnvConfig, add_hand_object_copies
 from drake_dex.modelgen.hand import FINGER_NAMES
-from drake_dex.objects import ObjectSpec, get_object
-from drake_dex.parallel import parallel_map
-from drake_dex.planning.grasp import Grasp, load_grasps
+from drake_dex.objects import ObjectSpec
+from drake_dex.planning.grasp import Grasp
 
 JOINT_NAMES = ("proximal", "knuckle", "middle", "distal")
 REACH_CONTACTS = ("slide", "fixed")  # `ReachConfig.contacts`
@@ -71,9 +64,12 @@ class ReachConfig:
                 raise ValueError(f"ReachConfig.{name}={getattr(self, name)} must be positive")
 
 
+DEFAULT_REACH = ReachConfig()
+
+
 @dataclass(frozen=True)
 class Contact:
-    """A hand geometry touching the object at the grasp."""
+    """A hand geometry touching the object (at the grasp, or in the plant's current state)."""
 
     geometries: tuple  # (hand GeometryId, object GeometryId)
     finger_frame: object  # the hand body's frame F
@@ -94,7 +90,7 @@ class Reach:
 class InGraspReach:
     """The hand and the object, free, in one plant for the reach's inverse kinematics."""
 
-    def __init__(self, spec: ObjectSpec, config: ReachConfig = ReachConfig()):
+    def __init__(self, spec: ObjectSpec, config: ReachConfig = DEFAULT_REACH):
         self.config = config
         builder = DiagramBuilder()
         plant, _, (hand,), (obj,) = add_hand_object_copies(
@@ -118,13 +114,19 @@ class InGraspReach:
 
     def _set_grasp(self, grasp: Grasp) -> np.ndarray:
         """The plant at the grasp (the hand's joints, the object at X_HO); its positions."""
-        q = self._plant.GetPositions(self._context).copy()
         driven = grasp.q.reshape(len(FINGER_NAMES), 3)
-        q[self._joint_index[:, :3]] = driven
-        q[self._joint_index[:, 3]] = driven[:, 2]
+        hand_q = np.concatenate([driven, driven[:, 2:]], axis=1).ravel()
+        return self.set_state(hand_q, grasp.X_HO.GetAsMatrix4())
+
+    def set_state(self, hand_q: np.ndarray, X_HO: np.ndarray) -> np.ndarray:
+        """The plant with the hand's joints at `hand_q` (16: proximal, knuckle, middle,
+        distal of each finger, the hand instance's order) and the object at X_HO (4, 4);
+        its positions."""
+        q = self._plant.GetPositions(self._context).copy()
+        q[self._joint_index.ravel()] = hand_q
         self._plant.SetPositions(self._context, q)
         X_WH = self._hand_frame.CalcPoseInWorld(self._context)
-        self._plant.SetFreeBodyPose(self._context, self._body, X_WH @ grasp.X_HO)
+        self._plant.SetFreeBodyPose(self._context, self._body, X_WH @ RigidTransform(X_HO))
         return self._plant.GetPositions(self._context).copy()
 
     def _query(self):
@@ -133,6 +135,11 @@ class InGraspReach:
     def contacts(self, grasp: Grasp) -> list[Contact]:
         """The hand geometries within `contact_tolerance` of the object at the grasp."""
         self._set_grasp(grasp)
+        return self.current_contacts()
+
+    def current_contacts(self) -> list[Contact]:
+        """The hand geometries within `contact_tolerance` of the object in the plant's
+        current state (penetrating ones included)."""
         query = self._query()
         inspector = query.inspector()
         contacts = []
@@ -155,15 +162,29 @@ class InGraspReach:
         return sorted(contacts, key=lambda c: [g.get_value() for g in c.geometries])
 
     def _waypoint(
-        self, contacts: list[Contact], R_HO: RotationMatrix, q_previous: np.ndarray
+        self,
+        contacts: list[Contact],
+        R_HO: RotationMatrix,
+        q_previous: np.ndarray,
+        contact_slide_cost: float = 0.0,
     ) -> np.ndarray | None:
-        """Positions near `q_previous` that hold the object at orientation R_HO, or None."""
+        """Positions near `q_previous` that hold the object at orientation R_HO, or None;
+        `contact_slide_cost` [1/m^2]: on each contact point's move over the object."""
         c, plant = self.config, self._plant
         ik = InverseKinematics(plant, self._context, with_joint_limits=True)
         q = ik.q()
         ik.AddOrientationConstraint(
             self._hand_frame, R_HO, self._body.body_frame(), RotationMatrix(), 1e-3
         )
+        if contact_slide_cost > 0:
+            for contact in contacts:
+                ik.AddPositionCost(
+                    self._body.body_frame(),
+                    contact.p_OC,
+                    contact.finger_frame,
+                    contact.p_FC,
+                    contact_slide_cost * np.eye(3),
+                )
         for contact in contacts:
             ik.AddDistanceConstraint(contact.geometries, -c.penetration, c.contact_tolerance)
             if c.contacts == "fixed":
@@ -192,6 +213,28 @@ class InGraspReach:
         result = Solve(prog, guess)
         return result.GetSolution(q) if result.is_success() else None
 
+    def turn(
+        self,
+        hand_q: np.ndarray,
+        X_HO: np.ndarray,
+        R_HO_next: np.ndarray,
+        contact_slide_cost: float = 0.0,
+    ) -> np.ndarray | None:
+        """One waypoint from the state (`hand_q`, X_HO) of `set_state`: the hand's joints (16)
+        that hold the object at orientation R_HO_next with the contacts it has now, or None
+        when it has none or the solver finds no such joints. With `contact_slide_cost`
+        [1/m^2], the joints of least slide of the contact points over the object; without,
+        the feasible joints the solver finds from the current ones."""
+        q = self.set_state(hand_q, X_HO)
+        contacts = self.current_contacts()
+        if not contacts:
+            return None
+        q_next = self._waypoint(contacts, RotationMatrix(R_HO_next), q, contact_slide_cost)
+        if q_next is None:
+            return None
+        self._plant.SetPositions(self._context, q_next)
+        return q_next[self._joint_index.ravel()]
+
     def reach(self, grasp: Grasp, R_HG: np.ndarray) -> Reach:
         """Walks from the grasp toward the goal R_HG (see the module docstring)."""
         contacts = self.contacts(grasp)  # (this sets the plant to the grasp)
@@ -214,85 +257,12 @@ class InGraspReach:
             q, turned = q_next, float(t)
         return Reach(True, turned, needed, self._X_HO(q))
 
+    def object_pose(self) -> np.ndarray:
+        """X_HO (4, 4) of the last `turn`'s solution (or of the plant's state)."""
+        return self._X_HO(self._plant.GetPositions(self._context))
+
     def _X_HO(self, q: np.ndarray) -> np.ndarray:
         self._plant.SetPositions(self._context, q)
         return self._plant.CalcRelativeTransform(
             self._context, self._hand_frame, self._body.body_frame()
         ).GetAsMatrix4()
-
-
-@dataclass(frozen=True)
-class ReachChunk:
-    """Trials (grasp index, R_HG) of one object's grasp file, walked in one worker."""
-
-    object_name: str
-    grasp_file: str
-    config: ReachConfig
-    trials: tuple[tuple[int, np.ndarray], ...]
-
-
-_REACHES: dict[tuple[str, ReachConfig], InGraspReach] = {}
-
-
-def run_reach_chunk(chunk: ReachChunk) -> list[Reach]:
-    """`InGraspReach.reach` on each trial (a worker builds each object's plant once)."""
-    key = (chunk.object_name, chunk.config)
-    if key not in _REACHES:
-        _REACHES[key] = InGraspReach(get_object(chunk.object_name), chunk.config)
-    grasps = load_grasps(chunk.grasp_file, stable_only=True)
-    return [_REACHES[key].reach(grasps[g], R_HG) for g, R_HG in chunk.trials]
-
-
-def reach_trials(
-    agent_name: str,
-    trials: int,
-    seed: int,
-    goal_angles: tuple[float, float] | None = None,
-    config: ReachConfig = ReachConfig(),
-    workers: int = 2,
-    progress: bool = True,
-) -> tuple[dict, list[dict]]:
-    """The reach on the trials that `inhand eval` runs with the same agent, trials, seed and
-    goal angles (the same grasps and goals, in the same order): a summary (the reachable
-    rate with its 95 % interval, by goal angle too) and one row per trial."""
-    if trials < 1:
-        raise ValueError(f"trials must be at least 1; got {trials}")
-    agent = InHandAgent.load(agent_name)
-    if agent.object_name == SHAPES:
-        raise ValueError(f"the reach follows one object; {agent.name} is the shape agent")
-    grasps, scripted = evaluation_trials(agent, agent.object_name, trials, seed, goal_angles)
-    grasp_file = agent.grasp_file(agent.object_name)
-    size = 8
-    chunks = [
-        ReachChunk(agent.object_name, str(grasp_file), config, tuple(scripted[i : i + size]))
-        for i in range(0, len(scripted), size)
-    ]
-    parts = parallel_map(
-        run_reach_chunk, chunks, workers=workers, description="reach", progress=progress
-    )
-    reaches = [reach for part in parts for reach in part]
-    reachable = np.array([r.reached for r in reaches])
-    angles = goal_angles_from_grasps(grasps, scripted)
-    rows = [
-        {
-            "trial": t,
-            "grasp": g,
-            "goal_angle_rad": float(angles[t]),
-            "reachable": int(r.reached),
-            "turned_rad": r.turned_rad,
-            "needed_rad": r.needed_rad,
-        }
-        for t, ((g, _), r) in enumerate(zip(scripted, reaches, strict=True))
-    ]
-    summary = {
-        "agent": agent.name,
-        "object": agent.object_name,
-        "seed": seed,
-        "trials": trials,
-        "goals": "uniform" if goal_angles is None else list(goal_angles),
-        "reachable_rate": float(reachable.mean()),
-        "reachable_rate_ci95": wilson_interval(int(reachable.sum()), trials),
-        "by_goal_angle": by_goal_angle({"reachable": reachable}, angles),
-        "config": asdict(config),
-    }
-    return summary, rows

@@ -501,6 +501,10 @@ class InHandEnv:
         last = self._z[:, -1]
         return last[:, NUM_JOINTS:] - last[:, :NUM_JOINTS], self._grasp_squeeze.copy()
 
+    def joint_targets(self) -> np.ndarray:
+        """(N, 12) the joint targets q_desired the policy's actions move."""
+        return self._q_d.copy()
+
     def set_goal_max_angle(self, angle: float) -> None:
         """Goals within `angle` of the current orientation (pi: uniform on SO(3))."""
         if not self.config.curriculum.min_angle < angle <= np.pi:

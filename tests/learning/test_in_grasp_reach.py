@@ -49,6 +49,20 @@ def test_the_step_bound_binds(grasp):
     assert not stuck.reached and stuck.turned_rad == 0.0
 
 
+def test_the_reach_command_follows_the_walk_in_simulation(tiny_agent, tmp_path):
+    argv = ["inhand", "reach", "--agent", str(tiny_agent), "--trials", "2", "--workers", "1"]
+    argv += ["--goal-angles", "0.4", "0.6", "--follow"]
+    assert (
+        main([*argv, "--json", str(tmp_path / "r.json"), "--trials-csv", str(tmp_path / "r.csv")])
+        == 0
+    )
+    summary = json.loads((tmp_path / "r.json").read_text())
+    table = np.genfromtxt(tmp_path / "r.csv", delimiter=",", names=True)
+    assert summary["followed_success_rate"] == pytest.approx(table["followed_success"].mean())
+    assert summary["followed_drop_rate"] == pytest.approx(table["followed_drop"].mean())
+    assert sum(row["trials"] for row in summary["followed_by_goal_angle"]) == 2
+
+
 def test_the_reach_command_runs_the_eval_trials(tiny_agent, tmp_path, capsys):
     argv = ["inhand", "reach", "--agent", str(tiny_agent), "--trials", "3", "--workers", "1"]
     argv += ["--goal-angles", "0.4", "0.8", "--json", str(tmp_path / "r.json")]
@@ -61,6 +75,7 @@ def test_the_reach_command_runs_the_eval_trials(tiny_agent, tmp_path, capsys):
     assert sum(row["trials"] for row in summary["by_goal_angle"]) == 3
     assert main(["inhand", "reach", "--agent", str(tiny_agent), "--trials", "0"]) == 2
     assert "trials must be at least 1; got 0" in capsys.readouterr().err
+    assert "followed_success_rate" not in summary
     with pytest.raises(ValueError, match=r"ReachConfig.step=0.0 must be positive"):
         ReachConfig(step=0.0)
     with pytest.raises(ValueError, match=r"ReachConfig.contacts='glue'"):
