@@ -35,6 +35,7 @@ from scipy.spatial.transform import Rotation
 from drake_dex.learning.inhand_env import InHandEnvConfig, add_hand_object_copies
 from drake_dex.modelgen.hand import FINGER_NAMES
 from drake_dex.objects import ObjectSpec
+from drake_dex.planning.closing import set_hand_positions
 from drake_dex.planning.grasp import Grasp
 
 JOINT_NAMES = ("proximal", "knuckle", "middle", "distal")
@@ -100,6 +101,7 @@ class InGraspReach:
         self._root = self._diagram.CreateDefaultContext()
         self._plant = plant
         self._context = plant.GetMyMutableContextFromRoot(self._root)
+        self._hand = hand
         self._body = plant.GetBodyByName("object", obj)
         self._hand_frame = plant.GetFrameByName("hand_base", hand)
         self._object_geometries = set(plant.GetCollisionGeometriesForBody(self._body))
@@ -114,19 +116,20 @@ class InGraspReach:
 
     def _set_grasp(self, grasp: Grasp) -> np.ndarray:
         """The plant at the grasp (the hand's joints, the object at X_HO); its positions."""
-        driven = grasp.q.reshape(len(FINGER_NAMES), 3)
-        hand_q = np.concatenate([driven, driven[:, 2:]], axis=1).ravel()
-        return self.set_state(hand_q, grasp.X_HO.GetAsMatrix4())
+        set_hand_positions(self._plant, self._context, self._hand, grasp.q)
+        return self._place_object(grasp.X_HO)
 
     def set_state(self, hand_q: np.ndarray, X_HO: np.ndarray) -> np.ndarray:
         """The plant with the hand's joints at `hand_q` (16: proximal, knuckle, middle,
         distal of each finger, the hand instance's order) and the object at X_HO (4, 4);
         its positions."""
-        q = self._plant.GetPositions(self._context).copy()
-        q[self._joint_index.ravel()] = hand_q
-        self._plant.SetPositions(self._context, q)
+        self._plant.SetPositions(self._context, self._hand, hand_q)
+        return self._place_object(RigidTransform(X_HO))
+
+    def _place_object(self, X_HO: RigidTransform) -> np.ndarray:
+        """The object at X_HO in the plant; the plant's positions."""
         X_WH = self._hand_frame.CalcPoseInWorld(self._context)
-        self._plant.SetFreeBodyPose(self._context, self._body, X_WH @ RigidTransform(X_HO))
+        self._plant.SetFreeBodyPose(self._context, self._body, X_WH @ X_HO)
         return self._plant.GetPositions(self._context).copy()
 
     def _query(self):
@@ -233,7 +236,7 @@ class InGraspReach:
         if q_next is None:
             return None
         self._plant.SetPositions(self._context, q_next)
-        return q_next[self._joint_index.ravel()]
+        return self._plant.GetPositionsFromArray(self._hand, q_next)
 
     def reach(self, grasp: Grasp, R_HG: np.ndarray) -> Reach:
         """Walks from the grasp toward the goal R_HG (see the module docstring)."""

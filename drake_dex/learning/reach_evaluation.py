@@ -97,7 +97,17 @@ def reach_trials(
         }
         for t, ((g, _), r) in enumerate(zip(scripted, reaches, strict=True))
     ]
-    followed = None
+    summary = {
+        "agent": agent.name,
+        "object": agent.object_name,
+        "seed": seed,
+        "trials": trials,
+        "goals": "uniform" if goal_angles is None else list(goal_angles),
+        "reachable_rate": float(reachable.mean()),
+        "reachable_rate_ci95": wilson_interval(int(reachable.sum()), trials),
+        "by_goal_angle": by_goal_angle({"reachable": reachable}, angles),
+        "config": asdict(config),
+    }
     if follow is not None:
         followed = run_trials_parallel(
             agent,
@@ -110,18 +120,6 @@ def reach_trials(
         )
         for row, success, drop in zip(rows, followed["success"], followed["drop"], strict=True):
             row["followed_success"], row["followed_drop"] = int(success), int(drop)
-    summary = {
-        "agent": agent.name,
-        "object": agent.object_name,
-        "seed": seed,
-        "trials": trials,
-        "goals": "uniform" if goal_angles is None else list(goal_angles),
-        "reachable_rate": float(reachable.mean()),
-        "reachable_rate_ci95": wilson_interval(int(reachable.sum()), trials),
-        "by_goal_angle": by_goal_angle({"reachable": reachable}, angles),
-        "config": asdict(config),
-    }
-    if followed is not None:
         rates = summarize(followed)
         summary["followed_success_rate"] = rates["success_rate"]
         summary["followed_success_rate_ci95"] = rates["success_rate_ci95"]

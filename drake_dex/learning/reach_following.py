@@ -72,7 +72,6 @@ class ReachFollowing:
             ),
         )
         self.solves = 0  # waypoints asked for
-        self.failures = 0  # of which the solver found none
 
     def __call__(self, policy_obs: np.ndarray) -> np.ndarray:
         env, c = self._env, self._config
@@ -91,7 +90,6 @@ class ReachFollowing:
                 hand_q, X_HO[k], turn @ X_HO[k, :3, :3], c.contact_slide_cost
             )
             if solution is None:
-                self.failures += 1
                 continue
             # The targets move as the waypoint's joints do: the squeeze that holds stays.
             targets[k] += (solution - hand_q).reshape(4, 4)[:, :3].ravel()
