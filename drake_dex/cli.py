@@ -167,6 +167,7 @@ def _inhand(args: argparse.Namespace) -> None:
         from drake_dex.io import write_rows_csv
         from drake_dex.learning.in_grasp_reach import ReachConfig
         from drake_dex.learning.reach_evaluation import reach_trials
+        from drake_dex.learning.reach_following import ReachFollowingConfig
 
         summary, rows = reach_trials(
             args.agent,
@@ -176,6 +177,7 @@ def _inhand(args: argparse.Namespace) -> None:
             ReachConfig(contacts=args.reach_contacts),
             workers=args.workers,
             follow=_trial_options(args) if args.follow else None,
+            following=ReachFollowingConfig(squeeze_gain=args.follow_squeeze_gain),
         )
         if args.trials_csv:
             write_rows_csv(args.trials_csv, rows)
@@ -213,6 +215,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
     """`inhand trace`: CSV, PNG and JSON of the grip over trials."""
     from drake_dex.io import write_text
     from drake_dex.learning.in_grasp import InGraspConfig
+    from drake_dex.learning.reach_following import ReachFollowingConfig
     from drake_dex.learning.replay import TrialReplay
     from drake_dex.learning.trace import trace_trials, write_trace
     from drake_dex.scoring.experiments import protocol_name
@@ -229,6 +232,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         InGraspConfig(squeeze_gain=args.in_grasp_squeeze_gain, hold_angle=args.in_grasp_hold_angle),
         args.stop_angle,
         replay=replay,
+        reach_following=ReachFollowingConfig(squeeze_gain=args.follow_squeeze_gain),
     )
     goals = "uniform goals" if goal_angles is None else f"goals {goal_angles} rad away"
     judged = "judged at tau" if args.success_at_tau else "judged at the first entry"
@@ -239,6 +243,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "agent": args.agent,
         "policy": args.policy,
         "stop_angle": args.stop_angle,
+        "follow_squeeze_gain": args.follow_squeeze_gain,
         "seed": args.seed,
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "protocol": protocol_name(args.success_at_tau),
@@ -462,6 +467,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="reach: also run the reach follower in simulation on the same trials (followed_*): "
         "the privileged policy that tracks the walk's waypoints, contacts rolling and sliding",
+    )
+    inhand.add_argument(
+        "--follow-squeeze-gain",
+        type=float,
+        default=0.0,
+        help="reach --follow, trace --policy reach-following: the follower returns each joint's "
+        "squeeze to the grasp's at this rate [1/s] (ReachFollowingConfig.squeeze_gain)",
     )
     inhand.add_argument(
         "--replay",

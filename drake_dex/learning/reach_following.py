@@ -9,7 +9,11 @@ with a cost on each contact point's move over the object: without it, the solver
 slide the fingers over the object and the object stays). The joint targets move as those
 joints move from the measured ones, so the squeeze that holds the object (`q_desired - q`,
 the impedance's torques) stays. Where no waypoint is found, the targets are held. Closed
-loop on the true state, each step starts afresh from wherever the object slipped to.
+loop on the true state, each step starts afresh from wherever the object slipped to. With
+`squeeze_gain`, each joint's measured squeeze s = q_d - q is also driven back to the grasp's
+s(0), as `InGraspConfig.squeeze_gain` does for the scripted rotation: the walk keeps the
+contacts on the surface, not the force that carries the weight, and the squeeze falls
+before a drop without it.
 
 It answers what `drake-dex inhand reach` leaves out: whether the sliding walk, which exists
 kinematically for most goals, also holds the object under gravity and the contact forces.
@@ -36,8 +40,13 @@ class ReachFollowingConfig:
     """[1/m^2] On each contact's slide over the object: the walk rolls its contacts where it
     can and slides them only as far as it must (0: whatever joints the solver finds, which
     slide the fingers over the object without turning it)."""
+    squeeze_gain: float = 0.0
+    """[1/s] Rate at which each joint's squeeze q_d - q returns to the grasp's, at the goal
+    too (0: off, the waypoints' joint changes only)."""
 
     def __post_init__(self) -> None:
+        if not (np.isfinite(self.squeeze_gain) and self.squeeze_gain >= 0):
+            raise ValueError(f"ReachFollowingConfig.squeeze_gain={self.squeeze_gain} must be >= 0")
         if not self.contact_slide_cost >= 0:
             raise ValueError(
                 f"ReachFollowingConfig.contact_slide_cost={self.contact_slide_cost} must be >= 0"
@@ -77,7 +86,8 @@ class ReachFollowing:
         env, c = self._env, self._config
         X_HO, R_HG, _ = env.privileged_state()
         q_desired = env.joint_targets()
-        targets = q_desired.copy()
+        squeeze, grasp_squeeze = env.squeeze_state()
+        targets = q_desired - c.squeeze_gain * env.config.policy_period * (squeeze - grasp_squeeze)
         for k, hand in enumerate(env.hand_instances):
             rotvec = Rotation.from_matrix(R_HG[k] @ X_HO[k, :3, :3].T).as_rotvec()
             angle = float(np.linalg.norm(rotvec))

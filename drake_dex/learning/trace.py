@@ -38,6 +38,10 @@ from drake_dex.learning.evaluation import (  # noqa: E402
 )
 from drake_dex.learning.in_grasp import DEFAULT_IN_GRASP, InGraspConfig  # noqa: E402
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv  # noqa: E402
+from drake_dex.learning.reach_following import (  # noqa: E402
+    DEFAULT_REACH_FOLLOWING,
+    ReachFollowingConfig,
+)
 from drake_dex.learning.replay import TrialReplay  # noqa: E402
 from drake_dex.systems.contact_forces import analyze_contacts  # noqa: E402
 
@@ -140,14 +144,15 @@ def trace_trials(
     stop_angle: float = 0.0,
     progress: bool = True,
     replay: TrialReplay | None = None,
+    reach_following: ReachFollowingConfig = DEFAULT_REACH_FOLLOWING,
 ) -> GripTrace:
     """Traces `trials` one-goal trials of the agent's object (see the module docstring).
 
     `policy`: one of TRIAL_POLICIES ("agent", "hold-still" or the scripted rotations, whose
-    gains are `in_grasp`); `success_at_timeout`: judged after the 10 s (the paper's protocol);
-    `stop_angle` [rad]: the agent stops while its estimate is this near the goal (0: never);
-    `replay`: also records the trials there (after the reset and every step) for a Meshcat
-    replay.
+    gains are `in_grasp`, or the reach follower, `reach_following`); `success_at_timeout`:
+    judged after the 10 s (the paper's protocol); `stop_angle` [rad]: the agent stops while
+    its estimate is this near the goal (0: never); `replay`: also records the trials there
+    (after the reset and every step) for a Meshcat replay.
     """
     if not 1 <= trials <= MAX_TRACE_TRIALS:
         raise ValueError(f"trials={trials} must be in 1..{MAX_TRACE_TRIALS} (one env copy each)")
@@ -159,7 +164,7 @@ def trace_trials(
     _, scripted = evaluation_trials(agent, agent.object_name, trials, seed, goal_angles)
     env = InHandEnv(evaluation_env_config(agent, trials, seed, success_at_timeout))
     env.set_estimator_state(agent.estimator.state_dict())
-    act = make_trial_policy(agent, env, policy, in_grasp, stop_angle)
+    act = make_trial_policy(agent, env, policy, in_grasp, stop_angle, reach_following)
     env.set_coupling(0.0)
     env.set_trials(scripted)
     batch = env.reset(seed)

@@ -66,6 +66,22 @@ def test_the_follower_turns_the_object_to_a_near_goal_that_holding_still_misses(
     assert bool(batch.info["success"].any()) == (policy == "reach-following")
 
 
+def test_the_squeeze_gain_brings_the_squeeze_back_to_the_grasps():
+    # Loosened by one step, then held (the goal is within the hold angle): without the gain
+    # the squeeze drifts further from the grasp's as the object settles; with it, the
+    # targets drive it back (a sign error would drive it away).
+    departures = []
+    for gain in (0.0, 5.0):
+        env = make_env([0.0, 0.0, -0.6])
+        follower = ReachFollowing(env, ReachFollowingConfig(hold_angle=0.7, squeeze_gain=gain))
+        env.step(np.full((1, 12), -0.5))
+        for _ in range(20):  # 1 s
+            env.step(follower(None))
+        squeeze, grasp_squeeze = env.squeeze_state()
+        departures.append(np.linalg.norm(squeeze - grasp_squeeze))
+    assert departures[1] < 0.5 * departures[0]
+
+
 def test_bad_follower_settings_are_named():
     with pytest.raises(ValueError, match=r"ReachFollowingConfig.step=0.0"):
         ReachFollowingConfig(step=0.0)
@@ -73,3 +89,5 @@ def test_bad_follower_settings_are_named():
         ReachFollowingConfig(hold_angle=-0.1)
     with pytest.raises(ValueError, match=r"ReachFollowingConfig.contact_slide_cost=-1.0"):
         ReachFollowingConfig(contact_slide_cost=-1.0)
+    with pytest.raises(ValueError, match=r"ReachFollowingConfig.squeeze_gain=nan"):
+        ReachFollowingConfig(squeeze_gain=float("nan"))
