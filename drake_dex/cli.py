@@ -178,6 +178,7 @@ def _inhand(args: argparse.Namespace) -> None:
             workers=args.workers,
             follow=_trial_options(args) if args.follow else None,
             following=ReachFollowingConfig(squeeze_gain=args.follow_squeeze_gain),
+            sample=_trial_options(args) if args.sample else None,
         )
         if args.trials_csv:
             write_rows_csv(args.trials_csv, rows)
@@ -449,9 +450,17 @@ def build_parser() -> argparse.ArgumentParser:
     inhand.add_argument(
         "--policy",
         default="agent",
-        choices=["agent", "hold-still", "in-grasp", "in-grasp-estimate", "reach-following"],
+        choices=[
+            "agent",
+            "hold-still",
+            "in-grasp",
+            "in-grasp-estimate",
+            "reach-following",
+            "predictive-sampling",
+        ],
         help="trace: who acts (the agent, holding the grasp's targets, the scripted rotation "
-        "on the true pose or on the tactile estimate, or the reach follower)",
+        "on the true pose or on the tactile estimate, the reach follower or the sampling "
+        "planner)",
     )
     inhand.add_argument(
         "--out-dir", default=None, help="trace: CSV, PNG and JSON here (default traces/AGENT)"
@@ -467,6 +476,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="reach: also run the reach follower in simulation on the same trials (followed_*): "
         "the privileged policy that tracks the walk's waypoints, contacts rolling and sliding",
+    )
+    inhand.add_argument(
+        "--sample",
+        action="store_true",
+        help="reach: also run the sampling planner in simulation on the same trials (sampled_*): "
+        "the privileged policy that rolls out 16 action sequences of 0.2 s in a copy of the "
+        "simulation every step and acts with the best",
     )
     inhand.add_argument(
         "--follow-squeeze-gain",

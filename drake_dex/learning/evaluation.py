@@ -31,6 +31,12 @@ from drake_dex.learning.in_grasp import (
     InGraspRotation,
 )
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv, InHandEnvConfig
+from drake_dex.learning.predictive_sampling import (
+    DEFAULT_PREDICTIVE_SAMPLING,
+    PREDICTIVE_SAMPLING,
+    PredictiveSampling,
+    PredictiveSamplingConfig,
+)
 from drake_dex.learning.reach_following import (
     DEFAULT_REACH_FOLLOWING,
     REACH_FOLLOWING,
@@ -172,7 +178,7 @@ def run_scripted(
     }
 
 
-TRIAL_POLICIES = ("agent", "hold-still", *IN_GRASP_POLICIES, REACH_FOLLOWING)
+TRIAL_POLICIES = ("agent", "hold-still", *IN_GRASP_POLICIES, REACH_FOLLOWING, PREDICTIVE_SAMPLING)
 
 
 @dataclass(frozen=True)
@@ -192,6 +198,7 @@ class TrialChunk:
     success_at_timeout: bool = False  # judge the goal after its 10 s (the paper's protocol)
     in_grasp: InGraspConfig = DEFAULT_IN_GRASP  # gains of the scripted rotation (its policies)
     reach_following: ReachFollowingConfig = DEFAULT_REACH_FOLLOWING  # (its policy's)
+    predictive_sampling: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING  # (its policy's)
     stop_angle: float = 0.0  # [rad] the agent stops while the estimate is this near (0: off)
     estimator_state: dict | None = None  # weights the env's estimator runs (None: the agent's)
 
@@ -233,16 +240,20 @@ def make_trial_policy(
     in_grasp: InGraspConfig,
     stop_angle: float,
     reach_following: ReachFollowingConfig = DEFAULT_REACH_FOLLOWING,
+    predictive_sampling: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING,
 ) -> Callable[[np.ndarray], np.ndarray] | None:
     """The callable that acts in `env` for one of TRIAL_POLICIES: the agent (stopping at
     `stop_angle` when it is positive), the scripted rotation with gains `in_grasp`, the reach
-    follower with `reach_following`, or None for holding still."""
+    follower with `reach_following`, the sampling planner with `predictive_sampling`, or None
+    for holding still."""
     if policy == "agent":
         return StopAtGoal(agent.act, stop_angle) if stop_angle else agent.act
     if policy in IN_GRASP_POLICIES:
         return InGraspRotation(env, replace(in_grasp, pose_source=IN_GRASP_POLICIES[policy]))
     if policy == REACH_FOLLOWING:
         return ReachFollowing(env, reach_following)
+    if policy == PREDICTIVE_SAMPLING:
+        return PredictiveSampling(env, predictive_sampling)
     return None
 
 
@@ -270,7 +281,13 @@ def run_trial_chunk(
     """Outcomes of one chunk (see `run_scripted` for `on_step`)."""
     agent, env = chunk_environment(chunk)
     policy = make_trial_policy(
-        agent, env, chunk.policy, chunk.in_grasp, chunk.stop_angle, chunk.reach_following
+        agent,
+        env,
+        chunk.policy,
+        chunk.in_grasp,
+        chunk.stop_angle,
+        chunk.reach_following,
+        chunk.predictive_sampling,
     )
     ppo = agent.config.ppo
     return run_scripted(
@@ -388,13 +405,15 @@ def run_trials_parallel(
     in_grasp: InGraspConfig = DEFAULT_IN_GRASP,
     stop_angle: float = 0.0,
     reach_following: ReachFollowingConfig = DEFAULT_REACH_FOLLOWING,
+    predictive_sampling: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING,
 ) -> dict[str, np.ndarray]:
     """Scripted trials split into chunks, run by `parallel_map`; outcomes in the order of
     `scripted` (see `run_scripted`), identical for any `workers` and `backend`.
 
     `policy`: "agent", "hold-still" (the grasp's targets held), "in-grasp" (the scripted,
     privileged `InGraspRotation`), "in-grasp-estimate" (the same on the tactile estimate) or
-    "reach-following" (the privileged `ReachFollowing`, with `reach_following`).
+    "reach-following" (the privileged `ReachFollowing`, with `reach_following`) or
+    "predictive-sampling" (the privileged `PredictiveSampling`, with `predictive_sampling`).
     `success_at_timeout`: a trial succeeds if the object is within the success angle of the
     goal after its 10 s (the paper's protocol), not when it first gets there. `in_grasp`: the
     scripted rotation's gains (its `pose_source` follows `policy`). `stop_angle` [rad]: the
@@ -418,6 +437,7 @@ def run_trials_parallel(
         in_grasp=in_grasp,
         stop_angle=stop_angle,
         reach_following=reach_following,
+        predictive_sampling=predictive_sampling,
     )
     keys = None
     if options.chunk_cache:

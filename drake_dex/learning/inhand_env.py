@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import PdControllerGains
@@ -298,6 +299,20 @@ def add_hand_object_copies(
     return plant, scene_graph, hands, object_instances
 
 
+@dataclass
+class CopyState:
+    """One copy's physical state, enough to go on simulating it in another copy or env (the
+    model of a sampling-based planner, `drake_dex.learning.predictive_sampling`)."""
+
+    hand_q: np.ndarray  # (16,) the hand instance's joint angles [rad]
+    hand_v: np.ndarray  # (16,) and rates [rad/s]
+    X_HO: np.ndarray  # (4, 4) the object's pose in the hand frame
+    V_HO: np.ndarray  # (6,) its spatial velocity in the world, expressed in H (w, v)
+    q_desired: np.ndarray  # (12,) the joint targets
+    mass: float  # [kg] the object's (randomised) mass
+    gains: tuple[float, float]  # the impedance's (randomised) Kp, Kd
+
+
 class InHandEnv:
     """`BatchedEnv` over `num_copies` hand-object copies in one plant."""
 
@@ -500,6 +515,50 @@ class InHandEnv:
         contact, `q_desired - q`)."""
         last = self._z[:, -1]
         return last[:, NUM_JOINTS:] - last[:, :NUM_JOINTS], self._grasp_squeeze.copy()
+
+    def copy_state(self, k: int) -> CopyState:
+        """Copy k's physical state (friction and contact stiffness, set in the geometry,
+        are not part of it)."""
+        plant, context, hand = self._plant, self._plant_context, self._hands[k]
+        _, X_HO, V_HO = self._read()
+        gains = self._actuators[k][0].get_controller_gains()
+        return CopyState(
+            hand_q=plant.GetPositions(context, hand).copy(),
+            hand_v=plant.GetVelocities(context, hand).copy(),
+            X_HO=X_HO[k],
+            V_HO=V_HO[k],
+            q_desired=self._q_d[k].copy(),
+            mass=self._object_bodies[k].get_mass(context),
+            gains=(gains.p, gains.d),
+        )
+
+    def set_copy_state(self, k: int, state: CopyState) -> None:
+        """Puts copy k in `state` (its joints, object pose and velocity, targets, object mass
+        and impedance gains); the episode's bookkeeping stays."""
+        plant, context, hand = self._plant, self._plant_context, self._hands[k]
+        plant.SetPositions(context, hand, state.hand_q)
+        plant.SetVelocities(context, hand, state.hand_v)
+        body, R_WH = self._object_bodies[k], self._X_WH[k, :3, :3]
+        plant.SetFreeBodyPose(context, body, RigidTransform(self._X_WH[k] @ state.X_HO))
+        plant.SetFreeBodySpatialVelocity(
+            context, body, SpatialVelocity(R_WH @ state.V_HO[:3], R_WH @ state.V_HO[3:])
+        )
+        body.SetMass(context, state.mass)
+        if self._actuators[k][0].get_controller_gains().p != state.gains[0]:
+            pd = PdControllerGains(p=state.gains[0], d=state.gains[1])
+            for actuator in self._actuators[k]:
+                actuator.set_controller_gains(pd)
+        self._q_d[k] = state.q_desired
+
+    def simulate(self, q_desired: np.ndarray, duration: float) -> np.ndarray:
+        """Only the physics: every copy's targets set to `q_desired` (N, 12; clipped to the
+        joint limits) and the plant advanced by `duration` [s], with no sample, estimate,
+        reward or reset; returns X_HO (N, 4, 4). For policies that use the env as their
+        model."""
+        self._q_d = np.clip(q_desired, self._q_lower, self._q_upper)
+        self._apply_targets()
+        self._simulator.AdvanceTo(self._root.get_time() + duration)
+        return self._read()[1]
 
     def joint_targets(self) -> np.ndarray:
         """(N, 12) the joint targets q_desired the policy's actions move."""

@@ -1,7 +1,8 @@
 """`drake-dex inhand reach`: the in-grasp reach (`drake_dex.learning.in_grasp_reach`) on the
 trials `inhand eval` runs, the same grasps and goals in the same order, and, with `--follow`,
 the reach follower (`drake_dex.learning.reach_following`) in simulation on the same trials:
-whether the walks the reach finds also hold the object."""
+whether the walks the reach finds also hold the object; with `--sample`, the sampling planner
+(`drake_dex.learning.predictive_sampling`), which plans with the simulator instead."""
 
 from dataclasses import asdict, dataclass
 
@@ -19,6 +20,11 @@ from drake_dex.learning.evaluation import (
 )
 from drake_dex.learning.in_grasp_reach import DEFAULT_REACH, InGraspReach, Reach, ReachConfig
 from drake_dex.learning.inhand_env import SHAPES
+from drake_dex.learning.predictive_sampling import (
+    DEFAULT_PREDICTIVE_SAMPLING,
+    PREDICTIVE_SAMPLING,
+    PredictiveSamplingConfig,
+)
 from drake_dex.learning.reach_following import (
     DEFAULT_REACH_FOLLOWING,
     REACH_FOLLOWING,
@@ -61,13 +67,17 @@ def reach_trials(
     progress: bool = True,
     follow: TrialRunOptions | None = None,
     following: ReachFollowingConfig = DEFAULT_REACH_FOLLOWING,
+    sample: TrialRunOptions | None = None,
+    sampling: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING,
 ) -> tuple[dict, list[dict]]:
     """The reach on the trials that `inhand eval` runs with the same agent, trials, seed and
     goal angles (the same grasps and goals, in the same order): a summary (the reachable
     rate with its 95 % interval, by goal angle too) and one row per trial. With `follow`
     (how to run the trials), also the reach follower with `following` in simulation on the
     same trials: `followed_success_rate`, `followed_drop_rate` (each with its interval) and
-    by goal angle, and the columns `followed_success`, `followed_drop`."""
+    by goal angle, and the columns `followed_success`, `followed_drop`. With `sample`, the
+    same for the sampling planner with `sampling` (`sampled_*`), which plans with the
+    simulator instead of the walk."""
     if trials < 1:
         raise ValueError(f"trials must be at least 1; got {trials}")
     agent = InHandAgent.load(agent_name)
@@ -108,25 +118,23 @@ def reach_trials(
         "by_goal_angle": by_goal_angle({"reachable": reachable}, angles),
         "config": asdict(config),
     }
-    if follow is not None:
-        followed = run_trials_parallel(
-            agent,
-            agent.object_name,
-            scripted,
-            seed,
-            follow,
-            policy=REACH_FOLLOWING,
-            reach_following=following,
+    privileged = [
+        ("followed", "following", REACH_FOLLOWING, follow, {"reach_following": following}),
+        ("sampled", "sampling", PREDICTIVE_SAMPLING, sample, {"predictive_sampling": sampling}),
+    ]
+    for prefix, name, policy, options, policy_config in privileged:
+        if options is None:
+            continue
+        outcomes = run_trials_parallel(
+            agent, agent.object_name, scripted, seed, options, policy=policy, **policy_config
         )
-        for row, success, drop in zip(rows, followed["success"], followed["drop"], strict=True):
-            row["followed_success"], row["followed_drop"] = int(success), int(drop)
-        rates = summarize(followed)
-        summary["followed_success_rate"] = rates["success_rate"]
-        summary["followed_success_rate_ci95"] = rates["success_rate_ci95"]
-        summary["followed_drop_rate"] = rates["drop_rate"]
-        summary["followed_drop_rate_ci95"] = rates["drop_rate_ci95"]
-        summary["followed_by_goal_angle"] = by_goal_angle(
-            {"success": followed["success"], "drop": followed["drop"]}, angles
+        for row, success, drop in zip(rows, outcomes["success"], outcomes["drop"], strict=True):
+            row[f"{prefix}_success"], row[f"{prefix}_drop"] = int(success), int(drop)
+        rates = summarize(outcomes)
+        for rate in ("success_rate", "success_rate_ci95", "drop_rate", "drop_rate_ci95"):
+            summary[f"{prefix}_{rate}"] = rates[rate]
+        summary[f"{prefix}_by_goal_angle"] = by_goal_angle(
+            {"success": outcomes["success"], "drop": outcomes["drop"]}, angles
         )
-        summary["following_config"] = asdict(following)
+        summary[f"{name}_config"] = asdict(*policy_config.values())
     return summary, rows

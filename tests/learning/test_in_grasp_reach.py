@@ -49,18 +49,21 @@ def test_the_step_bound_binds(grasp):
     assert not stuck.reached and stuck.turned_rad == 0.0
 
 
-def test_the_reach_command_follows_the_walk_in_simulation(tiny_agent, tmp_path):
+@pytest.mark.parametrize("flag, prefix", [("--follow", "followed"), ("--sample", "sampled")])
+def test_the_reach_command_runs_a_privileged_policy_in_simulation(
+    tiny_agent, tmp_path, flag, prefix
+):
     argv = ["inhand", "reach", "--agent", str(tiny_agent), "--trials", "2", "--workers", "1"]
-    argv += ["--goal-angles", "0.4", "0.6", "--follow"]
+    argv += ["--goal-angles", "0.4", "0.6", flag]
     assert (
         main([*argv, "--json", str(tmp_path / "r.json"), "--trials-csv", str(tmp_path / "r.csv")])
         == 0
     )
     summary = json.loads((tmp_path / "r.json").read_text())
     table = np.genfromtxt(tmp_path / "r.csv", delimiter=",", names=True)
-    assert summary["followed_success_rate"] == pytest.approx(table["followed_success"].mean())
-    assert summary["followed_drop_rate"] == pytest.approx(table["followed_drop"].mean())
-    assert sum(row["trials"] for row in summary["followed_by_goal_angle"]) == 2
+    assert summary[f"{prefix}_success_rate"] == pytest.approx(table[f"{prefix}_success"].mean())
+    assert summary[f"{prefix}_drop_rate"] == pytest.approx(table[f"{prefix}_drop"].mean())
+    assert sum(row["trials"] for row in summary[f"{prefix}_by_goal_angle"]) == 2
 
 
 def test_the_reach_command_runs_the_eval_trials(tiny_agent, tmp_path, capsys):

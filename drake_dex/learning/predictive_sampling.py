@@ -1,0 +1,123 @@
+"""A scripted, privileged policy that plans with the simulator itself: predictive sampling
+(Howell et al., "Predictive Sampling: Real-time Behaviour Synthesis with MuJoCo", 2022) on
+a second `InHandEnv` whose copies are the samples.
+
+Each policy step, for each copy of the env it acts in, it copies that copy's physical state
+(`InHandEnv.copy_state`: joints, object pose and velocity, targets, object mass, impedance
+gains) into every copy of its model, rolls out `samples` action sequences of `horizon`
+policy steps there (the nominal sequence, holding still, and the nominal plus Gaussian
+noise), and acts with the first action of the cheapest; the rest of it, shifted by a step,
+is the next nominal. Cost of a rollout: the mean distance to the goal over its steps, plus
+`position_cost` times the object's largest offset from where it started the episode, plus
+`drop_cost` if that offset passes the env's drop distance.
+
+It reads the true state (privileged), and its model is not exact: friction and contact
+stiffness, which the env draws in the geometry each episode, are the middle of the env's
+ranges in the model.
+What it answers: whether the hand, with the dynamics of the simulation and no kinematic
+plan, can turn the object where the reach follower cannot.
+"""
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from drake_dex.geometry import rotation_distance
+from drake_dex.learning.inhand_env import NUM_JOINTS, InHandEnv
+
+
+@dataclass(frozen=True)
+class PredictiveSamplingConfig:
+    """The sampling planner's settings."""
+
+    samples: int = 16  # action sequences rolled out a step (the model env's copies)
+    horizon: int = 4  # policy steps a rollout
+    noise: float = 0.3  # standard deviation of the samples about the nominal [action units]
+    position_cost: float = 20.0  # [1/m] on the object's largest offset from its start
+    drop_cost: float = 10.0  # on a rollout that drops the object
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not self.samples >= 3:
+            raise ValueError(
+                f"PredictiveSamplingConfig.samples={self.samples} must be >= 3 "
+                "(the nominal, holding still and at least one noisy sample)"
+            )
+        if not self.horizon >= 1:
+            raise ValueError(f"PredictiveSamplingConfig.horizon={self.horizon} must be >= 1")
+        for name in ("noise", "position_cost", "drop_cost"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"PredictiveSamplingConfig.{name}={value} must be >= 0")
+
+
+PREDICTIVE_SAMPLING = "predictive-sampling"  # its name as a trial policy
+DEFAULT_PREDICTIVE_SAMPLING = PredictiveSamplingConfig()
+
+
+class PredictiveSampling:
+    """`policy(policy_obs) -> actions` for `env`; it reads the env's true state, not the
+    obs."""
+
+    def __init__(
+        self, env: InHandEnv, config: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING
+    ):
+        specs = env.object_specs
+        if any(spec.name != specs[0].name for spec in specs):
+            raise ValueError("predictive sampling needs an env with one object, not the pool")
+        self._env, self._config = env, config
+        r = env.config.randomization
+        nominal = replace(  # the middle of the env's ranges of friction and stiffness
+            r,
+            friction=[float(np.mean(r.friction))] * 2,
+            contact_stiffness_scale=[float(np.sqrt(np.prod(r.contact_stiffness_scale)))] * 2,
+        )
+        self._model = InHandEnv(
+            replace(env.config, num_copies=config.samples, max_goals=1, randomization=nominal)
+        )
+        self._model.reset(seed=config.seed)
+        self._rng = np.random.default_rng(config.seed)
+        self._nominal = np.zeros((env.num_envs, config.horizon, NUM_JOINTS))
+        self._goals = np.zeros((env.num_envs, 3, 3))  # whose nominal it is
+        self.rollouts = 0  # action sequences simulated
+
+    def __call__(self, policy_obs: np.ndarray) -> np.ndarray:
+        env = self._env
+        _, R_HG, p_HO_start = env.privileged_state()
+        actions = np.zeros((env.num_envs, NUM_JOINTS))
+        for k in range(env.num_envs):
+            if not np.array_equal(R_HG[k], self._goals[k]):  # a new trial: plan afresh
+                self._nominal[k], self._goals[k] = 0.0, R_HG[k]
+            sequences = self._candidates(self._nominal[k])
+            costs = self._rollout_costs(env.copy_state(k), sequences, R_HG[k], p_HO_start[k])
+            best = sequences[int(np.argmin(costs))]
+            actions[k] = best[0]
+            self._nominal[k] = np.concatenate([best[1:], np.zeros((1, NUM_JOINTS))])
+        return actions
+
+    def _candidates(self, nominal: np.ndarray) -> np.ndarray:
+        """(samples, horizon, 12): the nominal, holding still, then noisy nominals."""
+        c = self._config
+        noise = c.noise * self._rng.standard_normal((c.samples - 2, *nominal.shape))
+        noisy = np.clip(nominal + noise, -1.0, 1.0)
+        return np.concatenate([nominal[None], np.zeros_like(nominal)[None], noisy])
+
+    def _rollout_costs(
+        self, state, sequences: np.ndarray, R_HG: np.ndarray, p_HO_start: np.ndarray
+    ) -> np.ndarray:
+        model, c = self._model, self._config
+        for j in range(c.samples):
+            model.set_copy_state(j, state)
+        q_desired = np.tile(state.q_desired, (c.samples, 1))
+        distance = np.zeros(c.samples)
+        offset = np.zeros(c.samples)
+        scale, period = model.config.action_scale, model.config.policy_period
+        for h in range(c.horizon):
+            q_desired = q_desired + scale * sequences[:, h]
+            X_HO = model.simulate(q_desired, period)
+            q_desired = model.joint_targets()  # as clipped to the joint limits
+            distance += rotation_distance(X_HO[:, :3, :3], R_HG) / c.horizon
+            offset = np.maximum(offset, np.linalg.norm(X_HO[:, :3, 3] - p_HO_start, axis=1))
+        self.rollouts += c.samples
+        dropped = offset > model.config.drop_distance
+        return distance + c.position_cost * offset + c.drop_cost * dropped
