@@ -544,7 +544,8 @@ class InHandEnv:
             context, body, SpatialVelocity(R_WH @ state.V_HO[:3], R_WH @ state.V_HO[3:])
         )
         body.SetMass(context, state.mass)
-        if self._actuators[k][0].get_controller_gains().p != state.gains[0]:
+        current = self._actuators[k][0].get_controller_gains()
+        if (current.p, current.d) != tuple(state.gains):
             pd = PdControllerGains(p=state.gains[0], d=state.gains[1])
             for actuator in self._actuators[k]:
                 actuator.set_controller_gains(pd)
