@@ -14,6 +14,7 @@ is the next nominal. Cost of a rollout: the mean distance to the goal over its s
 It reads the true state (privileged), and its model is not exact: friction and contact
 stiffness, which the env draws in the geometry each episode, are the middle of the env's
 ranges in the model.
+
 What it answers: whether the hand, with the dynamics of the simulation and no kinematic
 plan, can turn the object where the reach follower cannot.
 """
