@@ -546,9 +546,7 @@ class InHandEnv:
         body.SetMass(context, state.mass)
         current = self._actuators[k][0].get_controller_gains()
         if (current.p, current.d) != tuple(state.gains):
-            pd = PdControllerGains(p=state.gains[0], d=state.gains[1])
-            for actuator in self._actuators[k]:
-                actuator.set_controller_gains(pd)
+            self._set_gains(k, PdControllerGains(p=state.gains[0], d=state.gains[1]))
         self._q_d[k] = state.q_desired
 
     def simulate(self, q_desired: np.ndarray, duration: float) -> np.ndarray:
@@ -694,9 +692,12 @@ class InHandEnv:
         """
         gains = self.config.impedance
         scale = np.exp(rng.uniform(*np.log(self.config.randomization.gain_scale)))
-        pd = PdControllerGains(p=gains.kp * scale, d=gains.kd * scale)
+        self._set_gains(i, PdControllerGains(p=gains.kp * scale, d=gains.kd * scale))
+
+    def _set_gains(self, i: int, gains: PdControllerGains) -> None:
+        """Copy i's hand actuators all get `gains` (see `_randomize_gains`)."""
         for actuator in self._actuators[i]:
-            actuator.set_controller_gains(pd)
+            actuator.set_controller_gains(gains)
 
     def controller_gains(self) -> np.ndarray:
         """(N, 2): every copy's current (Kp, Kd) of its hand's actuators."""

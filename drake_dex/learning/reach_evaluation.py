@@ -119,14 +119,14 @@ def reach_trials(
         "config": asdict(config),
     }
     privileged = [
-        ("followed", "following", REACH_FOLLOWING, follow, {"reach_following": following}),
-        ("sampled", "sampling", PREDICTIVE_SAMPLING, sample, {"predictive_sampling": sampling}),
+        ("followed", "following", REACH_FOLLOWING, follow, "reach_following", following),
+        ("sampled", "sampling", PREDICTIVE_SAMPLING, sample, "predictive_sampling", sampling),
     ]
-    for prefix, name, policy, options, policy_config in privileged:
+    for prefix, name, policy, options, keyword, settings in privileged:
         if options is None:
             continue
         outcomes = run_trials_parallel(
-            agent, agent.object_name, scripted, seed, options, policy=policy, **policy_config
+            agent, agent.object_name, scripted, seed, options, policy=policy, **{keyword: settings}
         )
         for row, success, drop in zip(rows, outcomes["success"], outcomes["drop"], strict=True):
             row[f"{prefix}_success"], row[f"{prefix}_drop"] = int(success), int(drop)
@@ -136,5 +136,5 @@ def reach_trials(
         summary[f"{prefix}_by_goal_angle"] = by_goal_angle(
             {"success": outcomes["success"], "drop": outcomes["drop"]}, angles
         )
-        summary[f"{name}_config"] = asdict(*policy_config.values())
+        summary[f"{name}_config"] = asdict(settings)
     return summary, rows

@@ -4,7 +4,7 @@ are clear errors."""
 
 import numpy as np
 import pytest
-from test_reach_following import make_env
+from test_reach_following import make_env, succeeds_within_a_second
 
 from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig, RandomizationConfig
 from drake_dex.learning.predictive_sampling import PredictiveSampling, PredictiveSamplingConfig
@@ -38,12 +38,8 @@ def test_the_planner_turns_the_object_to_a_goal_that_holding_still_misses(policy
     # 0.9 rad about the cuboid's long axis: the planner gets there within a second; holding
     # still settles about 0.74 rad away.
     env = make_env([0.0, 0.0, -0.9])
-    planner = PredictiveSampling(env)
-    for _ in range(20):  # 1 s
-        batch = env.step(planner(None) if policy == "predictive-sampling" else np.zeros((1, 12)))
-        if batch.terminated.any() or batch.truncated.any():
-            break
-    assert bool(batch.info["success"].any()) == (policy == "predictive-sampling")
+    planner = PredictiveSampling(env) if policy == "predictive-sampling" else None
+    assert succeeds_within_a_second(env, planner) == (policy == "predictive-sampling")
 
 
 def test_bad_planner_settings_are_named():

@@ -45,6 +45,16 @@ def make_env(rotvec_O) -> InHandEnv:
     return env
 
 
+def succeeds_within_a_second(env: InHandEnv, policy) -> bool:
+    """Whether `policy(obs) -> actions` (None: holding still) gets the env's one copy to its
+    goal within 20 policy steps."""
+    for _ in range(20):
+        batch = env.step(policy(None) if policy else np.zeros((1, 12)))
+        if batch.terminated.any() or batch.truncated.any():
+            break
+    return bool(batch.info["success"].any())
+
+
 def test_the_follower_holds_still_at_the_goal():
     env = make_env([0.0, 0.0, 0.0])
     follower = ReachFollowing(env, ReachFollowingConfig(hold_angle=0.3))
@@ -58,12 +68,8 @@ def test_the_follower_turns_the_object_to_a_near_goal_that_holding_still_misses(
     # second; holding still settles 0.45 rad away (frames or joint order wired wrongly would
     # turn it elsewhere).
     env = make_env([0.0, 0.0, -0.6])
-    follower = ReachFollowing(env)
-    for _ in range(20):  # 1 s
-        batch = env.step(follower(None) if policy == "reach-following" else np.zeros((1, 12)))
-        if batch.terminated.any() or batch.truncated.any():
-            break
-    assert bool(batch.info["success"].any()) == (policy == "reach-following")
+    follower = ReachFollowing(env) if policy == "reach-following" else None
+    assert succeeds_within_a_second(env, follower) == (policy == "reach-following")
 
 
 def test_the_squeeze_gain_brings_the_squeeze_back_to_the_grasps():
