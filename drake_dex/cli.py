@@ -179,6 +179,7 @@ def _inhand(args: argparse.Namespace) -> None:
             follow=_trial_options(args) if args.follow else None,
             following=ReachFollowingConfig(squeeze_gain=args.follow_squeeze_gain),
             sample=_trial_options(args) if args.sample else None,
+            sampling=_sampling_config(args),
         )
         if args.trials_csv:
             write_rows_csv(args.trials_csv, rows)
@@ -223,6 +224,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
 
     goal_angles = tuple(args.goal_angles) if args.goal_angles else None
     replay = TrialReplay() if args.replay else None
+    sampling = _sampling_config(args)
     trace = trace_trials(
         args.agent,
         args.trials,
@@ -234,6 +236,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         args.stop_angle,
         replay=replay,
         reach_following=ReachFollowingConfig(squeeze_gain=args.follow_squeeze_gain),
+        predictive_sampling=sampling,
     )
     goals = "uniform goals" if goal_angles is None else f"goals {goal_angles} rad away"
     judged = "judged at tau" if args.success_at_tau else "judged at the first entry"
@@ -245,6 +248,8 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "policy": args.policy,
         "stop_angle": args.stop_angle,
         "follow_squeeze_gain": args.follow_squeeze_gain,
+        "sample_horizon": sampling.horizon,
+        "sample_terminal_cost": sampling.terminal_cost,
         "seed": args.seed,
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "protocol": protocol_name(args.success_at_tau),
@@ -253,6 +258,14 @@ def _inhand_trace(args: argparse.Namespace) -> None:
     if replay is not None:
         files["replay"] = write_text(out_dir / "replay.html", replay.html())
     _emit(summary | {"files": {k: str(v) for k, v in files.items()}}, args.json)
+
+
+def _sampling_config(args: argparse.Namespace):
+    """The sampling planner's settings from `--sample-horizon` and `--sample-terminal-cost`."""
+    from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
+
+    horizon = {} if args.sample_horizon is None else {"horizon": args.sample_horizon}
+    return PredictiveSamplingConfig(**horizon, terminal_cost=args.sample_terminal_cost)
 
 
 def _out_agent_folder(args: argparse.Namespace) -> Path:
@@ -481,8 +494,22 @@ def build_parser() -> argparse.ArgumentParser:
         "--sample",
         action="store_true",
         help="reach: also run the sampling planner in simulation on the same trials (sampled_*): "
-        "the privileged policy that rolls out 16 action sequences of 0.2 s in a copy of the "
-        "simulation every step and acts with the best",
+        "the privileged policy that rolls out 16 action sequences (of 0.2 s by default) in a "
+        "copy of the simulation every step and acts with the best",
+    )
+    inhand.add_argument(
+        "--sample-horizon",
+        type=int,
+        default=None,
+        help="reach --sample, trace --policy predictive-sampling: policy steps a rollout "
+        "(PredictiveSamplingConfig.horizon, default 4)",
+    )
+    inhand.add_argument(
+        "--sample-terminal-cost",
+        action="store_true",
+        help="reach --sample, trace --policy predictive-sampling: a rollout costs its distance "
+        "to the goal at its end, not its mean over the steps (PredictiveSamplingConfig."
+        "terminal_cost)",
     )
     inhand.add_argument(
         "--follow-squeeze-gain",

@@ -7,9 +7,10 @@ Each policy step, for each copy of the env it acts in, it copies that copy's phy
 gains) into every copy of its model, rolls out `samples` action sequences of `horizon`
 policy steps there (the nominal sequence, holding still, and the nominal plus Gaussian
 noise), and acts with the first action of the cheapest; the rest of it, shifted by a step,
-is the next nominal. Cost of a rollout: the mean distance to the goal over its steps, plus
-`position_cost` times the object's largest offset from where it started the episode, plus
-`drop_cost` if that offset passes the env's drop distance.
+is the next nominal. Cost of a rollout: the mean distance to the goal over its steps (or,
+with `terminal_cost`, the distance at its end), plus `position_cost` times the object's
+largest offset from where it started the episode, plus `drop_cost` if that offset passes
+the env's drop distance.
 
 It reads the true state (privileged), and its model is not exact: friction and contact
 stiffness, which the env draws in the geometry each episode, are the middle of the env's
@@ -36,6 +37,7 @@ class PredictiveSamplingConfig:
     noise: float = 0.3  # standard deviation of the samples about the nominal [action units]
     position_cost: float = 20.0  # [1/m] on the object's largest offset from its start
     drop_cost: float = 10.0  # on a rollout that drops the object
+    terminal_cost: bool = False  # the distance to the goal at the rollout's end, not its mean
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -117,7 +119,8 @@ class PredictiveSampling:
             q_desired = q_desired + scale * sequences[:, h]
             X_HO = model.simulate(q_desired, period)
             q_desired = model.joint_targets()  # as clipped to the joint limits
-            distance += rotation_distance(X_HO[:, :3, :3], R_HG) / c.horizon
+            step_distance = rotation_distance(X_HO[:, :3, :3], R_HG)
+            distance = step_distance if c.terminal_cost else distance + step_distance / c.horizon
             offset = np.maximum(offset, np.linalg.norm(X_HO[:, :3, 3] - p_HO_start, axis=1))
         self.rollouts += c.samples
         dropped = offset > model.config.drop_distance

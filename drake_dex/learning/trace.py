@@ -38,6 +38,10 @@ from drake_dex.learning.evaluation import (  # noqa: E402
 )
 from drake_dex.learning.in_grasp import DEFAULT_IN_GRASP, InGraspConfig  # noqa: E402
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv  # noqa: E402
+from drake_dex.learning.predictive_sampling import (  # noqa: E402
+    DEFAULT_PREDICTIVE_SAMPLING,
+    PredictiveSamplingConfig,
+)
 from drake_dex.learning.reach_following import (  # noqa: E402
     DEFAULT_REACH_FOLLOWING,
     ReachFollowingConfig,
@@ -145,11 +149,13 @@ def trace_trials(
     progress: bool = True,
     replay: TrialReplay | None = None,
     reach_following: ReachFollowingConfig = DEFAULT_REACH_FOLLOWING,
+    predictive_sampling: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING,
 ) -> GripTrace:
     """Traces `trials` one-goal trials of the agent's object (see the module docstring).
 
     `policy`: one of TRIAL_POLICIES ("agent", "hold-still" or the scripted rotations, whose
-    gains are `in_grasp`, or the reach follower, `reach_following`); `success_at_timeout`:
+    gains are `in_grasp`, the reach follower, `reach_following`, or the sampling planner,
+    `predictive_sampling`); `success_at_timeout`:
     judged after the 10 s (the paper's protocol); `stop_angle` [rad]: the agent stops while
     its estimate is this near the goal (0: never); `replay`: also records the trials there
     (after the reset and every step) for a Meshcat replay.
@@ -164,7 +170,9 @@ def trace_trials(
     _, scripted = evaluation_trials(agent, agent.object_name, trials, seed, goal_angles)
     env = InHandEnv(evaluation_env_config(agent, trials, seed, success_at_timeout))
     env.set_estimator_state(agent.estimator.state_dict())
-    act = make_trial_policy(agent, env, policy, in_grasp, stop_angle, reach_following)
+    act = make_trial_policy(
+        agent, env, policy, in_grasp, stop_angle, reach_following, predictive_sampling
+    )
     env.set_coupling(0.0)
     env.set_trials(scripted)
     batch = env.reset(seed)

@@ -49,12 +49,15 @@ def test_the_step_bound_binds(grasp):
     assert not stuck.reached and stuck.turned_rad == 0.0
 
 
-@pytest.mark.parametrize("flag, prefix", [("--follow", "followed"), ("--sample", "sampled")])
+SAMPLE_FLAGS = ["--sample", "--sample-horizon", "2", "--sample-terminal-cost"]
+
+
+@pytest.mark.parametrize("flags, prefix", [(["--follow"], "followed"), (SAMPLE_FLAGS, "sampled")])
 def test_the_reach_command_runs_a_privileged_policy_in_simulation(
-    tiny_agent, tmp_path, flag, prefix
+    tiny_agent, tmp_path, flags, prefix
 ):
     argv = ["inhand", "reach", "--agent", str(tiny_agent), "--trials", "2", "--workers", "1"]
-    argv += ["--goal-angles", "0.4", "0.6", flag]
+    argv += ["--goal-angles", "0.4", "0.6", *flags]
     assert (
         main([*argv, "--json", str(tmp_path / "r.json"), "--trials-csv", str(tmp_path / "r.csv")])
         == 0
@@ -64,6 +67,9 @@ def test_the_reach_command_runs_a_privileged_policy_in_simulation(
     assert summary[f"{prefix}_success_rate"] == pytest.approx(table[f"{prefix}_success"].mean())
     assert summary[f"{prefix}_drop_rate"] == pytest.approx(table[f"{prefix}_drop"].mean())
     assert sum(row["trials"] for row in summary[f"{prefix}_by_goal_angle"]) == 2
+    if prefix == "sampled":  # the planner ran with the settings asked for
+        assert summary["sampling_config"]["horizon"] == 2
+        assert summary["sampling_config"]["terminal_cost"] is True
 
 
 def test_the_reach_command_runs_the_eval_trials(tiny_agent, tmp_path, capsys):
