@@ -225,8 +225,10 @@ class ImitationReplay:
         self._obs = self._actions = torch.zeros(0)
 
     def add(self, policy_obs: torch.Tensor, teacher_actions: torch.Tensor) -> None:
-        """Appends one rollout's (B, P) observations and (B, A) teacher actions."""
-        self._rollouts.append((policy_obs, teacher_actions))
+        """Appends one rollout's (B, P) observations and (B, A) teacher actions; rows the
+        teacher left unlabelled (NaN) are left out."""
+        labelled = torch.isfinite(teacher_actions).all(dim=-1)
+        self._rollouts.append((policy_obs[labelled], teacher_actions[labelled]))
         self._obs = torch.cat([obs for obs, _ in self._rollouts])
         self._actions = torch.cat([actions for _, actions in self._rollouts])
 

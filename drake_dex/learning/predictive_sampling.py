@@ -20,6 +20,7 @@ What it answers: whether the hand, with the dynamics of the simulation and no ki
 plan, can turn the object where the reach follower cannot.
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -60,11 +61,19 @@ DEFAULT_PREDICTIVE_SAMPLING = PredictiveSamplingConfig()
 
 class PredictiveSampling:
     """`policy(policy_obs) -> actions` for `env`; it reads the env's true state, not the
-    obs."""
+    obs. With `copies`, it plans for those copies of the env only and gives the others NaN
+    actions: a teacher that labels some of the states a student visits, at a fraction of the
+    cost."""
 
     def __init__(
-        self, env: InHandEnv, config: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING
+        self,
+        env: InHandEnv,
+        config: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING,
+        copies: Sequence[int] | None = None,
     ):
+        self._copies = list(range(env.num_envs)) if copies is None else list(copies)
+        if not all(0 <= k < env.num_envs for k in self._copies):
+            raise ValueError(f"copies={copies} must be among the env's {env.num_envs} copies")
         specs = env.object_specs
         if any(spec.name != specs[0].name for spec in specs):
             raise ValueError("predictive sampling needs an env with one object, not the pool")
@@ -87,8 +96,8 @@ class PredictiveSampling:
     def __call__(self, policy_obs: np.ndarray) -> np.ndarray:
         env = self._env
         _, R_HG, p_HO_start = env.privileged_state()
-        actions = np.zeros((env.num_envs, NUM_JOINTS))
-        for k in range(env.num_envs):
+        actions = np.full((env.num_envs, NUM_JOINTS), np.nan)
+        for k in self._copies:
             if not np.array_equal(R_HG[k], self._goals[k]):  # a new trial: plan afresh
                 self._nominal[k], self._goals[k] = 0.0, R_HG[k]
             sequences = self._candidates(self._nominal[k])

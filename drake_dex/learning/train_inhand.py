@@ -8,8 +8,11 @@ folder that is gone can be continued from its export).
 
 With `teacher: in-grasp`, each worker also runs the privileged scripted rotation
 (`InGraspRotation`) in the states the student visits, and PPO's imitation term
-(`ppo.imitation_coef`) pulls the student's actions toward it. The student still sees only its
-own observations; the teacher is used in training only, never by an exported agent.
+(`ppo.imitation_coef`) pulls the student's actions toward it. With `teacher:
+predictive-sampling`, the teacher is the sampling planner (`PredictiveSampling`, settings
+`teacher_sample_*`), which is costly: it labels only the first `teacher_copies` copies of each
+worker. The student still sees only its own observations; the teacher is used in training
+only, never by an exported agent.
 """
 
 from collections import deque
@@ -42,11 +45,18 @@ from drake_dex.learning.in_grasp import (
 )
 from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
 from drake_dex.learning.ppo import PPOConfig, RolloutInfo, TrainCallback, train
+from drake_dex.learning.predictive_sampling import (
+    DEFAULT_PREDICTIVE_SAMPLING,
+    PREDICTIVE_SAMPLING,
+    PredictiveSampling,
+    PredictiveSamplingConfig,
+)
 from drake_dex.learning.rollout import Teacher
 
-TEACHERS = ("", *IN_GRASP_POLICIES)
+TEACHERS = ("", *IN_GRASP_POLICIES, PREDICTIVE_SAMPLING)
 """Teachers a run can imitate ("" = none): the scripted in-grasp rotation on the true pose
-(privileged) or on the tactile estimate the student sees too."""
+(privileged) or on the tactile estimate the student sees too, or the sampling planner
+(privileged)."""
 
 if TYPE_CHECKING:
     from drake_dex.learning.ray_env import RayBatchedEnv
@@ -64,6 +74,9 @@ class InHandTrainConfig:
     teacher: str = ""  # one of TEACHERS: labels for ppo.imitation_coef
     teacher_hold_angle: float = 0.0  # [rad] the teacher holds still this near the goal
     teacher_squeeze_gain: float = 0.0  # [1/s] the teacher's InGraspConfig.squeeze_gain
+    teacher_sample_horizon: int = 4  # the sampling teacher's PredictiveSamplingConfig.horizon
+    teacher_sample_terminal_cost: bool = False  # ... and its terminal_cost
+    teacher_copies: int = 0  # copies a worker the sampling teacher labels (0: all)
     init_agent: str = ""  # agent (name under models/agents, or folder) a new run starts from
 
     def init_agent_folder(self) -> Path | None:
@@ -82,6 +95,14 @@ class InHandTrainConfig:
         except ValueError as error:  # InGraspConfig names the field without the prefix
             raise ValueError(f"teacher_{error}") from None
 
+    def teacher_sampling(self) -> PredictiveSamplingConfig:
+        """The sampling teacher's settings; a bad horizon is an error naming its field here."""
+        if self.teacher_sample_horizon < 1:
+            raise ValueError(f"teacher_sample_horizon={self.teacher_sample_horizon} must be >= 1")
+        return PredictiveSamplingConfig(
+            horizon=self.teacher_sample_horizon, terminal_cost=self.teacher_sample_terminal_cost
+        )
+
     def validate(self) -> None:
         if self.backend not in ("processes", "ray"):
             raise ValueError(f"backend {self.backend!r} unknown; use processes or ray")
@@ -95,6 +116,12 @@ class InHandTrainConfig:
         if self.workers < 1:
             raise ValueError(f"workers={self.workers} must be at least 1")
         self.teacher_gains()
+        self.teacher_sampling()
+        if not 0 <= self.teacher_copies <= self.env.num_copies:
+            raise ValueError(
+                f"teacher_copies={self.teacher_copies} must be in 0..env.num_copies "
+                f"({self.env.num_copies}; 0: all)"
+            )
         self.init_agent_folder()
         self.env.validate()
         self.ppo.validate()
@@ -109,7 +136,13 @@ def load_train_config(path: Path | None, overrides: str | None = None) -> InHand
 
 def make_batched_env(config: InHandTrainConfig) -> "SubprocessBatchedEnv | RayBatchedEnv":
     """The rollout workers: processes here, or Ray actors anywhere on a cluster."""
-    factory = _EnvFactory(config.env, config.teacher, config.teacher_gains())
+    factory = _EnvFactory(
+        config.env,
+        config.teacher,
+        config.teacher_gains(),
+        config.teacher_sampling(),
+        config.teacher_copies,
+    )
     if config.backend == "ray":
         from drake_dex.learning.ray_env import RayBatchedEnv
 
@@ -127,12 +160,18 @@ class _EnvFactory:
         config: InHandEnvConfig,
         teacher: str = "",
         teacher_gains: InGraspConfig = DEFAULT_IN_GRASP,
+        teacher_sampling: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING,
+        teacher_copies: int = 0,
     ):
         self.config, self.teacher, self.teacher_gains = config, teacher, teacher_gains
+        self.teacher_sampling, self.teacher_copies = teacher_sampling, teacher_copies
 
     def make_teacher(self, env: InHandEnv) -> Teacher | None:
         if not self.teacher:
             return None
+        if self.teacher == PREDICTIVE_SAMPLING:
+            copies = range(self.teacher_copies) if self.teacher_copies else None
+            return PredictiveSampling(env, self.teacher_sampling, copies)
         pose_source = IN_GRASP_POLICIES[self.teacher]
         return InGraspRotation(env, replace(self.teacher_gains, pose_source=pose_source))
 

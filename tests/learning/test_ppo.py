@@ -19,6 +19,7 @@ from drake_dex.learning.checkpoints import (
 )
 from drake_dex.learning.networks import Actor, RunningObsNormalizer, TwoHeadCritic
 from drake_dex.learning.ppo import (
+    ImitationReplay,
     PPOConfig,
     RolloutInfo,
     TrainCallback,
@@ -410,6 +411,18 @@ def test_imitation_term_pulls_the_actor_to_the_teacher_and_needs_one(tmp_path: P
 
     with pytest.raises(ValueError, match=r"imitation_coef=10.0 needs teacher actions"):
         train(config, PointReachEnv(16), tmp_path / "c", progress_bar=False)
+
+
+def test_the_imitation_replay_draws_only_the_labelled_states() -> None:
+    # A teacher that labels some copies only leaves NaN in the others' rows.
+    replay = ImitationReplay(capacity=2)
+    obs = torch.arange(8.0).reshape(4, 2)
+    actions = torch.tensor([[1.0], [float("nan")], [3.0], [float("nan")]])
+    replay.add(obs, actions)
+    drawn_obs, drawn_actions = replay.sample(64, torch.Generator().manual_seed(0))
+    assert torch.isfinite(drawn_actions).all()
+    assert set(drawn_obs[:, 0].tolist()) == {0.0, 4.0}  # rows 0 and 2
+    assert torch.equal(drawn_actions[:, 0], drawn_obs[:, 0] / 2 + 1)
 
 
 def test_run_with_an_imitation_replay_resumes_exactly(tmp_path: Path) -> None:

@@ -47,6 +47,8 @@ def test_the_terminal_cost_is_the_distance_where_the_actions_leave_the_object():
     terminal = PredictiveSamplingConfig(
         samples=3, horizon=2, position_cost=0.0, drop_cost=0.0, terminal_cost=True
     )
+    with pytest.raises(ValueError, match=r"copies=\[1\] must be among the env's 1 copies"):
+        PredictiveSampling(env, terminal, copies=[1])
     planner = PredictiveSampling(env, terminal)
     state = env.copy_state(0)
     _, R_HG, p_HO_start = env.privileged_state()

@@ -121,6 +121,25 @@ def test_in_grasp_teacher_labels_the_rollouts_and_bad_teacher_configs_are_named(
         config.validate()
 
 
+def test_the_sampling_teacher_labels_its_copies_and_bad_settings_are_named(tmp_path):
+    # It labels the first of each worker's two copies; the other's NaN labels stay out of
+    # the imitation term (a NaN there would make the loss NaN).
+    config = tiny_config(1)
+    config.teacher, config.teacher_copies = "predictive-sampling", 1
+    config.teacher_sample_horizon, config.ppo.imitation_coef = 2, 1.0
+    train_inhand(config, tmp_path / "taught", progress_bar=False)
+    (row,) = rows(tmp_path / "taught")
+    assert np.isfinite(float(row["losses/imitation_loss"]))
+    assert float(row["losses/imitation_loss"]) > 0.01
+
+    config.teacher_copies = 3
+    with pytest.raises(ValueError, match=r"teacher_copies=3 must be in 0..env.num_copies \(2"):
+        config.validate()
+    config.teacher_copies, config.teacher_sample_horizon = 0, 0
+    with pytest.raises(ValueError, match=r"teacher_sample_horizon=0 must be >= 1"):
+        config.validate()
+
+
 class _RecordingEnv:
     """Stands in for the workers: records what the estimator coupling sends them."""
 
