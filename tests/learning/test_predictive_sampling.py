@@ -14,15 +14,22 @@ from drake_dex.learning.predictive_sampling import PredictiveSampling, Predictiv
 GRASPS = "models/grasps/cuboid_fingertips.npz"
 
 
-def test_a_copied_state_goes_on_as_the_original():
-    # Same friction and stiffness in every copy (the state leaves them out); the object's
-    # mass and the gains are drawn per copy, and the copy takes them with the state.
+def middle_contact_env(num_copies: int) -> InHandEnv:
+    """An env, reset, whose every copy has the friction and contact stiffness at the middle
+    of the default ranges: those of the planner's model, and the same in every copy (the
+    copied state leaves them out). Mass and gains are still drawn per copy."""
     fixed = RandomizationConfig(friction=[0.9, 0.9], contact_stiffness_scale=[1.0, 1.0])
     config = InHandEnvConfig(
-        object="cuboid", grasps=GRASPS, num_copies=2, max_goals=1, randomization=fixed
+        object="cuboid", grasps=GRASPS, num_copies=num_copies, max_goals=1, randomization=fixed
     )
     env = InHandEnv(config)
     env.reset(seed=0)
+    return env
+
+
+def test_a_copied_state_goes_on_as_the_original():
+    # The object's mass and the gains are drawn per copy; the copy takes them with the state.
+    env = middle_contact_env(2)
     rng = np.random.default_rng(0)
     for _ in range(3):  # moving: velocities and targets away from the grasp's
         env.step(rng.uniform(-1, 1, (2, 12)))
@@ -36,14 +43,10 @@ def test_a_copied_state_goes_on_as_the_original():
 
 
 def test_the_terminal_cost_is_the_distance_where_the_actions_leave_the_object():
-    # The env's friction and stiffness are the planner model's (the middle of the default
-    # ranges), so the model's rollouts and the env's own replay of them agree.
-    fixed = RandomizationConfig(friction=[0.9, 0.9], contact_stiffness_scale=[1.0, 1.0])
-    config = InHandEnvConfig(
-        object="cuboid", grasps=GRASPS, num_copies=1, max_goals=1, randomization=fixed
-    )
-    env = InHandEnv(config)
-    env.reset(seed=0)
+    # The env's contacts are the planner model's, so the model's rollouts and the env's own
+    # replay of them agree.
+    env = middle_contact_env(1)
+    config = env.config
     terminal = PredictiveSamplingConfig(
         samples=3, horizon=2, position_cost=0.0, drop_cost=0.0, terminal_cost=True
     )
