@@ -97,11 +97,13 @@ class InHandTrainConfig:
 
     def teacher_sampling(self) -> PredictiveSamplingConfig:
         """The sampling teacher's settings; a bad horizon is an error naming its field here."""
-        if self.teacher_sample_horizon < 1:
-            raise ValueError(f"teacher_sample_horizon={self.teacher_sample_horizon} must be >= 1")
-        return PredictiveSamplingConfig(
-            horizon=self.teacher_sample_horizon, terminal_cost=self.teacher_sample_terminal_cost
-        )
+        try:
+            return PredictiveSamplingConfig(
+                horizon=self.teacher_sample_horizon, terminal_cost=self.teacher_sample_terminal_cost
+            )
+        except ValueError as error:  # PredictiveSamplingConfig names its own field
+            field = "PredictiveSamplingConfig.horizon"
+            raise ValueError(str(error).replace(field, "teacher_sample_horizon")) from None
 
     def validate(self) -> None:
         if self.backend not in ("processes", "ray"):
