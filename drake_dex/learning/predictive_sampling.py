@@ -93,6 +93,10 @@ class PredictiveSampling:
         self._goals = np.zeros((env.num_envs, 3, 3))  # whose nominal it is
         self.rollouts = 0  # action sequences simulated
 
+    @property
+    def config(self) -> PredictiveSamplingConfig:
+        return self._config
+
     def __call__(self, policy_obs: np.ndarray) -> np.ndarray:
         env = self._env
         _, R_HG, p_HO_start = env.privileged_state()

@@ -173,7 +173,8 @@ class _EnvFactory:
             return None
         if self.teacher == PREDICTIVE_SAMPLING:
             copies = range(self.teacher_copies) if self.teacher_copies else None
-            return PredictiveSampling(env, self.teacher_sampling, copies)
+            sampling = replace(self.teacher_sampling, seed=env.config.seed)  # noise per worker
+            return PredictiveSampling(env, sampling, copies)
         pose_source = IN_GRASP_POLICIES[self.teacher]
         return InGraspRotation(env, replace(self.teacher_gains, pose_source=pose_source))
 

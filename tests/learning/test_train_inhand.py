@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from drake_dex.learning.train_inhand import InHandTrainConfig, train_inhand
+from drake_dex.learning.train_inhand import InHandTrainConfig, _EnvFactory, train_inhand
 
 
 def tiny_config(num_iterations: int) -> InHandTrainConfig:
@@ -138,6 +138,15 @@ def test_the_sampling_teacher_labels_its_copies_and_bad_settings_are_named(tmp_p
     config.teacher_copies, config.teacher_sample_horizon = 0, 0
     with pytest.raises(ValueError, match=r"teacher_sample_horizon=0 must be >= 1"):
         config.validate()
+
+
+def test_each_workers_sampling_teacher_draws_its_own_noise():
+    # Seeded alike, the workers' planners would try the same noisy sequences.
+    config = tiny_config(1)
+    config.teacher, config.teacher_sample_horizon = "predictive-sampling", 2
+    factory = _EnvFactory(config.env, config.teacher, teacher_sampling=config.teacher_sampling())
+    seeds = [factory.make_teacher(factory(w, seed=5)).config.seed for w in range(2)]
+    assert seeds == [5000, 5001]
 
 
 class _RecordingEnv:
