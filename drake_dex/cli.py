@@ -250,6 +250,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "follow_squeeze_gain": args.follow_squeeze_gain,
         "sample_horizon": sampling.horizon,
         "sample_terminal_cost": sampling.terminal_cost,
+        "sample_exact_contact": sampling.exact_contact,
         "seed": args.seed,
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "protocol": protocol_name(args.success_at_tau),
@@ -261,11 +262,16 @@ def _inhand_trace(args: argparse.Namespace) -> None:
 
 
 def _sampling_config(args: argparse.Namespace):
-    """The sampling planner's settings from `--sample-horizon` and `--sample-terminal-cost`."""
+    """The sampling planner's settings from `--sample-horizon`, `--sample-terminal-cost` and
+    `--sample-exact-contact`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
     horizon = {} if args.sample_horizon is None else {"horizon": args.sample_horizon}
-    return PredictiveSamplingConfig(**horizon, terminal_cost=args.sample_terminal_cost)
+    return PredictiveSamplingConfig(
+        **horizon,
+        terminal_cost=args.sample_terminal_cost,
+        exact_contact=args.sample_exact_contact,
+    )
 
 
 def _out_agent_folder(args: argparse.Namespace) -> Path:
@@ -510,6 +516,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach --sample, trace --policy predictive-sampling: a rollout costs its distance "
         "to the goal at its end, not its mean over the steps (PredictiveSamplingConfig."
         "terminal_cost)",
+    )
+    inhand.add_argument(
+        "--sample-exact-contact",
+        action="store_true",
+        help="reach --sample, trace --policy predictive-sampling: the planner's model takes "
+        "each trial's friction and contact stiffness, not the middle of their ranges "
+        "(PredictiveSamplingConfig.exact_contact)",
     )
     inhand.add_argument(
         "--follow-squeeze-gain",

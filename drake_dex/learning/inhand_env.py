@@ -311,6 +311,8 @@ class CopyState:
     q_desired: np.ndarray  # (12,) the joint targets
     mass: float  # [kg] the object's (randomised) mass
     gains: tuple[float, float]  # the impedance's (randomised) Kp, Kd
+    friction: float  # the (randomised) combined hand-object Coulomb coefficient
+    contact_stiffness: float  # [N/m] the object's (randomised) point-contact stiffness
 
 
 class InHandEnv:
@@ -373,6 +375,7 @@ class InHandEnv:
             for h in self._hands
         ]
         self._object_bodies = [plant.GetBodyByName("object", o) for o in self._objects]
+        self._contact = np.column_stack(self.contact_parameters())  # (N, 2) what is set
         self._object_q_start = np.array([b.floating_positions_start() for b in self._object_bodies])
         self._object_v_start = np.array(
             [b.floating_velocities_start_in_v() for b in self._object_bodies]
@@ -517,8 +520,7 @@ class InHandEnv:
         return last[:, NUM_JOINTS:] - last[:, :NUM_JOINTS], self._grasp_squeeze.copy()
 
     def copy_state(self, k: int) -> CopyState:
-        """Copy k's physical state (friction and contact stiffness, set in the geometry,
-        are not part of it)."""
+        """Copy k's physical state, its episode's friction and contact stiffness included."""
         plant, context, hand = self._plant, self._plant_context, self._hands[k]
         _, X_HO, V_HO = self._read()
         gains = self._actuators[k][0].get_controller_gains()
@@ -530,11 +532,13 @@ class InHandEnv:
             q_desired=self._q_d[k].copy(),
             mass=self._object_bodies[k].get_mass(context),
             gains=(gains.p, gains.d),
+            friction=float(self._contact[k, 0]),
+            contact_stiffness=float(self._contact[k, 1]),
         )
 
     def set_copy_state(self, k: int, state: CopyState) -> None:
-        """Puts copy k in `state` (its joints, object pose and velocity, targets, object mass
-        and impedance gains); the episode's bookkeeping stays."""
+        """Puts copy k in `state` (its joints, object pose and velocity, targets, object mass,
+        impedance gains, friction and contact stiffness); the episode's bookkeeping stays."""
         plant, context, hand = self._plant, self._plant_context, self._hands[k]
         plant.SetPositions(context, hand, state.hand_q)
         plant.SetVelocities(context, hand, state.hand_v)
@@ -547,6 +551,8 @@ class InHandEnv:
         current = self._actuators[k][0].get_controller_gains()
         if (current.p, current.d) != tuple(state.gains):
             self._set_gains(k, PdControllerGains(p=state.gains[0], d=state.gains[1]))
+        if tuple(self._contact[k]) != (state.friction, state.contact_stiffness):
+            self._set_contact(k, state.friction, state.contact_stiffness)
         self._q_d[k] = state.q_desired
 
     def simulate(self, q_desired: np.ndarray, duration: float) -> np.ndarray:
@@ -664,15 +670,20 @@ class InHandEnv:
             self._randomize_gains(i, rng)
 
     def _randomize_contact(self, i: int, rng: np.random.Generator) -> None:
-        """Copy i's friction and object contact stiffness for an episode, in the Context.
-
-        Drake combines the hand's and the object's friction as 2 mu_h mu_o / (mu_h + mu_o),
-        so the object gets the mu_o that makes the combined coefficient the drawn one.
-        """
+        """Copy i's friction and object contact stiffness for an episode."""
         c, r = self.config, self.config.randomization
         mu = rng.uniform(*r.friction)
-        mu_object = mu * c.hand_friction / (2 * c.hand_friction - mu)
         stiffness = c.contact_stiffness * np.exp(rng.uniform(*np.log(r.contact_stiffness_scale)))
+        self._set_contact(i, mu, stiffness)
+
+    def _set_contact(self, i: int, mu: float, stiffness: float) -> None:
+        """Copy i's combined hand-object friction `mu` and object contact stiffness [N/m], in
+        the Context.
+
+        Drake combines the hand's and the object's friction as 2 mu_h mu_o / (mu_h + mu_o),
+        so the object gets the mu_o that makes the combined coefficient `mu`.
+        """
+        mu_object = mu * self.config.hand_friction / (2 * self.config.hand_friction - mu)
         set_contact_properties(
             self._plant,
             self._scene_graph,
@@ -681,6 +692,7 @@ class InHandEnv:
             stiffness,
             self._scene_graph_context,
         )
+        self._contact[i] = mu, stiffness
 
     def _randomize_gains(self, i: int, rng: np.random.Generator) -> None:
         """Copy i's impedance gains for an episode.

@@ -4,17 +4,17 @@ a second `InHandEnv` whose copies are the samples.
 
 Each policy step, for each copy of the env it acts in, it copies that copy's physical state
 (`InHandEnv.copy_state`: joints, object pose and velocity, targets, object mass, impedance
-gains) into every copy of its model, rolls out `samples` action sequences of `horizon`
-policy steps there (the nominal sequence, holding still, and the nominal plus Gaussian
-noise), and acts with the first action of the cheapest; the rest of it, shifted by a step,
-is the next nominal. Cost of a rollout: the mean distance to the goal over its steps (or,
-with `terminal_cost`, the distance at its end), plus `position_cost` times the object's
-largest offset from where it started the episode, plus `drop_cost` if that offset passes
-the env's drop distance.
+gains, friction and contact stiffness) into every copy of its model, rolls out `samples`
+action sequences of `horizon` policy steps there (the nominal sequence, holding still, and
+the nominal plus Gaussian noise), and acts with the first action of the cheapest; the rest
+of it, shifted by a step, is the next nominal. Cost of a rollout: the mean distance to the
+goal over its steps (or, with `terminal_cost`, the distance at its end), plus
+`position_cost` times the object's largest offset from where it started the episode, plus
+`drop_cost` if that offset passes the env's drop distance.
 
-It reads the true state (privileged), and its model is not exact: friction and contact
-stiffness, which the env draws in the geometry each episode, are the middle of the env's
-ranges in the model.
+It reads the true state (privileged). Its model's friction and contact stiffness, which the
+env draws each episode, are the middle of the env's ranges, or, with `exact_contact`, the
+episode's own: then the model's physics is the env's.
 
 What it answers: whether the hand, with the dynamics of the simulation and no kinematic
 plan, can turn the object where the reach follower cannot.
@@ -39,6 +39,7 @@ class PredictiveSamplingConfig:
     position_cost: float = 20.0  # [1/m] on the object's largest offset from its start
     drop_cost: float = 10.0  # on a rollout that drops the object
     terminal_cost: bool = False  # the distance to the goal at the rollout's end, not its mean
+    exact_contact: bool = False  # the model takes the episode's friction and contact stiffness
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -88,6 +89,11 @@ class PredictiveSampling:
             replace(env.config, num_copies=config.samples, max_goals=1, randomization=nominal)
         )
         self._model.reset(seed=config.seed)
+        middle = self._model.copy_state(0)
+        self._middle_contact = {  # as the model drew them
+            "friction": middle.friction,
+            "contact_stiffness": middle.contact_stiffness,
+        }
         self._rng = np.random.default_rng(config.seed)
         self._nominal = np.zeros((env.num_envs, config.horizon, NUM_JOINTS))
         self._goals = np.zeros((env.num_envs, 3, 3))  # whose nominal it is
@@ -122,6 +128,8 @@ class PredictiveSampling:
         self, state, sequences: np.ndarray, R_HG: np.ndarray, p_HO_start: np.ndarray
     ) -> np.ndarray:
         model, c = self._model, self._config
+        if not c.exact_contact:
+            state = replace(state, **self._middle_contact)
         for j in range(c.samples):
             model.set_copy_state(j, state)
         q_desired = np.tile(state.q_desired, (c.samples, 1))

@@ -76,6 +76,7 @@ class InHandTrainConfig:
     teacher_squeeze_gain: float = 0.0  # [1/s] the teacher's InGraspConfig.squeeze_gain
     teacher_sample_horizon: int = 4  # the sampling teacher's PredictiveSamplingConfig.horizon
     teacher_sample_terminal_cost: bool = False  # ... and its terminal_cost
+    teacher_sample_exact_contact: bool = False  # ... and its exact_contact
     teacher_copies: int = 0  # copies a worker the sampling teacher labels (0: all)
     init_agent: str = ""  # agent (name under models/agents, or folder) a new run starts from
 
@@ -99,7 +100,9 @@ class InHandTrainConfig:
         """The sampling teacher's settings; a bad horizon is an error naming its field here."""
         try:
             return PredictiveSamplingConfig(
-                horizon=self.teacher_sample_horizon, terminal_cost=self.teacher_sample_terminal_cost
+                horizon=self.teacher_sample_horizon,
+                terminal_cost=self.teacher_sample_terminal_cost,
+                exact_contact=self.teacher_sample_exact_contact,
             )
         except ValueError as error:  # PredictiveSamplingConfig names its own field
             field = "PredictiveSamplingConfig.horizon"

@@ -49,7 +49,13 @@ def test_the_step_bound_binds(grasp):
     assert not stuck.reached and stuck.turned_rad == 0.0
 
 
-SAMPLE_FLAGS = ["--sample", "--sample-horizon", "2", "--sample-terminal-cost"]
+SAMPLE_FLAGS = [
+    "--sample",
+    "--sample-horizon",
+    "2",
+    "--sample-terminal-cost",
+    "--sample-exact-contact",
+]
 
 
 @pytest.mark.parametrize("flags, prefix", [(["--follow"], "followed"), (SAMPLE_FLAGS, "sampled")])
@@ -70,6 +76,7 @@ def test_the_reach_command_runs_a_privileged_policy_in_simulation(
     if prefix == "sampled":  # the planner ran with the settings asked for
         assert summary["sampling_config"]["horizon"] == 2
         assert summary["sampling_config"]["terminal_cost"] is True
+        assert summary["sampling_config"]["exact_contact"] is True
 
 
 def test_the_reach_command_runs_the_eval_trials(tiny_agent, tmp_path, capsys):

@@ -3,6 +3,8 @@ does, a rollout's terminal cost is the distance where the same actions leave the
 the planner turns the object to a goal that holding still misses, and bad settings are
 clear errors."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from test_reach_following import make_env, succeeds_within_a_second
@@ -14,13 +16,19 @@ from drake_dex.learning.predictive_sampling import PredictiveSampling, Predictiv
 GRASPS = "models/grasps/cuboid_fingertips.npz"
 
 
-def middle_contact_env(num_copies: int) -> InHandEnv:
-    """An env, reset, whose every copy has the friction and contact stiffness at the middle
-    of the default ranges: those of the planner's model, and the same in every copy (the
-    copied state leaves them out). Mass and gains are still drawn per copy."""
-    fixed = RandomizationConfig(friction=[0.9, 0.9], contact_stiffness_scale=[1.0, 1.0])
+def reset_env(num_copies: int, middle_contact: bool) -> InHandEnv:
+    """An env, reset. With `middle_contact`, every copy has the friction and contact
+    stiffness at the middle of the default ranges, those of the planner's model without
+    `exact_contact`; otherwise they are drawn per copy. Mass and gains are drawn per copy."""
+    randomization = RandomizationConfig()
+    if middle_contact:
+        randomization = RandomizationConfig(friction=[0.9, 0.9], contact_stiffness_scale=[1, 1])
     config = InHandEnvConfig(
-        object="cuboid", grasps=GRASPS, num_copies=num_copies, max_goals=1, randomization=fixed
+        object="cuboid",
+        grasps=GRASPS,
+        num_copies=num_copies,
+        max_goals=1,
+        randomization=randomization,
     )
     env = InHandEnv(config)
     env.reset(seed=0)
@@ -28,45 +36,75 @@ def middle_contact_env(num_copies: int) -> InHandEnv:
 
 
 def test_a_copied_state_goes_on_as_the_original():
-    # The object's mass and the gains are drawn per copy; the copy takes them with the state.
-    env = middle_contact_env(2)
+    # The object's mass, the gains, friction and contact stiffness are drawn per copy; the
+    # copy takes them with the state.
+    env = reset_env(2, middle_contact=False)
     rng = np.random.default_rng(0)
     for _ in range(3):  # moving: velocities and targets away from the grasp's
         env.step(rng.uniform(-1, 1, (2, 12)))
+    friction, stiffness = env.contact_parameters()
+    assert abs(friction[0] - friction[1]) > 0.01 and abs(np.log(stiffness[0] / stiffness[1])) > 0.1
     state = env.copy_state(0)
     assert np.linalg.norm(state.hand_v) > 0.01
     env.set_copy_state(1, state)
     assert np.allclose(env.copy_state(1).X_HO, state.X_HO, atol=1e-9)
+    assert np.allclose(np.array(env.contact_parameters())[:, 1], [friction[0], stiffness[0]])
     X_HO = env.simulate(np.tile(state.q_desired + 0.02, (2, 1)), 0.2)
     assert np.linalg.norm(X_HO[0, :3, 3] - state.X_HO[:3, 3]) > 1e-4  # it did move
     assert np.allclose(X_HO[1], X_HO[0], atol=1e-5)
 
 
-def test_the_terminal_cost_is_the_distance_where_the_actions_leave_the_object():
-    # The env's contacts are the planner model's, so the model's rollouts and the env's own
-    # replay of them agree.
-    env = middle_contact_env(1)
+def replayed_distances(env: InHandEnv, state, sequences: np.ndarray, R_HG: np.ndarray):
+    """(sequence, step) distances to R_HG where the env's copy 0, put in `state`, goes
+    under each of the action sequences in turn."""
     config = env.config
-    terminal = PredictiveSamplingConfig(
-        samples=3, horizon=2, position_cost=0.0, drop_cost=0.0, terminal_cost=True
-    )
-    with pytest.raises(ValueError, match=r"copies=\[1\] must be among the env's 1 copies"):
-        PredictiveSampling(env, terminal, copies=[1])
-    planner = PredictiveSampling(env, terminal)
-    state = env.copy_state(0)
-    _, R_HG, p_HO_start = env.privileged_state()
-    sequences = np.random.default_rng(0).uniform(-1, 1, (3, 2, 12))
-    costs = planner._rollout_costs(state, sequences, R_HG[0], p_HO_start[0])
-    distances = np.zeros((3, 2))  # (sequence, step)
-    for i, sequence in enumerate(sequences):  # replayed one at a time in the env
+    distances = np.zeros(sequences.shape[:2])
+    for i, sequence in enumerate(sequences):
         env.set_copy_state(0, state)
         for h, action in enumerate(sequence):
             q_desired = env.joint_targets() + config.action_scale * action
             X_HO = env.simulate(q_desired, config.policy_period)
-            distances[i, h] = rotation_distance(X_HO[0, :3, :3], R_HG[0])
+            distances[i, h] = rotation_distance(X_HO[0, :3, :3], R_HG)
+    return distances
+
+
+TERMINAL = PredictiveSamplingConfig(
+    samples=3, horizon=2, position_cost=0.0, drop_cost=0.0, terminal_cost=True
+)
+
+
+def test_the_terminal_cost_is_the_distance_where_the_actions_leave_the_object():
+    # The env's contacts are the planner model's, so the model's rollouts and the env's own
+    # replay of them agree.
+    env = reset_env(1, middle_contact=True)
+    with pytest.raises(ValueError, match=r"copies=\[1\] must be among the env's 1 copies"):
+        PredictiveSampling(env, TERMINAL, copies=[1])
+    planner = PredictiveSampling(env, TERMINAL)
+    state = env.copy_state(0)
+    _, R_HG, p_HO_start = env.privileged_state()
+    sequences = np.random.default_rng(0).uniform(-1, 1, (3, 2, 12))
+    costs = planner._rollout_costs(state, sequences, R_HG[0], p_HO_start[0])
+    distances = replayed_distances(env, state, sequences, R_HG[0])
     # The costs are the ends, which are not the means over the steps.
     assert np.abs(distances.mean(axis=1) - distances[:, -1]).max() > 0.01
     assert np.allclose(costs, distances[:, -1], atol=1e-3)
+
+
+def test_with_exact_contact_the_model_follows_the_episodes_friction_and_stiffness():
+    # This copy drew friction 0.77 and 1.65 times the middle stiffness: the middle model
+    # ends its rollouts 0.06 rad from the env's replay, the exact one within 3e-3 (the
+    # plants' solves, of 1 and 3 copies, stop at their own tolerances).
+    env = reset_env(1, middle_contact=False)
+    state = env.copy_state(0)
+    _, R_HG, p_HO_start = env.privileged_state()
+    sequences = np.random.default_rng(0).uniform(-1, 1, (3, 2, 12))
+    errors = {}
+    for exact in (False, True):
+        planner = PredictiveSampling(env, replace(TERMINAL, exact_contact=exact))
+        costs = planner._rollout_costs(state, sequences, R_HG[0], p_HO_start[0])
+        errors[exact] = np.abs(costs - replayed_distances(env, state, sequences, R_HG[0])[:, -1])
+    assert errors[False].max() > 0.03
+    assert errors[True].max() < 0.01
 
 
 @pytest.mark.parametrize("policy", ["predictive-sampling", "hold-still"])
