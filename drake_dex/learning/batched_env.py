@@ -39,7 +39,9 @@ from __future__ import annotations
 import multiprocessing
 import multiprocessing.connection
 import multiprocessing.process
+import os
 import signal
+import threading
 import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -192,6 +194,20 @@ class WorkerError(RuntimeError):
     """An exception raised in a `SubprocessBatchedEnv` worker; the message holds its traceback."""
 
 
+def _end_with_parent() -> None:
+    """Starts a thread that ends this worker as soon as the process that started it exits, so
+    that a worker busy in a long rollout does not outlive a killed run (the closed pipe tells
+    only an idle one)."""
+    parent = multiprocessing.parent_process()
+
+    def wait_then_exit() -> None:
+        multiprocessing.connection.wait([parent.sentinel])
+        os._exit(1)
+
+    if parent is not None:
+        threading.Thread(target=wait_then_exit, name="end_with_parent", daemon=True).start()
+
+
 def _worker_main(
     connection: multiprocessing.connection.Connection,
     env_factory: BatchedEnvFactory,
@@ -201,6 +217,7 @@ def _worker_main(
     """Serves one env over a pipe until told to close or the parent goes away."""
     # Ctrl-C reaches the whole process group; the parent alone decides how to shut down.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _end_with_parent()
     from drake_dex.learning.rollout import make_collector
 
     try:
@@ -229,10 +246,13 @@ def _worker_main(
             else:
                 method_name, args, kwargs = payload
                 result = getattr(env, method_name)(*args, **kwargs)
+            reply = ("ok", result)
         except Exception:
-            connection.send(("error", traceback.format_exc()))
-        else:
-            connection.send(("ok", result))
+            reply = ("error", traceback.format_exc())
+        try:
+            connection.send(reply)
+        except BrokenPipeError:
+            return  # The parent died while this command ran.
 
 
 class ConcatenatedWorkers:

@@ -18,7 +18,8 @@ from drake_dex.learning.batched_env import StepBatch, SubprocessBatchedEnv, Work
 class TaggedEnv:
     """Four envs whose policy observation is (worker index, env index, seed or action, steps).
 
-    An action below -100 raises, standing in for a failed simulation step.
+    An action below -100 raises, standing in for a failed simulation step; one above 100
+    sleeps a minute, standing in for a long rollout.
     """
 
     def __init__(self, worker_index: int) -> None:
@@ -52,6 +53,8 @@ class TaggedEnv:
     def step(self, actions: np.ndarray) -> StepBatch:
         if np.any(actions < -100):
             raise ValueError(f"action {actions.min()} below -100 in worker {self.worker_index}")
+        if np.any(actions > 100):
+            time.sleep(60.0)
         self._steps += 1
         return self._batch(actions[:, 0])
 
@@ -236,22 +239,28 @@ def _alive(process_id: int) -> bool:
     return state != "Z"
 
 
-def test_workers_exit_when_the_parent_is_killed() -> None:
-    # The parent dies by SIGKILL, so nothing of its own runs: only the closed pipe can tell
-    # the workers.
+@pytest.mark.parametrize("busy", [False, True])
+def test_workers_exit_when_the_parent_is_killed(busy: bool) -> None:
+    # The parent dies by SIGKILL, so nothing of its own runs: only the closed pipe can tell an
+    # idle worker, and only the kernel (the parent-death signal) a busy one, which would go
+    # on with its minute-long step and never read the pipe.
     script = textwrap.dedent(
         """
-        import os, signal, sys
+        import os, signal, sys, threading, time
+        import numpy as np
         sys.path.insert(0, sys.argv[1])
         from test_batched_env import make_tagged_env
         from drake_dex.learning.batched_env import SubprocessBatchedEnv
         env = SubprocessBatchedEnv(make_tagged_env, num_workers=2)
         print(*env.call("process_id"), flush=True)
+        if sys.argv[2] == "busy":
+            threading.Thread(target=env.step, args=(np.full((8, 1), 1e3),), daemon=True).start()
+            time.sleep(1.0)
         os.kill(os.getpid(), signal.SIGKILL)
         """
     )
     parent = subprocess.run(
-        [sys.executable, "-c", script, str(Path(__file__).parent)],
+        [sys.executable, "-c", script, str(Path(__file__).parent), "busy" if busy else "idle"],
         capture_output=True,
         text=True,
         timeout=60,
