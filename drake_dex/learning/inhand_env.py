@@ -67,6 +67,7 @@ torch.set_num_threads(1)  # the small networks run ~15x slower with 2 threads he
 
 COPY_SPACING = 1.0  # [m] between copies along world x
 SHAPES = "shapes"  # the `object` of the shape-conditioned agent: the random-primitive pool
+MAX_GOAL_ANGLE = np.pi + 1e-4  # [rad] pi, allowing for configs that write it 3.1416
 
 
 @dataclass
@@ -115,7 +116,7 @@ class RandomizationConfig:
 class CurriculumConfig:
     """Goal-angle curriculum: goals within `max_angle` of the current orientation."""
 
-    start_angle: float = 0.8  # [rad]
+    start_angle: float = 0.8  # [rad] at most pi (3.1416, pi rounded, is taken as pi)
     min_angle: float = 0.0
     """[rad] Goals lie at least this far from the current orientation. At 0, about 13 % of
     the goals within 0.8 rad start inside the 0.4 rad success region and succeed at once,
@@ -191,6 +192,8 @@ class InHandEnvConfig:
                     "must be 0 < low <= high"
                 )
         cc = self.curriculum
+        if not cc.start_angle <= MAX_GOAL_ANGLE:
+            raise ValueError(f"curriculum.start_angle={cc.start_angle} must be at most pi")
         if not 0.0 <= cc.min_angle < cc.start_angle:
             raise ValueError(
                 f"curriculum.min_angle={cc.min_angle} must satisfy "
@@ -571,7 +574,7 @@ class InHandEnv:
 
     def set_goal_max_angle(self, angle: float) -> None:
         """Goals within `angle` of the current orientation (pi: uniform on SO(3))."""
-        if not self.config.curriculum.min_angle < angle <= np.pi:
+        if not self.config.curriculum.min_angle < angle <= MAX_GOAL_ANGLE:
             raise ValueError(
                 f"curriculum max_goal_angle={angle} must lie in "
                 f"(curriculum.min_angle={self.config.curriculum.min_angle}, pi]"

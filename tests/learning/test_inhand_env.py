@@ -224,6 +224,9 @@ def test_bad_config_and_actions_are_named():
     bad.curriculum.min_angle = 1.0
     with pytest.raises(ValueError, match="curriculum.min_angle=1.0"):
         InHandEnv(bad)
+    bad.curriculum.start_angle = 3.2
+    with pytest.raises(ValueError, match="curriculum.start_angle=3.2 must be at most pi"):
+        InHandEnv(bad)
     with pytest.raises(FileNotFoundError, match="nope.npz"):
         InHandEnv(InHandEnvConfig(grasps=str(models_dir() / "grasps" / "nope.npz")))
 
@@ -242,6 +245,10 @@ def test_curriculum_state_round_trips_and_a_bad_angle_is_named(env):
         assert env.curriculum_state()["recent_success"] == [1.0, 0.0]
         with pytest.raises(ValueError, match="max_goal_angle=4.0"):
             env.set_curriculum_state({"max_goal_angle": 4.0, "recent_success": []})
+        # A run configured with start_angle 3.1416 (pi rounded up) stores that angle, and
+        # resumes from it.
+        env.set_curriculum_state({"max_goal_angle": 3.1416, "recent_success": []})
+        assert env.curriculum_angle() == 3.1416
     finally:
         env.set_curriculum_state(saved)
     assert env.curriculum_state() == saved
