@@ -251,6 +251,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "sample_horizon": sampling.horizon,
         "sample_terminal_cost": sampling.terminal_cost,
         "sample_exact_contact": sampling.exact_contact,
+        "sample_elites": sampling.elites,
         "seed": args.seed,
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "protocol": protocol_name(args.success_at_tau),
@@ -262,8 +263,8 @@ def _inhand_trace(args: argparse.Namespace) -> None:
 
 
 def _sampling_config(args: argparse.Namespace):
-    """The sampling planner's settings from `--sample-horizon`, `--sample-terminal-cost` and
-    `--sample-exact-contact`."""
+    """The sampling planner's settings from `--sample-horizon`, `--sample-terminal-cost`,
+    `--sample-exact-contact` and `--sample-elites`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
     horizon = {} if args.sample_horizon is None else {"horizon": args.sample_horizon}
@@ -271,6 +272,7 @@ def _sampling_config(args: argparse.Namespace):
         **horizon,
         terminal_cost=args.sample_terminal_cost,
         exact_contact=args.sample_exact_contact,
+        elites=args.sample_elites,
     )
 
 
@@ -523,6 +525,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach --sample, trace --policy predictive-sampling: the planner's model takes "
         "each trial's friction and contact stiffness, not the middle of their ranges "
         "(PredictiveSamplingConfig.exact_contact)",
+    )
+    inhand.add_argument(
+        "--sample-elites",
+        type=int,
+        default=1,
+        help="reach --sample, trace --policy predictive-sampling: the planner acts with the mean "
+        "of its cheapest K sequences, not the cheapest alone (PredictiveSamplingConfig.elites)",
     )
     inhand.add_argument(
         "--follow-squeeze-gain",

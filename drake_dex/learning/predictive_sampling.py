@@ -7,10 +7,13 @@ Each policy step, for each copy of the env it acts in, it copies that copy's phy
 gains, friction and contact stiffness) into every copy of its model, rolls out `samples`
 action sequences of `horizon` policy steps there (the nominal sequence, holding still, and
 the nominal plus Gaussian noise), and acts with the first action of the cheapest; the rest
-of it, shifted by a step, is the next nominal. Cost of a rollout: the mean distance to the
-goal over its steps (or, with `terminal_cost`, the distance at its end), plus
-`position_cost` times the object's largest offset from where it started the episode, plus
-`drop_cost` if that offset passes the env's drop distance.
+of it, shifted by a step, is the next nominal. With `elites` > 1 the cheapest `elites`
+sequences are averaged instead (as the cross-entropy method does): the action varies less
+from one draw of the noise to the next, which makes it a less noisy label for a student.
+
+Cost of a rollout: the mean distance to the goal over its steps (or, with `terminal_cost`,
+the distance at its end), plus `position_cost` times the object's largest offset from where
+it started the episode, plus `drop_cost` if that offset passes the env's drop distance.
 
 It reads the true state (privileged). Its model's friction and contact stiffness, which the
 env draws each episode, are the middle of the env's ranges, or, with `exact_contact`, the
@@ -40,6 +43,7 @@ class PredictiveSamplingConfig:
     drop_cost: float = 10.0  # on a rollout that drops the object
     terminal_cost: bool = False  # the distance to the goal at the rollout's end, not its mean
     exact_contact: bool = False  # the model takes the episode's friction and contact stiffness
+    elites: int = 1  # the cheapest sequences averaged into the action and the next nominal
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -50,6 +54,11 @@ class PredictiveSamplingConfig:
             )
         if not self.horizon >= 1:
             raise ValueError(f"PredictiveSamplingConfig.horizon={self.horizon} must be >= 1")
+        if not 1 <= self.elites <= self.samples:
+            raise ValueError(
+                f"PredictiveSamplingConfig.elites={self.elites} must be in "
+                f"1..samples={self.samples}"
+            )
         for name in ("noise", "position_cost", "drop_cost"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
@@ -112,7 +121,7 @@ class PredictiveSampling:
                 self._nominal[k], self._goals[k] = 0.0, R_HG[k]
             sequences = self._candidates(self._nominal[k])
             costs = self._rollout_costs(env.copy_state(k), sequences, R_HG[k], p_HO_start[k])
-            best = sequences[int(np.argmin(costs))]
+            best = sequences[np.argsort(costs, kind="stable")[: self._config.elites]].mean(axis=0)
             actions[k] = best[0]
             self._nominal[k] = np.concatenate([best[1:], np.zeros((1, NUM_JOINTS))])
         return actions

@@ -77,6 +77,7 @@ class InHandTrainConfig:
     teacher_sample_horizon: int = 4  # the sampling teacher's PredictiveSamplingConfig.horizon
     teacher_sample_terminal_cost: bool = False  # ... and its terminal_cost
     teacher_sample_exact_contact: bool = False  # ... and its exact_contact
+    teacher_sample_elites: int = 1  # ... and its elites
     teacher_copies: int = 0  # copies a worker the sampling teacher labels (0: all)
     init_agent: str = ""  # agent (name under models/agents, or folder) a new run starts from
 
@@ -97,16 +98,22 @@ class InHandTrainConfig:
             raise ValueError(f"teacher_{error}") from None
 
     def teacher_sampling(self) -> PredictiveSamplingConfig:
-        """The sampling teacher's settings; a bad horizon is an error naming its field here."""
+        """The sampling teacher's settings; a bad horizon or elites is an error naming its
+        field here."""
         try:
             return PredictiveSamplingConfig(
                 horizon=self.teacher_sample_horizon,
                 terminal_cost=self.teacher_sample_terminal_cost,
                 exact_contact=self.teacher_sample_exact_contact,
+                elites=self.teacher_sample_elites,
             )
         except ValueError as error:  # PredictiveSamplingConfig names its own field
-            field = "PredictiveSamplingConfig.horizon"
-            raise ValueError(str(error).replace(field, "teacher_sample_horizon")) from None
+            message = str(error)
+            for name in ("horizon", "elites"):
+                message = message.replace(
+                    f"PredictiveSamplingConfig.{name}", f"teacher_sample_{name}"
+                )
+            raise ValueError(message) from None
 
     def validate(self) -> None:
         if self.backend not in ("processes", "ray"):

@@ -55,6 +55,8 @@ SAMPLE_FLAGS = [
     "2",
     "--sample-terminal-cost",
     "--sample-exact-contact",
+    "--sample-elites",
+    "3",
 ]
 
 
@@ -77,6 +79,7 @@ def test_the_reach_command_runs_a_privileged_policy_in_simulation(
         assert summary["sampling_config"]["horizon"] == 2
         assert summary["sampling_config"]["terminal_cost"] is True
         assert summary["sampling_config"]["exact_contact"] is True
+        assert summary["sampling_config"]["elites"] == 3
 
 
 def test_the_reach_command_runs_the_eval_trials(tiny_agent, tmp_path, capsys):

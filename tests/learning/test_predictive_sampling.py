@@ -107,6 +107,19 @@ def test_with_exact_contact_the_model_follows_the_episodes_friction_and_stiffnes
     assert errors[True].max() < 0.01
 
 
+def test_averaging_the_elite_sequences_makes_the_action_vary_less_between_noise_draws():
+    # Four planners with their own noise act in the same state; the spread of their actions
+    # (summed over the joints) is 1.03 with the cheapest sequence alone, 0.14 with the mean
+    # of the cheapest 4 of 8.
+    env = reset_env(1, middle_contact=True)
+    spread = {}
+    for elites in (1, 4):
+        config = PredictiveSamplingConfig(samples=8, horizon=1, elites=elites)
+        actions = [PredictiveSampling(env, replace(config, seed=s))(None)[0] for s in range(4)]
+        spread[elites] = np.var(actions, axis=0).sum()
+    assert spread[1] > 0.5 and spread[4] < 0.5 * spread[1]
+
+
 @pytest.mark.parametrize("policy", ["predictive-sampling", "hold-still"])
 def test_the_planner_turns_the_object_to_a_goal_that_holding_still_misses(policy):
     # 0.9 rad about the cuboid's long axis: the planner gets there within a second; holding
@@ -123,3 +136,9 @@ def test_bad_planner_settings_are_named():
         PredictiveSamplingConfig(horizon=0)
     with pytest.raises(ValueError, match=r"PredictiveSamplingConfig.noise=-0.1"):
         PredictiveSamplingConfig(noise=-0.1)
+    with pytest.raises(
+        ValueError, match=r"PredictiveSamplingConfig.elites=17 must be in 1..samples=16"
+    ):
+        PredictiveSamplingConfig(elites=17)
+    with pytest.raises(ValueError, match=r"PredictiveSamplingConfig.elites=0"):
+        PredictiveSamplingConfig(elites=0)

@@ -138,6 +138,9 @@ def test_the_sampling_teacher_labels_its_copies_and_bad_settings_are_named(tmp_p
     config.teacher_copies, config.teacher_sample_horizon = 0, 0
     with pytest.raises(ValueError, match=r"teacher_sample_horizon=0 must be >= 1"):
         config.validate()
+    config.teacher_sample_horizon, config.teacher_sample_elites = 2, 17
+    with pytest.raises(ValueError, match=r"teacher_sample_elites=17 must be in 1..samples=16"):
+        config.validate()
 
 
 def test_each_workers_sampling_teacher_draws_its_own_noise():
