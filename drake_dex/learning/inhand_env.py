@@ -116,7 +116,7 @@ class RandomizationConfig:
 class CurriculumConfig:
     """Goal-angle curriculum: goals within `max_angle` of the current orientation."""
 
-    start_angle: float = 0.8  # [rad] at most pi (3.1416, pi rounded, is taken as pi)
+    start_angle: float = 0.8  # [rad] at most pi (3.1416, pi rounded up, passes)
     min_angle: float = 0.0
     """[rad] Goals lie at least this far from the current orientation. At 0, about 13 % of
     the goals within 0.8 rad start inside the 0.4 rad success region and succeed at once,

@@ -110,6 +110,7 @@ class PredictiveSampling:
 
     @property
     def config(self) -> PredictiveSamplingConfig:
+        """The planner's settings."""
         return self._config
 
     def __call__(self, policy_obs: np.ndarray) -> np.ndarray:
