@@ -185,11 +185,11 @@ def _smoothed(values: np.ndarray, window: int = 10) -> np.ndarray:
 
 
 def plot_learning_curve(progress_csv: Path, path: Path) -> Path:
-    """Success rate, drops, returns, curriculum and estimator error against environment
-    steps."""
+    """Success rate, drops, returns, curriculum, estimator error, learning rate and the
+    imitation loss (empty for a run without a teacher) against environment steps."""
     log = read_progress(progress_csv)
     steps = log["charts/env_steps"] / 1e6
-    fig, axes = plt.subplots(2, 3, figsize=(14, 7), sharex=True)
+    fig, axes = plt.subplots(2, 4, figsize=(18, 7), sharex=True)
     for ax, (name, label) in zip(
         axes.ravel(),
         [
@@ -199,6 +199,8 @@ def plot_learning_curve(progress_csv: Path, path: Path) -> Path:
             ("charts/goal_max_angle", "curriculum: max goal angle [rad]"),
             ("estimator/rotation_error", "estimator rotation error [rad]"),
             ("reward/rotation", "rotation reward per step"),
+            ("charts/learning_rate", "learning rate"),
+            ("losses/imitation_loss", "imitation loss (sum over joints)"),
         ],
         strict=True,
     ):
