@@ -267,12 +267,11 @@ def _sampling_config(args: argparse.Namespace):
     `--sample-exact-contact` and `--sample-elites`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
-    horizon = {} if args.sample_horizon is None else {"horizon": args.sample_horizon}
+    given = {"horizon": args.sample_horizon, "elites": args.sample_elites}
     return PredictiveSamplingConfig(
-        **horizon,
+        **{name: value for name, value in given.items() if value is not None},
         terminal_cost=args.sample_terminal_cost,
         exact_contact=args.sample_exact_contact,
-        elites=args.sample_elites,
     )
 
 
@@ -529,9 +528,10 @@ def build_parser() -> argparse.ArgumentParser:
     inhand.add_argument(
         "--sample-elites",
         type=int,
-        default=1,
+        default=None,
         help="reach --sample, trace --policy predictive-sampling: the planner acts with the mean "
-        "of its cheapest K sequences, not the cheapest alone (PredictiveSamplingConfig.elites)",
+        "of its cheapest K sequences, not the cheapest alone (PredictiveSamplingConfig.elites, "
+        "default 1)",
     )
     inhand.add_argument(
         "--follow-squeeze-gain",

@@ -241,9 +241,9 @@ def _alive(process_id: int) -> bool:
 
 @pytest.mark.parametrize("busy", [False, True])
 def test_workers_exit_when_the_parent_is_killed(busy: bool) -> None:
-    # The parent dies by SIGKILL, so nothing of its own runs: only the closed pipe can tell an
-    # idle worker, and only the kernel (the parent-death signal) a busy one, which would go
-    # on with its minute-long step and never read the pipe.
+    # The parent dies by SIGKILL, so nothing of its own runs: the closed pipe tells an idle
+    # worker; a busy one, which would go on with its minute-long step and never read the
+    # pipe, learns it from its thread waiting on the parent's sentinel.
     script = textwrap.dedent(
         """
         import os, signal, sys, threading, time
