@@ -252,6 +252,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "sample_terminal_cost": sampling.terminal_cost,
         "sample_exact_contact": sampling.exact_contact,
         "sample_elites": sampling.elites,
+        "sample_warm_start": sampling.warm_start,
         "seed": args.seed,
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "protocol": protocol_name(args.success_at_tau),
@@ -264,7 +265,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
 
 def _sampling_config(args: argparse.Namespace):
     """The sampling planner's settings from `--sample-horizon`, `--sample-terminal-cost`,
-    `--sample-exact-contact` and `--sample-elites`."""
+    `--sample-exact-contact`, `--sample-elites` and `--sample-no-warm-start`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
     given = {"horizon": args.sample_horizon, "elites": args.sample_elites}
@@ -272,6 +273,7 @@ def _sampling_config(args: argparse.Namespace):
         **{name: value for name, value in given.items() if value is not None},
         terminal_cost=args.sample_terminal_cost,
         exact_contact=args.sample_exact_contact,
+        warm_start=not args.sample_no_warm_start,
     )
 
 
@@ -532,6 +534,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach --sample, trace --policy predictive-sampling: the planner acts with the mean "
         "of its cheapest K sequences, not the cheapest alone (PredictiveSamplingConfig.elites, "
         "default 1)",
+    )
+    inhand.add_argument(
+        "--sample-no-warm-start",
+        action="store_true",
+        help="reach --sample, trace --policy predictive-sampling: the planner samples about "
+        "holding still every step, not about its last plan (PredictiveSamplingConfig.warm_start "
+        "false): its action is a function of the state",
     )
     inhand.add_argument(
         "--follow-squeeze-gain",

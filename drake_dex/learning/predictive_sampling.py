@@ -44,6 +44,7 @@ class PredictiveSamplingConfig:
     terminal_cost: bool = False  # the distance to the goal at the rollout's end, not its mean
     exact_contact: bool = False  # the model takes the episode's friction and contact stiffness
     elites: int = 1  # the cheapest sequences averaged into the action and the next nominal
+    warm_start: bool = True  # the next step's nominal is this plan shifted (else: holding still)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -124,15 +125,18 @@ class PredictiveSampling:
             costs = self._rollout_costs(env.copy_state(k), sequences, R_HG[k], p_HO_start[k])
             best = sequences[np.argsort(costs, kind="stable")[: self._config.elites]].mean(axis=0)
             actions[k] = best[0]
-            self._nominal[k] = np.concatenate([best[1:], np.zeros((1, NUM_JOINTS))])
+            if self._config.warm_start:
+                self._nominal[k] = np.concatenate([best[1:], np.zeros((1, NUM_JOINTS))])
         return actions
 
     def _candidates(self, nominal: np.ndarray) -> np.ndarray:
-        """(samples, horizon, 12): the nominal, holding still, then noisy nominals."""
+        """(samples, horizon, 12): the nominal, holding still, then noisy nominals; without
+        warm start the nominal is holding still, which is not sampled twice."""
         c = self._config
-        noise = c.noise * self._rng.standard_normal((c.samples - 2, *nominal.shape))
-        noisy = np.clip(nominal + noise, -1.0, 1.0)
-        return np.concatenate([nominal[None], np.zeros_like(nominal)[None], noisy])
+        still = np.zeros_like(nominal)[None]
+        fixed = np.concatenate([nominal[None], still]) if c.warm_start else still
+        noise = c.noise * self._rng.standard_normal((c.samples - len(fixed), *nominal.shape))
+        return np.concatenate([fixed, np.clip(nominal + noise, -1.0, 1.0)])
 
     def _rollout_costs(
         self, state, sequences: np.ndarray, R_HG: np.ndarray, p_HO_start: np.ndarray

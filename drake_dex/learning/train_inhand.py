@@ -78,6 +78,7 @@ class InHandTrainConfig:
     teacher_sample_terminal_cost: bool = False  # ... and its terminal_cost
     teacher_sample_exact_contact: bool = False  # ... and its exact_contact
     teacher_sample_elites: int = 1  # ... and its elites
+    teacher_sample_warm_start: bool = True  # ... and its warm_start
     teacher_copies: int = 0  # copies a worker the sampling teacher labels (0: all)
     init_agent: str = ""  # agent (name under models/agents, or folder) a new run starts from
 
@@ -106,6 +107,7 @@ class InHandTrainConfig:
                 terminal_cost=self.teacher_sample_terminal_cost,
                 exact_contact=self.teacher_sample_exact_contact,
                 elites=self.teacher_sample_elites,
+                warm_start=self.teacher_sample_warm_start,
             )
         except ValueError as error:  # PredictiveSamplingConfig names its own field
             message = str(error)

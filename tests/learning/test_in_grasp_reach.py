@@ -57,6 +57,7 @@ SAMPLE_FLAGS = [
     "--sample-exact-contact",
     "--sample-elites",
     "3",
+    "--sample-no-warm-start",
 ]
 
 
@@ -80,6 +81,7 @@ def test_the_reach_command_runs_a_privileged_policy_in_simulation(
         assert summary["sampling_config"]["terminal_cost"] is True
         assert summary["sampling_config"]["exact_contact"] is True
         assert summary["sampling_config"]["elites"] == 3
+        assert summary["sampling_config"]["warm_start"] is False
 
 
 def test_the_reach_command_runs_the_eval_trials(tiny_agent, tmp_path, capsys):

@@ -120,6 +120,22 @@ def test_averaging_the_elite_sequences_makes_the_action_vary_less_between_noise_
     assert spread[1] > 0.5 and spread[4] < 0.5 * spread[1]
 
 
+@pytest.mark.parametrize("warm_start", [True, False])
+def test_without_warm_start_the_action_is_a_function_of_the_state(warm_start):
+    # Two planners with the same noise plan a step from different states, then from the
+    # same one: only the warm-started planners, carrying their first plans, act differently.
+    env_a, env_b = reset_env(1, middle_contact=True), reset_env(1, middle_contact=True)
+    env_b.step(np.full((1, 12), 0.5, dtype=np.float32))  # the same goal, another state
+    config = PredictiveSamplingConfig(samples=6, horizon=3, warm_start=warm_start, seed=3)
+    planner_a, planner_b = PredictiveSampling(env_a, config), PredictiveSampling(env_b, config)
+    env_a.step(planner_a(None).astype(np.float32))
+    planner_b(None)
+    env_b.set_copy_state(0, env_a.copy_state(0))
+    assert np.array_equal(env_a.privileged_state()[1], env_b.privileged_state()[1])
+    same = np.array_equal(planner_a(None), planner_b(None))
+    assert same == (not warm_start)
+
+
 @pytest.mark.parametrize("policy", ["predictive-sampling", "hold-still"])
 def test_the_planner_turns_the_object_to_a_goal_that_holding_still_misses(policy):
     # 0.9 rad about the cuboid's long axis: the planner gets there within a second; holding
