@@ -253,6 +253,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "sample_exact_contact": sampling.exact_contact,
         "sample_elites": sampling.elites,
         "sample_warm_start": sampling.warm_start,
+        "sample_knots": sampling.knots,
         "seed": args.seed,
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "protocol": protocol_name(args.success_at_tau),
@@ -265,10 +266,14 @@ def _inhand_trace(args: argparse.Namespace) -> None:
 
 def _sampling_config(args: argparse.Namespace):
     """The sampling planner's settings from `--sample-horizon`, `--sample-terminal-cost`,
-    `--sample-exact-contact`, `--sample-elites` and `--sample-no-warm-start`."""
+    `--sample-exact-contact`, `--sample-elites`, `--sample-no-warm-start` and `--sample-knots`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
-    given = {"horizon": args.sample_horizon, "elites": args.sample_elites}
+    given = {
+        "horizon": args.sample_horizon,
+        "elites": args.sample_elites,
+        "knots": args.sample_knots,
+    }
     return PredictiveSamplingConfig(
         **{name: value for name, value in given.items() if value is not None},
         terminal_cost=args.sample_terminal_cost,
@@ -541,6 +546,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach --sample, trace --policy predictive-sampling: the planner samples about "
         "holding still every step, not about its last plan (PredictiveSamplingConfig.warm_start "
         "false): its action is a function of the state",
+    )
+    inhand.add_argument(
+        "--sample-knots",
+        type=int,
+        default=None,
+        help="reach --sample, trace --policy predictive-sampling: the planner's noise is drawn at "
+        "K knots over the horizon and interpolated linearly, 1 holding it (PredictiveSampling"
+        "Config.knots, default 0: every step its own)",
     )
     inhand.add_argument(
         "--follow-squeeze-gain",

@@ -45,6 +45,7 @@ class PredictiveSamplingConfig:
     exact_contact: bool = False  # the model takes the episode's friction and contact stiffness
     elites: int = 1  # the cheapest sequences averaged into the action and the next nominal
     warm_start: bool = True  # the next step's nominal is this plan shifted (else: holding still)
+    knots: int = 0  # the noise's knots over the horizon, linearly interpolated (0: every step)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -59,6 +60,10 @@ class PredictiveSamplingConfig:
             raise ValueError(
                 f"PredictiveSamplingConfig.elites={self.elites} must be in "
                 f"1..samples={self.samples}"
+            )
+        if not 0 <= self.knots <= self.horizon:
+            raise ValueError(
+                f"PredictiveSamplingConfig.knots={self.knots} must be in 0..horizon={self.horizon}"
             )
         for name in ("noise", "position_cost", "drop_cost"):
             value = getattr(self, name)
@@ -105,6 +110,7 @@ class PredictiveSampling:
             "contact_stiffness": middle.contact_stiffness,
         }
         self._rng = np.random.default_rng(config.seed)
+        self._noise_weights = _knot_weights(config.horizon, config.knots)  # (horizon, knots)
         self._nominal = np.zeros((env.num_envs, config.horizon, NUM_JOINTS))
         self._goals = np.zeros((env.num_envs, 3, 3))  # whose nominal it is
         self.rollouts = 0  # action sequences simulated
@@ -135,7 +141,10 @@ class PredictiveSampling:
         c = self._config
         still = np.zeros_like(nominal)[None]
         fixed = np.concatenate([nominal[None], still]) if c.warm_start else still
-        noise = c.noise * self._rng.standard_normal((c.samples - len(fixed), *nominal.shape))
+        knot_noise = self._rng.standard_normal(
+            (c.samples - len(fixed), self._noise_weights.shape[1], NUM_JOINTS)
+        )
+        noise = c.noise * np.einsum("hk,skj->shj", self._noise_weights, knot_noise)
         return np.concatenate([fixed, np.clip(nominal + noise, -1.0, 1.0)])
 
     def _rollout_costs(
@@ -160,3 +169,15 @@ class PredictiveSampling:
         self.rollouts += c.samples
         dropped = offset > model.config.drop_distance
         return distance + c.position_cost * offset + c.drop_cost * dropped
+
+
+def _knot_weights(horizon: int, knots: int) -> np.ndarray:
+    """(horizon, knots) weights that interpolate knot values linearly to the horizon's steps,
+    the knots spread evenly from its first step to its last (one knot: every step); with no
+    knots, every step is its own knot."""
+    if knots == 0:
+        return np.eye(horizon)
+    if knots == 1:
+        return np.ones((horizon, 1))
+    steps, at = np.arange(horizon), np.linspace(0, horizon - 1, knots)
+    return np.stack([np.interp(steps, at, np.eye(knots)[k]) for k in range(knots)], axis=1)

@@ -79,6 +79,7 @@ class InHandTrainConfig:
     teacher_sample_exact_contact: bool = False  # ... and its exact_contact
     teacher_sample_elites: int = 1  # ... and its elites
     teacher_sample_warm_start: bool = True  # ... and its warm_start
+    teacher_sample_knots: int = 0  # ... and its knots
     teacher_copies: int = 0  # copies a worker the sampling teacher labels (0: all)
     init_agent: str = ""  # agent (name under models/agents, or folder) a new run starts from
 
@@ -99,7 +100,7 @@ class InHandTrainConfig:
             raise ValueError(f"teacher_{error}") from None
 
     def teacher_sampling(self) -> PredictiveSamplingConfig:
-        """The sampling teacher's settings; a bad horizon or elites is an error naming its
+        """The sampling teacher's settings; a bad horizon, elites or knots is an error naming its
         field here."""
         try:
             return PredictiveSamplingConfig(
@@ -108,10 +109,11 @@ class InHandTrainConfig:
                 exact_contact=self.teacher_sample_exact_contact,
                 elites=self.teacher_sample_elites,
                 warm_start=self.teacher_sample_warm_start,
+                knots=self.teacher_sample_knots,
             )
         except ValueError as error:  # PredictiveSamplingConfig names its own field
             message = str(error)
-            for name in ("horizon", "elites"):
+            for name in ("horizon", "elites", "knots"):
                 message = message.replace(
                     f"PredictiveSamplingConfig.{name}", f"teacher_sample_{name}"
                 )

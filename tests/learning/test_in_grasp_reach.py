@@ -58,6 +58,8 @@ SAMPLE_FLAGS = [
     "--sample-elites",
     "3",
     "--sample-no-warm-start",
+    "--sample-knots",
+    "1",
 ]
 
 
@@ -82,6 +84,7 @@ def test_the_reach_command_runs_a_privileged_policy_in_simulation(
         assert summary["sampling_config"]["exact_contact"] is True
         assert summary["sampling_config"]["elites"] == 3
         assert summary["sampling_config"]["warm_start"] is False
+        assert summary["sampling_config"]["knots"] == 1
 
 
 def test_the_reach_command_runs_the_eval_trials(tiny_agent, tmp_path, capsys):

@@ -136,6 +136,23 @@ def test_without_warm_start_the_action_is_a_function_of_the_state(warm_start):
     assert same == (not warm_start)
 
 
+def test_knotted_noise_is_interpolated_linearly_over_the_horizon():
+    env = reset_env(1, middle_contact=True)
+    nominal = np.zeros((3, 12))
+    sequences = {}
+    for knots in (0, 1, 2):
+        config = PredictiveSamplingConfig(samples=5, horizon=3, knots=knots, warm_start=False)
+        sequences[knots] = PredictiveSampling(env, config)._candidates(nominal)
+        assert sequences[knots].shape == (5, 3, 12)
+        assert np.all(sequences[knots][0] == 0.0)  # holding still, once
+    held, ramp, free = sequences[1][1:], sequences[2][1:], sequences[0][1:]
+    assert np.abs(held - held[:, :1]).max() == 0.0 and np.abs(held).max() > 0.1
+    assert np.allclose(ramp[:, 1], 0.5 * (ramp[:, 0] + ramp[:, 2]))  # none clipped at +-1
+    assert np.abs(free[:, 1] - 0.5 * (free[:, 0] + free[:, 2])).max() > 0.1
+    with pytest.raises(ValueError, match=r"PredictiveSamplingConfig.knots=4 must be in 0..hor"):
+        PredictiveSamplingConfig(horizon=3, knots=4)
+
+
 @pytest.mark.parametrize("policy", ["predictive-sampling", "hold-still"])
 def test_the_planner_turns_the_object_to_a_goal_that_holding_still_misses(policy):
     # 0.9 rad about the cuboid's long axis: the planner gets there within a second; holding
