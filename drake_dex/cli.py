@@ -299,11 +299,19 @@ def _trial_options(args: argparse.Namespace):
         backend="ray" if args.ray else "processes",
         ray_address=args.ray_address,
         chunk_cache=args.chunk_cache,
+        **({"chunk_size": args.chunk_size} if args.chunk_size is not None else {}),
     )
 
 
 def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=2, help="worker processes (trials)")
+    parser.add_argument(
+        "--chunk-size",
+        type=int,
+        default=None,
+        help="trials a chunk, run in one env from the chunk's seed (TrialRunOptions.chunk_size, "
+        "default 32); it fixes the outcomes, the workers do not",
+    )
     parser.add_argument(
         "--ray", action="store_true", help='run the workers on Ray (pip install "drake-dex[ray]")'
     )

@@ -99,6 +99,8 @@ def test_the_reach_command_runs_the_eval_trials(tiny_agent, tmp_path, capsys):
     assert sum(row["trials"] for row in summary["by_goal_angle"]) == 3
     assert main(["inhand", "reach", "--agent", str(tiny_agent), "--trials", "0"]) == 2
     assert "trials must be at least 1; got 0" in capsys.readouterr().err
+    assert main(["inhand", "eval", "--agent", str(tiny_agent), "--chunk-size", "0"]) == 2
+    assert "chunk_size must be at least 1; got 0" in capsys.readouterr().err
     assert "followed_success_rate" not in summary
     with pytest.raises(ValueError, match=r"ReachConfig.step=0.0 must be positive"):
         ReachConfig(step=0.0)
