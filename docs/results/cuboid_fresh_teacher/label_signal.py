@@ -25,8 +25,10 @@ batch = env.reset(seed=7)
 teacher = config.teacher_sampling()  # horizon 8, terminal cost, exact contact, elites 1
 driver = PredictiveSampling(env, replace(teacher, seed=1))
 variants = {
-    f"knots_{knots}_elites_{elites}": replace(teacher, warm_start=False, knots=knots, elites=elites)
-    for knots, elites in [(0, 4), (1, 1), (1, 4), (2, 4)]
+    f"knots_{knots}_elites_{elites}" + (f"_samples_{samples}" if samples != 16 else ""): replace(
+        teacher, warm_start=False, knots=knots, elites=elites, samples=samples
+    )
+    for knots, elites, samples in [(0, 4, 16), (1, 1, 16), (1, 4, 16), (2, 4, 16), (1, 16, 64)]
 }
 planners = {
     name: [PredictiveSampling(env, replace(setting, seed=100 + s)) for s in range(3)]
@@ -48,7 +50,9 @@ for name, group in labels.items():
     spread = float(actions.var(axis=1, ddof=1).sum(axis=-1).mean())
     variance = float(actions.reshape(-1, 12).var(axis=0).sum())
     summary[name] = {
-        "setting": {k: getattr(variants[name], k) for k in ("warm_start", "knots", "elites")},
+        "setting": {
+            k: getattr(variants[name], k) for k in ("warm_start", "knots", "elites", "samples")
+        },
         # Summed over the 12 joints: the variance between the planners in one state ...
         "spread_in_a_state": spread,
         # ... over all labels, and the part of it that is between states (signal).
