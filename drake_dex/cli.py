@@ -248,6 +248,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "policy": args.policy,
         "stop_angle": args.stop_angle,
         "follow_squeeze_gain": args.follow_squeeze_gain,
+        "sample_sequences": sampling.samples,
         "sample_horizon": sampling.horizon,
         "sample_terminal_cost": sampling.terminal_cost,
         "sample_exact_contact": sampling.exact_contact,
@@ -265,11 +266,13 @@ def _inhand_trace(args: argparse.Namespace) -> None:
 
 
 def _sampling_config(args: argparse.Namespace):
-    """The sampling planner's settings from `--sample-horizon`, `--sample-terminal-cost`,
-    `--sample-exact-contact`, `--sample-elites`, `--sample-no-warm-start` and `--sample-knots`."""
+    """The sampling planner's settings from `--sample-sequences`, `--sample-horizon`,
+    `--sample-terminal-cost`, `--sample-exact-contact`, `--sample-elites`,
+    `--sample-no-warm-start` and `--sample-knots`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
     given = {
+        "samples": args.sample_sequences,
         "horizon": args.sample_horizon,
         "elites": args.sample_elites,
         "knots": args.sample_knots,
@@ -518,6 +521,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach: also run the sampling planner in simulation on the same trials (sampled_*): "
         "the privileged policy that rolls out 16 action sequences (of 0.2 s by default) in a "
         "copy of the simulation every step and acts with the best",
+    )
+    inhand.add_argument(
+        "--sample-sequences",
+        type=int,
+        default=None,
+        help="reach --sample, trace --policy predictive-sampling: action sequences rolled out a "
+        "step (PredictiveSamplingConfig.samples, default 16)",
     )
     inhand.add_argument(
         "--sample-horizon",

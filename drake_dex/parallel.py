@@ -11,12 +11,15 @@ Ray is an optional dependency: `pip install "drake-dex[ray]"`.
 
 import functools
 import multiprocessing
+import multiprocessing.connection
+import os
+import threading
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 from tqdm import tqdm
 
-__all__ = ["BACKENDS", "import_ray", "init_ray", "parallel_map"]
+__all__ = ["BACKENDS", "end_with_parent", "import_ray", "init_ray", "parallel_map"]
 
 BACKENDS = ("processes", "ray")
 
@@ -46,6 +49,20 @@ def init_ray(address: str | None = None, num_cpus: int | None = None):
             options["num_cpus"] = num_cpus
         ray.init(**options)
     return ray
+
+
+def end_with_parent() -> None:
+    """Starts a thread that ends this worker process as soon as the process that started it
+    exits, so that a worker busy in a long task does not outlive a killed run (with the
+    forkserver nothing else tells it; `PR_SET_PDEATHSIG` would watch the forkserver)."""
+    parent = multiprocessing.parent_process()
+
+    def wait_then_exit() -> None:
+        multiprocessing.connection.wait([parent.sentinel])
+        os._exit(1)
+
+    if parent is not None:
+        threading.Thread(target=wait_then_exit, name="end_with_parent", daemon=True).start()
 
 
 def parallel_map(
@@ -97,7 +114,7 @@ def parallel_map(
                 finished(index, function(task))
         else:
             context = multiprocessing.get_context("forkserver")
-            with context.Pool(min(workers, len(tasks))) as pool:
+            with context.Pool(min(workers, len(tasks)), initializer=end_with_parent) as pool:
                 indexed = functools.partial(_call_indexed, function)
                 for index, result in pool.imap_unordered(indexed, enumerate(tasks)):
                     finished(index, result)

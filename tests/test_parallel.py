@@ -1,6 +1,12 @@
-"""parallel_map: order, backends and bad arguments."""
+"""parallel_map: order, backends, bad arguments, and workers that end with a killed parent."""
 
+import os
+import signal
+import subprocess
 import sys
+import textwrap
+import time
+from pathlib import Path
 
 import pytest
 
@@ -9,6 +15,20 @@ from drake_dex.parallel import parallel_map
 
 def square_and_pid(x: int) -> int:
     return x * x
+
+
+def record_pid_and_sleep(folder: str) -> None:
+    """A task that writes its worker's process id, then sleeps for half a minute."""
+    (Path(folder) / str(os.getpid())).touch()
+    time.sleep(30.0)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
 
 
 def test_results_come_back_in_task_order_on_every_backend() -> None:
@@ -40,3 +60,40 @@ def test_each_result_is_reported_once_with_its_task_index() -> None:
             on_result=reported.__setitem__,
         )
         assert results == [9, 1, 4] and reported == {0: 9, 1: 1, 2: 4}
+
+
+def test_busy_workers_end_when_the_parent_is_killed(tmp_path) -> None:
+    # The parent dies by SIGKILL while both workers sleep in their tasks; without their
+    # threads waiting on its sentinel they would sleep on and hold its output open.
+    script = textwrap.dedent(
+        """
+        import os, signal, sys, threading, time
+        from pathlib import Path
+        sys.path.insert(0, sys.argv[1])
+        from test_parallel import record_pid_and_sleep
+        from drake_dex.parallel import parallel_map
+        folder = sys.argv[2]
+        threading.Thread(
+            target=parallel_map,
+            args=(record_pid_and_sleep, [folder, folder]),
+            kwargs={"workers": 2, "progress": False},
+            daemon=True,
+        ).start()
+        while len(list(Path(folder).iterdir())) < 2:
+            time.sleep(0.05)
+        os.kill(os.getpid(), signal.SIGKILL)
+        """
+    )
+    parent = subprocess.run(
+        [sys.executable, "-c", script, str(Path(__file__).parent), str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=25,
+    )
+    assert parent.returncode == -signal.SIGKILL, parent.stderr
+    worker_ids = [int(path.name) for path in tmp_path.iterdir()]
+    assert len(worker_ids) == 2
+    deadline = time.monotonic() + 10.0
+    while any(_alive(worker_id) for worker_id in worker_ids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_alive(worker_id) for worker_id in worker_ids)

@@ -39,15 +39,15 @@ from __future__ import annotations
 import multiprocessing
 import multiprocessing.connection
 import multiprocessing.process
-import os
 import signal
-import threading
 import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
+
+from drake_dex.parallel import end_with_parent
 
 __all__ = [
     "BatchedEnv",
@@ -194,20 +194,6 @@ class WorkerError(RuntimeError):
     """An exception raised in a `SubprocessBatchedEnv` worker; the message holds its traceback."""
 
 
-def _end_with_parent() -> None:
-    """Starts a thread that ends this worker as soon as the process that started it exits, so
-    that a worker busy in a long rollout does not outlive a killed run (the closed pipe tells
-    only an idle one)."""
-    parent = multiprocessing.parent_process()
-
-    def wait_then_exit() -> None:
-        multiprocessing.connection.wait([parent.sentinel])
-        os._exit(1)
-
-    if parent is not None:
-        threading.Thread(target=wait_then_exit, name="end_with_parent", daemon=True).start()
-
-
 def _worker_main(
     connection: multiprocessing.connection.Connection,
     env_factory: BatchedEnvFactory,
@@ -217,7 +203,7 @@ def _worker_main(
     """Serves one env over a pipe until told to close or the parent goes away."""
     # Ctrl-C reaches the whole process group; the parent alone decides how to shut down.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _end_with_parent()
+    end_with_parent()  # busy in a long rollout, the pipe tells it nothing
     from drake_dex.learning.rollout import make_collector
 
     try:

@@ -51,6 +51,8 @@ def test_the_step_bound_binds(grasp):
 
 SAMPLE_FLAGS = [
     "--sample",
+    "--sample-sequences",
+    "5",
     "--sample-horizon",
     "2",
     "--sample-terminal-cost",
@@ -79,6 +81,7 @@ def test_the_reach_command_runs_a_privileged_policy_in_simulation(
     assert summary[f"{prefix}_drop_rate"] == pytest.approx(table[f"{prefix}_drop"].mean())
     assert sum(row["trials"] for row in summary[f"{prefix}_by_goal_angle"]) == 2
     if prefix == "sampled":  # the planner ran with the settings asked for
+        assert summary["sampling_config"]["samples"] == 5
         assert summary["sampling_config"]["horizon"] == 2
         assert summary["sampling_config"]["terminal_cost"] is True
         assert summary["sampling_config"]["exact_contact"] is True
