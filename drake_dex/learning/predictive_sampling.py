@@ -173,8 +173,8 @@ class PredictiveSampling:
 
 def _knot_weights(horizon: int, knots: int) -> np.ndarray:
     """(horizon, knots) weights that interpolate knot values linearly to the horizon's steps,
-    the knots spread evenly from its first step to its last (one knot: every step); with no
-    knots, every step is its own knot."""
+    the knots spread evenly from its first step to its last; one knot holds its value over
+    every step, and with none every step is its own knot."""
     if knots == 0:
         return np.eye(horizon)
     if knots == 1:
