@@ -1,5 +1,9 @@
 """Shared fixtures."""
 
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
 import pytest
 import torch
 from pydrake.common.yaml import yaml_dump_typed
@@ -29,3 +33,26 @@ def tiny_agent(tmp_path_factory):
     torch.save(PoseEstimator(config.env.estimator).state_dict(), folder / "estimator.pt")
     write_text(folder / "config.yaml", yaml_dump_typed(config))
     return folder
+
+
+def _process_alive(process_id: int) -> bool:
+    """Whether the process exists and is not a zombie."""
+    try:
+        state = Path(f"/proc/{process_id}/stat").read_text().split(")")[-1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state != "Z"
+
+
+@pytest.fixture
+def processes_end() -> Callable[[Sequence[int], float], bool]:
+    """`processes_end(process_ids, within_s)`: whether every one of the processes has ended
+    (a zombie has) within `within_s` seconds, polling; 0 checks once."""
+
+    def wait(process_ids: Sequence[int], within_s: float) -> bool:
+        deadline = time.monotonic() + within_s
+        while any(_process_alive(p) for p in process_ids) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        return not any(_process_alive(p) for p in process_ids)
+
+    return wait

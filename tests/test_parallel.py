@@ -23,14 +23,6 @@ def record_pid_and_sleep(folder: str) -> None:
     time.sleep(30.0)
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    return True
-
-
 def test_results_come_back_in_task_order_on_every_backend() -> None:
     tasks = list(range(7))
     expected = [x * x for x in tasks]
@@ -62,7 +54,7 @@ def test_each_result_is_reported_once_with_its_task_index() -> None:
         assert results == [9, 1, 4] and reported == {0: 9, 1: 1, 2: 4}
 
 
-def test_busy_workers_end_when_the_parent_is_killed(tmp_path) -> None:
+def test_busy_workers_end_when_the_parent_is_killed(tmp_path, processes_end) -> None:
     # The parent dies by SIGKILL while both workers sleep in their tasks; without their
     # threads waiting on its sentinel they would sleep on and hold its output open.
     script = textwrap.dedent(
@@ -93,7 +85,4 @@ def test_busy_workers_end_when_the_parent_is_killed(tmp_path) -> None:
     assert parent.returncode == -signal.SIGKILL, parent.stderr
     worker_ids = [int(path.name) for path in tmp_path.iterdir()]
     assert len(worker_ids) == 2
-    deadline = time.monotonic() + 10.0
-    while any(_alive(worker_id) for worker_id in worker_ids) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert not any(_alive(worker_id) for worker_id in worker_ids)
+    assert processes_end(worker_ids, 10.0)

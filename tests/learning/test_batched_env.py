@@ -196,13 +196,12 @@ def test_factory_error_is_reraised() -> None:
         SubprocessBatchedEnv(make_env_failing_in_worker_1, num_workers=2)
 
 
-def test_close_stops_workers_and_is_idempotent() -> None:
+def test_close_stops_workers_and_is_idempotent(processes_end) -> None:
     env = SubprocessBatchedEnv(make_tagged_env, num_workers=2, start_method="spawn")
     process_ids = env.call("process_id")
     env.close()
     env.close()
-    for process_id in process_ids:
-        assert not _alive(process_id)
+    assert processes_end(process_ids, 0.0)
     with pytest.raises(RuntimeError, match="closed"):
         env.reset(seed=0)
 
@@ -230,17 +229,8 @@ def test_step_batch_check_and_concatenate_name_the_bad_field() -> None:
         StepBatch.concatenate([batch, other])
 
 
-def _alive(process_id: int) -> bool:
-    """Whether the process exists and is not a zombie."""
-    try:
-        state = Path(f"/proc/{process_id}/stat").read_text().split(")")[-1].split()[0]
-    except FileNotFoundError:
-        return False
-    return state != "Z"
-
-
 @pytest.mark.parametrize("busy", [False, True])
-def test_workers_exit_when_the_parent_is_killed(busy: bool) -> None:
+def test_workers_exit_when_the_parent_is_killed(busy: bool, processes_end) -> None:
     # The parent dies by SIGKILL, so nothing of its own runs: the closed pipe tells an idle
     # worker; a busy one, which would go on with its minute-long step and never read the
     # pipe, learns it from its thread waiting on the parent's sentinel.
@@ -268,10 +258,7 @@ def test_workers_exit_when_the_parent_is_killed(busy: bool) -> None:
     assert parent.returncode == -signal.SIGKILL, parent.stderr
     worker_ids = [int(word) for word in parent.stdout.split()]
     assert len(worker_ids) == 2
-    deadline = time.monotonic() + 10.0
-    while any(_alive(worker_id) for worker_id in worker_ids) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert not any(_alive(worker_id) for worker_id in worker_ids)
+    assert processes_end(worker_ids, 10.0)
 
 
 def test_ray_actors_give_the_same_batches_as_worker_processes() -> None:
