@@ -177,7 +177,5 @@ def _knot_weights(horizon: int, knots: int) -> np.ndarray:
     every step, and with none every step is its own knot."""
     if knots == 0:
         return np.eye(horizon)
-    if knots == 1:
-        return np.ones((horizon, 1))
     steps, at = np.arange(horizon), np.linspace(0, horizon - 1, knots)
     return np.stack([np.interp(steps, at, np.eye(knots)[k]) for k in range(knots)], axis=1)
