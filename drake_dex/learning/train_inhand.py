@@ -75,6 +75,7 @@ class InHandTrainConfig:
     teacher_hold_angle: float = 0.0  # [rad] the teacher holds still this near the goal
     teacher_squeeze_gain: float = 0.0  # [1/s] the teacher's InGraspConfig.squeeze_gain
     teacher_sample_horizon: int = 4  # the sampling teacher's PredictiveSamplingConfig.horizon
+    teacher_sample_samples: int = 16  # ... and its samples
     teacher_sample_terminal_cost: bool = False  # ... and its terminal_cost
     teacher_sample_exact_contact: bool = False  # ... and its exact_contact
     teacher_sample_elites: int = 1  # ... and its elites
@@ -100,11 +101,12 @@ class InHandTrainConfig:
             raise ValueError(f"teacher_{error}") from None
 
     def teacher_sampling(self) -> PredictiveSamplingConfig:
-        """The sampling teacher's settings; a bad horizon, elites or knots is an error naming its
-        field here."""
+        """The sampling teacher's settings; a bad horizon, samples, elites or knots is an error
+        naming its field here."""
         try:
             return PredictiveSamplingConfig(
                 horizon=self.teacher_sample_horizon,
+                samples=self.teacher_sample_samples,
                 terminal_cost=self.teacher_sample_terminal_cost,
                 exact_contact=self.teacher_sample_exact_contact,
                 elites=self.teacher_sample_elites,
@@ -113,7 +115,7 @@ class InHandTrainConfig:
             )
         except ValueError as error:  # PredictiveSamplingConfig names its own field
             message = str(error)
-            for name in ("horizon", "elites", "knots"):
+            for name in ("horizon", "samples", "elites", "knots"):
                 message = message.replace(
                     f"PredictiveSamplingConfig.{name}", f"teacher_sample_{name}"
                 )

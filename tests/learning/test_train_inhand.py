@@ -141,6 +141,13 @@ def test_the_sampling_teacher_labels_its_copies_and_bad_settings_are_named(tmp_p
     config.teacher_sample_horizon, config.teacher_sample_elites = 2, 17
     with pytest.raises(ValueError, match=r"teacher_sample_elites=17 must be in 1..samples=16"):
         config.validate()
+    config.teacher_sample_samples = 32  # 17 elites of 32 samples are valid
+    config.validate()
+    assert config.teacher_sampling().samples == 32
+    config.teacher_sample_samples = 2
+    with pytest.raises(ValueError, match=r"teacher_sample_samples=2 must be >= 3"):
+        config.validate()
+    config.teacher_sample_samples = 16
     config.teacher_sample_elites, config.teacher_sample_knots = 1, 3
     with pytest.raises(ValueError, match=r"teacher_sample_knots=3 must be in 0..horizon=2"):
         config.validate()
