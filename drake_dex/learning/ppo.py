@@ -12,7 +12,11 @@ has `imitation_coef` times the squared distance of the action means from the tea
 in the states the student visited (DAgger's labels, as in teacher-student distillation of
 privileged in-hand policies); the student still acts, so the PPO terms stay on-policy. The
 imitation minibatches are drawn from the last `imitation_replay_rollouts` rollouts
-(`ImitationReplay`: DAgger's aggregated data set, kept to a window).
+(`ImitationReplay`: DAgger's aggregated data set, kept to a window). When the teacher drives
+the copies it labels (`RolloutInfo.driven`), their steps are behaviour-cloning data: they
+enter the imitation replay, the observation normalisers and the estimator's fit, and are left
+out of everything else (advantage normalisation, the PPO minibatches, the episode, reward,
+success and info statistics, which are the student's).
 
 Rollouts come from `drake_dex.learning.rollout`: inside the workers of a
 `SubprocessBatchedEnv` / `RayBatchedEnv` (each with a copy of the actor), else in this
@@ -31,6 +35,7 @@ Columns of `progress.csv` (NaN where an iteration has nothing to average):
     charts/steps_per_s              transitions per second of wall time (rollout + update)
     charts/success_rate             sum of info["success"] / number of judged attempts, over the
                                     steps where info["success_evaluated"] (default: episode ends)
+    charts/teacher_success_rate     the same over the steps the teacher drove (NaN: none)
     charts/episode_return           mean dense + sparse return of the episodes that ended
     charts/episode_length           their mean length in steps
     charts/episodes                 how many ended
@@ -447,6 +452,7 @@ def train(
     callbacks: Sequence[TrainCallback] = (),
     progress_bar: bool = True,
     teacher: Teacher | None = None,
+    teacher_drives: bool = False,
     init_export: Path | None = None,
 ) -> TrainResult:
     """Trains actor and critic with PPO on `env`, resuming from `run_dir/checkpoint.pt` if any.
@@ -463,6 +469,8 @@ def train(
         progress_bar: Show a tqdm bar with steps/s and success rate.
         teacher: Labels for the imitation term, for an env stepped in this process (workers
             build their own: see `drake_dex.learning.rollout.make_collector`).
+        teacher_drives: The envs the teacher labels act on its action (see the module
+            docstring); for an env stepped in this process, like `teacher`.
         init_export: An agent export (`agent.pt`) whose actor and critic start a new run;
             counters, optimiser and learning rate start fresh. Unused when resuming.
 
@@ -547,11 +555,13 @@ def train(
     )
 
     if isinstance(env, ConcatenatedWorkers):
-        if teacher is not None:
-            raise ValueError("teacher= is for an in-process env; workers build their own")
+        if teacher is not None or teacher_drives:
+            raise ValueError(
+                "teacher= and teacher_drives= are for an in-process env; workers build their own"
+            )
         collector = env
     else:
-        collector = RolloutCollector(env, teacher)
+        collector = RolloutCollector(env, teacher, teacher_drives)
     episode_return = np.zeros(num_envs)
     episode_length = np.zeros(num_envs, dtype=np.int64)
     first_iteration = completed = progress.iteration
@@ -578,6 +588,12 @@ def train(
                 "the rollout has none: the env workers were built without a teacher"
             )
         dones = rollout.terminated | rollout.truncated
+        student = ~rollout.driven  # (T, N): the steps PPO learns from
+        if not student.any():
+            raise ValueError(
+                "the teacher drove every env step of the rollout: PPO has no student steps "
+                "(let the teacher label, and so drive, fewer copies)"
+            )
         with torch.no_grad():
             values = critic(torch.from_numpy(rollout.critic_obs.reshape(batch_size, -1)))
             v_dense, v_sparse = (v.numpy().reshape(num_steps, num_envs) for v in values)
@@ -597,15 +613,18 @@ def train(
         for t in range(num_steps):
             episode_return += rollout.reward_dense[t] + rollout.reward_sparse[t]
             episode_length += 1
-            finished_returns += episode_return[dones[t]].tolist()
-            finished_lengths += episode_length[dones[t]].tolist()
+            finished_returns += episode_return[dones[t] & student[t]].tolist()
+            finished_lengths += episode_length[dones[t] & student[t]].tolist()
             episode_return[dones[t]] = 0.0
             episode_length[dones[t]] = 0
         successes, evaluated_attempts = 0.0, 0
+        teacher_successes, teacher_attempts = 0.0, 0
         if "success" in rollout.info:
             evaluated = np.asarray(rollout.info.get("success_evaluated", dones), dtype=bool)
-            successes = float(np.sum(rollout.info["success"][evaluated]))
-            evaluated_attempts = int(evaluated.sum())
+            successes = float(np.sum(rollout.info["success"][evaluated & student]))
+            evaluated_attempts = int((evaluated & student).sum())
+            teacher_successes = float(np.sum(rollout.info["success"][evaluated & ~student]))
+            teacher_attempts = int((evaluated & ~student).sum())
 
         callback_scalars: dict[str, float] = {}
         for callback in callbacks:
@@ -631,8 +650,8 @@ def train(
             gae_lambda=config.gae_lambda_sparse,
         )
         policy_advantages = adv_dense + config.sparse_weight * adv_sparse
-        policy_advantages = (policy_advantages - policy_advantages.mean()) / (
-            policy_advantages.std() + 1e-8
+        policy_advantages = (policy_advantages - policy_advantages[student].mean()) / (
+            policy_advantages[student].std() + 1e-8
         )
 
         # ---- PPO update: num_epochs passes of minibatches over the flattened rollout. ----
@@ -649,11 +668,12 @@ def train(
             imitation_replay.add(
                 b_policy_obs, torch.from_numpy(rollout.teacher_actions.reshape(batch_size, -1))
             )
+        student_rows = torch.from_numpy(np.flatnonzero(student.reshape(-1)))
         stats: dict[str, list[float]] = defaultdict(list)
         for _ in range(config.num_epochs):
-            permutation = torch.randperm(batch_size, generator=generator)
+            permutation = student_rows[torch.randperm(len(student_rows), generator=generator)]
             epoch_kls = []
-            for start in range(0, batch_size, config.minibatch_size):
+            for start in range(0, len(student_rows), config.minibatch_size):
                 index = permutation[start : start + config.minibatch_size]
                 distribution = actor(b_policy_obs[index])
                 new_log_probs = distribution.log_prob(b_actions[index]).sum(dim=-1)
@@ -733,26 +753,34 @@ def train(
         # ---- Logging: one row per iteration. ----
         steps_per_s = batch_size / (time.perf_counter() - iteration_start)
         success_rate = successes / evaluated_attempts if evaluated_attempts else math.nan
+        teacher_success_rate = (
+            teacher_successes / teacher_attempts if teacher_attempts else math.nan
+        )
         row: dict[str, float] = {
             "iteration": iteration,
             "charts/env_steps": env_steps,
             "charts/learning_rate": learning_rate,
             "charts/steps_per_s": steps_per_s,
             "charts/success_rate": success_rate,
+            "charts/teacher_success_rate": teacher_success_rate,
             "charts/episode_return": _mean_or_nan(finished_returns),
             "charts/episode_length": _mean_or_nan(finished_lengths),
             "charts/episodes": len(finished_returns),
-            "charts/reward_dense": float(rollout.reward_dense.mean()),
-            "charts/reward_sparse": float(rollout.reward_sparse.mean()),
+            "charts/reward_dense": float(rollout.reward_dense[student].mean()),
+            "charts/reward_sparse": float(rollout.reward_sparse[student].mean()),
             "charts/action_std": float(actor.log_std.detach().exp().mean()),
-            "losses/explained_variance_dense": _explained_variance(v_dense, returns_dense),
-            "losses/explained_variance_sparse": _explained_variance(v_sparse, returns_sparse),
+            "losses/explained_variance_dense": _explained_variance(
+                v_dense[student], returns_dense[student]
+            ),
+            "losses/explained_variance_sparse": _explained_variance(
+                v_sparse[student], returns_sparse[student]
+            ),
         }
         row.update({f"losses/{name}": float(np.mean(values)) for name, values in stats.items()})
         for key, values in rollout.info.items():
             if values.ndim == 2 and values.dtype.kind in "biuf":
                 row[key if "/" in key else f"info/{key}"] = _mean_or_nan(
-                    values[np.isfinite(values)]
+                    values[student & np.isfinite(values)]
                 )
         for key, value in callback_scalars.items():
             if key in row:

@@ -65,6 +65,9 @@ class RolloutInfo:
     teacher_actions: np.ndarray
     """(T, N, A) float32: the teacher's action in the state of step t (DAgger labels: the
     student acts, the teacher says what it would have done), or (T, N, 0) without a teacher."""
+    driven: np.ndarray
+    """(T, N) bool: the env received the teacher's action, not the student's sample (with
+    `teacher_drives`, on the copies the teacher labels); PPO leaves these steps out."""
 
     @staticmethod
     def concatenate(rollouts: Sequence[RolloutInfo]) -> RolloutInfo:
@@ -106,15 +109,26 @@ class _Step(NamedTuple):
     clipped: np.ndarray
     log_prob: np.ndarray
     teacher_action: np.ndarray
+    driven: np.ndarray
 
 
 class RolloutCollector:
     """Steps one `BatchedEnv` with actions sampled from an actor, keeping the observation
-    and the exploration noise between rollouts (until the next `reset`)."""
+    and the exploration noise between rollouts (until the next `reset`).
 
-    def __init__(self, env: BatchedEnv, teacher: Teacher | None = None) -> None:
+    With `teacher_drives`, the copies the teacher labels (finite rows of its action) act on
+    the teacher's action, clipped like the student's: their labels then come from the
+    teacher's own trajectory, whose past actions the student sees in the joint targets.
+    """
+
+    def __init__(
+        self, env: BatchedEnv, teacher: Teacher | None = None, teacher_drives: bool = False
+    ) -> None:
+        if teacher_drives and teacher is None:
+            raise ValueError("teacher_drives=True needs a teacher")
         self.env = env
         self.teacher = teacher
+        self.teacher_drives = teacher_drives
         self._batch: StepBatch | None = None
         self._noise: torch.Tensor | None = None
         self._restart = np.zeros(env.num_envs, dtype=bool)
@@ -166,13 +180,19 @@ class RolloutCollector:
                 if self.teacher is None
                 else np.asarray(self.teacher(before.policy_obs))
             )
+            driven = np.zeros(self.env.num_envs, dtype=bool)
+            if self.teacher_drives:
+                driven = np.isfinite(teacher_action).all(axis=-1)
+                clipped[driven] = np.clip(teacher_action[driven], -action_bound, action_bound)
             after = self.step(clipped)
             if steps and set(after.info) != set(steps[0].after.info):
                 raise ValueError(
                     f"env.step returned info keys {sorted(after.info)} at rollout step {t}; "
                     f"step 0 returned {sorted(steps[0].after.info)}"
                 )
-            steps.append(_Step(before, after, sample.numpy(), clipped, log_prob, teacher_action))
+            steps.append(
+                _Step(before, after, sample.numpy(), clipped, log_prob, teacher_action, driven)
+            )
 
         def stacked(values, dtype=np.float32) -> np.ndarray:
             return np.stack(list(values)).astype(dtype)
@@ -190,6 +210,7 @@ class RolloutCollector:
             info={k: np.stack([s.after.info[k] for s in steps]) for k in steps[0].after.info},
             last_critic_obs=np.asarray(self._batch.critic_obs, np.float32),
             teacher_actions=stacked(s.teacher_action for s in steps),
+            driven=stacked((s.driven for s in steps), bool),
         )
 
     def _checked(self, batch: StepBatch) -> StepBatch:
@@ -200,6 +221,9 @@ class RolloutCollector:
 
 def make_collector(env: BatchedEnv, env_factory: Any) -> RolloutCollector:
     """The collector a rollout worker runs around `env`, with the teacher of the factory that
-    built it when the factory has one (`env_factory.make_teacher(env)`, which may return None)."""
+    built it when the factory has one (`env_factory.make_teacher(env)`, which may return None),
+    driving its copies when the factory's `teacher_drives` is set."""
     make_teacher = getattr(env_factory, "make_teacher", None)
-    return RolloutCollector(env, None if make_teacher is None else make_teacher(env))
+    teacher = None if make_teacher is None else make_teacher(env)
+    drives = teacher is not None and getattr(env_factory, "teacher_drives", False)
+    return RolloutCollector(env, teacher, teacher_drives=drives)

@@ -11,8 +11,10 @@ With `teacher: in-grasp`, each worker also runs the privileged scripted rotation
 (`ppo.imitation_coef`) pulls the student's actions toward it. With `teacher:
 predictive-sampling`, the teacher is the sampling planner (`PredictiveSampling`, settings
 `teacher_sample_*`), which is costly: it labels only the first `teacher_copies` copies of each
-worker. The student still sees only its own observations; the teacher is used in training
-only, never by an exported agent.
+worker. With `teacher_drives: true` those copies act on the teacher's action instead of the
+student's (behaviour cloning of the teacher's own trajectories, whose past actions the student
+sees in its joint targets; PPO learns from the other copies only). The student still sees only
+its own observations; the teacher is used in training only, never by an exported agent.
 """
 
 from collections import deque
@@ -82,6 +84,7 @@ class InHandTrainConfig:
     teacher_sample_warm_start: bool = True  # ... and its warm_start
     teacher_sample_knots: int = 0  # ... and its knots
     teacher_copies: int = 0  # copies a worker the sampling teacher labels (0: all)
+    teacher_drives: bool = False  # the labelled copies act on the teacher's action
     init_agent: str = ""  # agent (name under models/agents, or folder) a new run starts from
 
     def init_agent_folder(self) -> Path | None:
@@ -140,6 +143,15 @@ class InHandTrainConfig:
                 f"teacher_copies={self.teacher_copies} must be in 0..env.num_copies "
                 f"({self.env.num_copies}; 0: all)"
             )
+        if self.teacher_drives and not (
+            self.teacher == PREDICTIVE_SAMPLING and 0 < self.teacher_copies < self.env.num_copies
+        ):
+            raise ValueError(
+                f"teacher_drives=True needs teacher: {PREDICTIVE_SAMPLING} with teacher_copies "
+                f"in 1..{self.env.num_copies - 1} (env.num_copies - 1), so that the student "
+                f"drives the other copies; got teacher {self.teacher!r}, teacher_copies "
+                f"{self.teacher_copies}"
+            )
         self.init_agent_folder()
         self.env.validate()
         self.ppo.validate()
@@ -160,6 +172,7 @@ def make_batched_env(config: InHandTrainConfig) -> "SubprocessBatchedEnv | RayBa
         config.teacher_gains(),
         config.teacher_sampling(),
         config.teacher_copies,
+        config.teacher_drives,
     )
     if config.backend == "ray":
         from drake_dex.learning.ray_env import RayBatchedEnv
@@ -180,9 +193,11 @@ class _EnvFactory:
         teacher_gains: InGraspConfig = DEFAULT_IN_GRASP,
         teacher_sampling: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING,
         teacher_copies: int = 0,
+        teacher_drives: bool = False,
     ):
         self.config, self.teacher, self.teacher_gains = config, teacher, teacher_gains
         self.teacher_sampling, self.teacher_copies = teacher_sampling, teacher_copies
+        self.teacher_drives = teacher_drives
 
     def make_teacher(self, env: InHandEnv) -> Teacher | None:
         if not self.teacher:

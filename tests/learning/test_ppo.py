@@ -23,10 +23,12 @@ from drake_dex.learning.ppo import (
     PPOConfig,
     RolloutInfo,
     TrainCallback,
+    TrainResult,
     compute_gae,
     kl_adaptive_learning_rate,
     train,
 )
+from drake_dex.learning.rollout import RolloutCollector, Teacher
 
 
 class PointReachEnv:
@@ -411,6 +413,80 @@ def test_imitation_term_pulls_the_actor_to_the_teacher_and_needs_one(tmp_path: P
 
     with pytest.raises(ValueError, match=r"imitation_coef=10.0 needs teacher actions"):
         train(config, PointReachEnv(16), tmp_path / "c", progress_bar=False)
+
+
+def labels_first_half(action: Callable[[np.ndarray], np.ndarray]) -> Teacher:
+    """A teacher acting by `action` on the first half of the envs, leaving the rest NaN."""
+
+    def teacher(obs: np.ndarray) -> np.ndarray:
+        labels = np.full((len(obs), 2), np.nan)
+        labels[: len(obs) // 2] = action(obs[: len(obs) // 2])
+        return labels
+
+    return teacher
+
+
+def test_a_driving_teacher_acts_on_the_copies_it_labels() -> None:
+    env = PointReachEnv(num_envs=8)
+    collector = RolloutCollector(env, labels_first_half(head_for_origin), teacher_drives=True)
+    collector.reset(seed=0)
+    actor = Actor(4, 2, [16], generator=torch.Generator().manual_seed(0))
+    rollout = collector.collect(actor, num_steps=5, seed=1)
+    assert rollout.driven.shape == (5, 8)
+    assert rollout.driven[:, :4].all() and not rollout.driven[:, 4:].any()
+    np.testing.assert_allclose(rollout.actions[:, :4], rollout.teacher_actions[:, :4], atol=1e-6)
+    np.testing.assert_allclose(
+        rollout.actions[:, 4:], np.clip(rollout.sampled_actions[:, 4:], -1, 1), atol=1e-6
+    )
+    # The driven points head for the origin: after 5 steps they are closer to it.
+    assert np.all(np.abs(env._position[:4]) <= np.abs(rollout.policy_obs[0, :4, 2:4]) + 1e-6)
+    with pytest.raises(ValueError, match=r"teacher_drives=True needs a teacher"):
+        RolloutCollector(env, None, teacher_drives=True)
+
+
+def test_ppo_learns_only_from_the_students_steps(tmp_path: Path) -> None:
+    # Two runs whose teachers drive the first 8 envs differently (standing still, creeping):
+    # neither reaches a goal in the 8 steps, so the student's 8 envs see the same episodes.
+    # If the driven steps entered the PPO update, the two actors would differ after it.
+    def run(name: str, creep: float) -> TrainResult:
+        teacher = labels_first_half(lambda obs: np.full((len(obs), 2), creep))
+        config = small_config(num_iterations=1, rollout_steps=8, num_epochs=2, minibatch_size=32)
+        return train(
+            config, PointReachEnv(16), tmp_path / name, progress_bar=False,
+            teacher=teacher, teacher_drives=True,
+        )  # fmt: skip
+
+    still, creeping = run("still", 0.0), run("creeping", 0.01)
+    for a, b in zip(still.actor.parameters(), creeping.actor.parameters(), strict=True):
+        assert torch.equal(a, b)
+    for a, b in zip(still.critic.parameters(), creeping.critic.parameters(), strict=True):
+        assert torch.equal(a, b)
+    # A run that drives differently does change the update.
+    config = small_config(num_iterations=1, rollout_steps=8, num_epochs=2, minibatch_size=32)
+    plain = train(config, PointReachEnv(16), tmp_path / "plain", progress_bar=False)
+    assert not all(
+        torch.equal(a, b)
+        for a, b in zip(still.actor.parameters(), plain.actor.parameters(), strict=True)
+    )
+
+
+def test_the_students_statistics_leave_the_driven_copies_out(tmp_path: Path) -> None:
+    # A teacher heading straight for each goal drives half the envs; the untrained student
+    # seldom reaches its goal: the two success rates are logged apart.
+    def head_for_goal(obs: np.ndarray) -> np.ndarray:
+        return np.clip(10.0 * obs[:, :2], -1.0, 1.0)
+
+    config = small_config(num_iterations=2, rollout_steps=64, learning_rate=1e-6,
+                          min_learning_rate=1e-6)  # fmt: skip
+    train(config, PointReachEnv(16), tmp_path / "a", progress_bar=False,
+          teacher=labels_first_half(head_for_goal), teacher_drives=True)  # fmt: skip
+    rows = read_rows(tmp_path / "a")
+    teacher_rate = np.mean([float(r["charts/teacher_success_rate"]) for r in rows])
+    student_rate = np.nanmean([float(r["charts/success_rate"]) for r in rows])
+    assert teacher_rate > 0.95 and student_rate < 0.3
+    with pytest.raises(ValueError, match=r"the teacher drove every env step"):
+        train(small_config(num_iterations=1), PointReachEnv(16), tmp_path / "b",
+              progress_bar=False, teacher=head_for_goal, teacher_drives=True)  # fmt: skip
 
 
 def test_the_imitation_replay_draws_only_the_labelled_states() -> None:

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from drake_dex.learning.rollout import make_collector
 from drake_dex.learning.train_inhand import InHandTrainConfig, _EnvFactory, train_inhand
 
 
@@ -150,6 +151,27 @@ def test_the_sampling_teacher_labels_its_copies_and_bad_settings_are_named(tmp_p
     config.teacher_sample_samples = 16
     config.teacher_sample_elites, config.teacher_sample_knots = 1, 3
     with pytest.raises(ValueError, match=r"teacher_sample_knots=3 must be in 0..horizon=2"):
+        config.validate()
+
+
+def test_a_driving_teacher_needs_copies_left_to_the_student():
+    config = tiny_config(1)
+    config.teacher, config.teacher_sample_horizon = "predictive-sampling", 2
+    config.teacher_drives = True
+    for copies in (0, 2):  # 0: it would label, and drive, every copy
+        config.teacher_copies = copies
+        with pytest.raises(ValueError, match=rf"teacher_copies in 1..1 .*teacher_copies {copies}"):
+            config.validate()
+    config.teacher_copies = 1
+    config.validate()
+    factory = _EnvFactory(
+        config.env, config.teacher, teacher_sampling=config.teacher_sampling(),
+        teacher_copies=1, teacher_drives=True,
+    )  # fmt: skip
+    collector = make_collector(factory(0, seed=5), factory)
+    assert collector.teacher_drives and collector.teacher is not None
+    config.teacher = "in-grasp"  # labels every copy
+    with pytest.raises(ValueError, match=r"teacher_drives=True needs teacher: predictive-samp"):
         config.validate()
 
 
