@@ -17,24 +17,33 @@ import numpy as np
 import torch
 
 
+def lag_one(sequences: list[np.ndarray]) -> dict[str, float]:
+    """The least-squares fit of a_t on a_{t-1} (same copy) over `sequences`, each (T, N, 12):
+    the pairs' count, the variance of a_t and the fit's residual (both summed over the
+    joints), and R^2. (Also `plan_memory.py`'s fit.)"""
+    previous = np.concatenate([s[:-1].reshape(-1, 12) for s in sequences])
+    following = np.concatenate([s[1:].reshape(-1, 12) for s in sequences])
+    X = np.hstack([previous, np.ones((len(previous), 1))])
+    W, *_ = np.linalg.lstsq(X, following, rcond=None)
+    residual = float(np.square(following - X @ W).sum(axis=1).mean())
+    variance = float(following.var(axis=0).sum())
+    return {
+        "pairs": len(following),
+        "variance": variance,
+        "residual": residual,
+        "r2": 1.0 - residual / variance,
+    }
+
+
 def main(checkpoint: str, copies: int) -> None:
     progress = torch.load(checkpoint, weights_only=False)["progress"]
     replay = (
         progress["imitation_replay"] if isinstance(progress, dict) else progress.imitation_replay
     )
-    previous, following = [], []
-    for _, labels in replay["rollouts"]:
-        sequence = labels.numpy().reshape(-1, copies, 12)
-        previous.append(sequence[:-1].reshape(-1, 12))
-        following.append(sequence[1:].reshape(-1, 12))
-    previous, following = np.concatenate(previous), np.concatenate(following)
-    X = np.hstack([previous, np.ones((len(previous), 1))])
-    W, *_ = np.linalg.lstsq(X, following, rcond=None)
-    residual = float(np.square(following - X @ W).sum(axis=1).mean())
-    variance = float(following.var(axis=0).sum())
+    fit = lag_one([labels.numpy().reshape(-1, copies, 12) for _, labels in replay["rollouts"]])
     print(
-        f"label pairs {len(following)}  variance {variance:.3f}  residual given the previous "
-        f"label {residual:.3f}  R^2 {1 - residual / variance:.3f}"
+        f"label pairs {fit['pairs']}  variance {fit['variance']:.3f}  residual given the "
+        f"previous label {fit['residual']:.3f}  R^2 {fit['r2']:.3f}"
     )
 
 

@@ -17,6 +17,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from label_memory import lag_one  # this folder's script, on the path when run as one
 
 from drake_dex.io import atomic_write
 from drake_dex.learning.agent import InHandAgent
@@ -31,17 +32,6 @@ PLANNERS = {
     ),
     "warm start, one knot": PredictiveSamplingConfig(horizon=8, terminal_cost=True, knots=1),
 }
-
-
-def lag_one(actions: np.ndarray) -> dict[str, float]:
-    """actions (T, N, 12): the least-squares fit of a_t on a_{t-1} over all copies."""
-    previous = actions[:-1].reshape(-1, 12)
-    following = actions[1:].reshape(-1, 12)
-    X = np.hstack([previous, np.ones((len(previous), 1))])
-    W, *_ = np.linalg.lstsq(X, following, rcond=None)
-    residual = float(np.square(following - X @ W).sum(axis=1).mean())
-    variance = float(following.var(axis=0).sum())
-    return {"variance": variance, "residual": residual, "r2": 1.0 - residual / variance}
 
 
 def recording(
@@ -70,7 +60,7 @@ def main() -> None:
         actions: list[np.ndarray] = []
         outcomes = run_scripted(env, recording(planner, actions), trials, seed=0, progress=False)
         results[name] = {
-            **lag_one(np.stack(actions)),
+            **{k: v for k, v in lag_one([np.stack(actions)]).items() if k != "pairs"},
             "success": float(np.mean(outcomes["success"])),
             "drops": float(np.mean(outcomes["drop"])),
             "trials": len(trials),
