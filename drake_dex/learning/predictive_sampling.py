@@ -7,7 +7,11 @@ Each policy step, for each copy of the env it acts in, it copies that copy's phy
 gains, friction and contact stiffness) into every copy of its model, rolls out `samples`
 action sequences of `horizon` policy steps there (the nominal sequence, holding still, and
 the nominal plus Gaussian noise), and acts with the first action of the cheapest; the rest
-of it, shifted by a step, is the next nominal. With `elites` > 1 the cheapest `elites`
+of it, shifted by a step, is the next nominal. With `follow_last_action` the nominal is
+instead the action the env received last, held over the horizon: when another policy acts
+(a student the planner labels), the nominal is what that policy is doing, and the planner's
+action is the correction to it that its samples find (or no change, when none is cheaper).
+With `elites` > 1 the cheapest `elites`
 sequences are averaged instead (as the cross-entropy method does): the action varies less
 from one draw of the noise to the next, which makes it a less noisy label for a student.
 
@@ -46,6 +50,7 @@ class PredictiveSamplingConfig:
     elites: int = 1  # the cheapest sequences averaged into the action and the next nominal
     warm_start: bool = True  # the next step's nominal is this plan shifted (else: holding still)
     knots: int = 0  # the noise's knots over the horizon, linearly interpolated (0: every step)
+    follow_last_action: bool = False  # the nominal is the env's last action, held (not the plan)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -64,6 +69,11 @@ class PredictiveSamplingConfig:
         if not 0 <= self.knots <= self.horizon:
             raise ValueError(
                 f"PredictiveSamplingConfig.knots={self.knots} must be in 0..horizon={self.horizon}"
+            )
+        if self.follow_last_action and not self.warm_start:
+            raise ValueError(
+                "PredictiveSamplingConfig.follow_last_action=True needs warm_start=True "
+                "(without warm start the nominal is holding still)"
             )
         for name in ("noise", "position_cost", "drop_cost"):
             value = getattr(self, name)
@@ -124,14 +134,17 @@ class PredictiveSampling:
         env = self._env
         _, R_HG, p_HO_start = env.privileged_state()
         actions = np.full((env.num_envs, NUM_JOINTS), np.nan)
+        follow = self._config.follow_last_action
+        if follow:  # what the acting policy did, held
+            self._nominal[:] = env.last_actions()[:, None]
         for k in self._copies:
-            if not np.array_equal(R_HG[k], self._goals[k]):  # a new trial: plan afresh
-                self._nominal[k], self._goals[k] = 0.0, R_HG[k]
+            if not follow and not np.array_equal(R_HG[k], self._goals[k]):  # a new trial
+                self._nominal[k], self._goals[k] = 0.0, R_HG[k]  # plan afresh
             sequences = self._candidates(self._nominal[k])
             costs = self._rollout_costs(env.copy_state(k), sequences, R_HG[k], p_HO_start[k])
             best = sequences[np.argsort(costs, kind="stable")[: self._config.elites]].mean(axis=0)
             actions[k] = best[0]
-            if self._config.warm_start:
+            if self._config.warm_start and not follow:
                 self._nominal[k] = np.concatenate([best[1:], np.zeros((1, NUM_JOINTS))])
         return actions
 
