@@ -87,7 +87,10 @@ class InGraspRotation:
                 fingers.append((plant.GetFrameByName(f"{f}_distal", hand), v_driven, v_distal))
             self._fingers.append(fingers)
 
-    def __call__(self, policy_obs: np.ndarray) -> np.ndarray:
+    def __call__(
+        self, policy_obs: np.ndarray, student_actions: np.ndarray | None = None
+    ) -> np.ndarray:
+        """The actions for the env's state (a teacher's `student_actions` are not used)."""
         env, c = self._env, self._config
         plant, context, world = env.plant, env.plant_context, env.plant.world_frame()
         if c.pose_source == "true":

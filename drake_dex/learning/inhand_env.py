@@ -410,7 +410,6 @@ class InHandEnv:
         n = self.num_envs
         self._z = np.zeros((n, HISTORY_LENGTH, 2 * NUM_JOINTS))
         self._q_d = np.zeros((n, NUM_JOINTS))
-        self._last_actions = np.zeros((n, NUM_JOINTS))
         self._q_default = np.zeros((n, NUM_JOINTS))
         self._grasp_squeeze = np.zeros((n, NUM_JOINTS))
         self._R_HG = np.tile(np.eye(3), (n, 1, 1))
@@ -569,11 +568,6 @@ class InHandEnv:
         self._simulator.AdvanceTo(self._root.get_time() + duration)
         return self._read()[1]
 
-    def last_actions(self) -> np.ndarray:
-        """(N, 12) the actions of each copy's last step, clipped to +-1 as the env applied
-        them (zero at an episode's start)."""
-        return self._last_actions.copy()
-
     def joint_targets(self) -> np.ndarray:
         """(N, 12) the joint targets q_desired the policy's actions move."""
         return self._q_d.copy()
@@ -650,7 +644,6 @@ class InHandEnv:
             plant.SetVelocities(context, self._hands[i], np.zeros(16))
             self._object_bodies[i].SetMass(context, self._masses[i] * rng.uniform(*r.mass_scale))
             self._q_d[i] = grasps.q_desired[g]
-            self._last_actions[i] = 0.0
             self._q_default[i] = q
             self._grasp_squeeze[i] = self._q_d[i] - q
             self._z[i] = np.concatenate([q, self._q_d[i]])[None, :]
@@ -857,7 +850,6 @@ class InHandEnv:
             )
         a = np.clip(actions, -1.0, 1.0)
         self._q_d = np.clip(self._q_d + c.action_scale * a, self._q_lower, self._q_upper)
-        self._last_actions = a.copy()
         self._apply_targets()
         all_k = np.arange(self.num_envs)
         t0 = self._root.get_time()

@@ -7,13 +7,13 @@ Each policy step, for each copy of the env it acts in, it copies that copy's phy
 gains, friction and contact stiffness) into every copy of its model, rolls out `samples`
 action sequences of `horizon` policy steps there (the nominal sequence, holding still, and
 the nominal plus Gaussian noise), and acts with the first action of the cheapest; the rest
-of it, shifted by a step, is the next nominal. With `follow_last_action` the nominal is
-instead the action the env received last, held over the horizon: when another policy acts
-(a student the planner labels), the nominal is what that policy is doing, and the planner's
-action is the correction to it that its samples find (or no change, when none is cheaper).
-With `elites` > 1 the cheapest `elites`
-sequences are averaged instead (as the cross-entropy method does): the action varies less
-from one draw of the noise to the next, which makes it a less noisy label for a student.
+of it, shifted by a step, is the next nominal. With `follow_student`, as a teacher, the
+nominal is instead the student's action in this state (`Teacher`'s `student_actions`), held
+over the horizon: the planner's action is then the correction to what the student would do
+that its samples find, or the student's action, when no sample is cheaper. With `elites` > 1
+the cheapest `elites` sequences are averaged instead (as the cross-entropy method does): the
+action varies less from one draw of the noise to the next, which makes it a less noisy label
+for a student.
 
 Cost of a rollout: the mean distance to the goal over its steps (or, with `terminal_cost`,
 the distance at its end), plus `position_cost` times the object's largest offset from where
@@ -50,7 +50,7 @@ class PredictiveSamplingConfig:
     elites: int = 1  # the cheapest sequences averaged into the action and the next nominal
     warm_start: bool = True  # the next step's nominal is this plan shifted (else: holding still)
     knots: int = 0  # the noise's knots over the horizon, linearly interpolated (0: every step)
-    follow_last_action: bool = False  # the nominal is the env's last action, held (not the plan)
+    follow_student: bool = False  # the nominal is the student's action, held (not the plan)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -70,9 +70,9 @@ class PredictiveSamplingConfig:
             raise ValueError(
                 f"PredictiveSamplingConfig.knots={self.knots} must be in 0..horizon={self.horizon}"
             )
-        if self.follow_last_action and not self.warm_start:
+        if self.follow_student and not self.warm_start:
             raise ValueError(
-                "PredictiveSamplingConfig.follow_last_action=True needs warm_start=True "
+                "PredictiveSamplingConfig.follow_student=True needs warm_start=True "
                 "(without warm start the nominal is holding still)"
             )
         for name in ("noise", "position_cost", "drop_cost"):
@@ -130,13 +130,23 @@ class PredictiveSampling:
         """The planner's settings."""
         return self._config
 
-    def __call__(self, policy_obs: np.ndarray) -> np.ndarray:
+    def __call__(
+        self, policy_obs: np.ndarray, student_actions: np.ndarray | None = None
+    ) -> np.ndarray:
+        """The actions for the env's state; with `follow_student`, corrections to
+        `student_actions` (N, 12), which it then needs."""
         env = self._env
         _, R_HG, p_HO_start = env.privileged_state()
         actions = np.full((env.num_envs, NUM_JOINTS), np.nan)
-        follow = self._config.follow_last_action
-        if follow:  # what the acting policy did, held
-            self._nominal[:] = env.last_actions()[:, None]
+        follow = self._config.follow_student
+        if follow:
+            shape = (env.num_envs, NUM_JOINTS)
+            if student_actions is None or np.shape(student_actions) != shape:
+                raise ValueError(
+                    f"PredictiveSamplingConfig.follow_student=True needs the student's actions "
+                    f"{shape}; got {None if student_actions is None else np.shape(student_actions)}"
+                )
+            self._nominal[:] = np.asarray(student_actions, float)[:, None]  # held
         for k in self._copies:
             if not follow and not np.array_equal(R_HG[k], self._goals[k]):  # a new trial
                 self._nominal[k], self._goals[k] = 0.0, R_HG[k]  # plan afresh

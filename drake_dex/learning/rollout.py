@@ -26,9 +26,11 @@ from drake_dex.learning.networks import Actor
 
 __all__ = ["RolloutCollector", "RolloutInfo", "Teacher", "correlated_noise", "make_collector"]
 
-Teacher = Callable[[np.ndarray], np.ndarray]
-"""`teacher(policy_obs) -> actions` (N, A) for the env's current state; it may read the true
-state of the env it was built for (a privileged teacher whose actions the student imitates)."""
+Teacher = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""`teacher(policy_obs, student_actions) -> actions` (N, A) for the env's current state; it
+may read the true state of the env it was built for (a privileged teacher whose actions the
+student imitates). `student_actions` (N, A) is what the student would do there, its Gaussian's
+mean clipped to the action bound: a teacher may label a correction to it."""
 
 
 @dataclass
@@ -175,10 +177,11 @@ class RolloutCollector:
                 sample = distribution.mean + distribution.stddev * self._noise
                 log_prob = distribution.log_prob(sample).sum(dim=-1).numpy()
             clipped = np.clip(sample.numpy(), -action_bound, action_bound)
+            student_action = np.clip(distribution.mean.numpy(), -action_bound, action_bound)
             teacher_action = (
                 np.zeros((self.env.num_envs, 0))
                 if self.teacher is None
-                else np.asarray(self.teacher(before.policy_obs))
+                else np.asarray(self.teacher(before.policy_obs, student_action))
             )
             driven = np.zeros(self.env.num_envs, dtype=bool)
             if self.teacher_drives:

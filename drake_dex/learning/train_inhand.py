@@ -83,7 +83,7 @@ class InHandTrainConfig:
     teacher_sample_elites: int = 1  # ... and its elites
     teacher_sample_warm_start: bool = True  # ... and its warm_start
     teacher_sample_knots: int = 0  # ... and its knots
-    teacher_sample_follow: bool = False  # ... and its follow_last_action (label: a correction)
+    teacher_sample_follow_student: bool = False  # ... and its follow_student (label: a correction)
     teacher_copies: int = 0  # copies a worker the sampling teacher labels (0: all)
     teacher_drives: bool = False  # the labelled copies act on the teacher's action
     init_agent: str = ""  # agent (name under models/agents, or folder) a new run starts from
@@ -116,7 +116,7 @@ class InHandTrainConfig:
                 elites=self.teacher_sample_elites,
                 warm_start=self.teacher_sample_warm_start,
                 knots=self.teacher_sample_knots,
-                follow_last_action=self.teacher_sample_follow,
+                follow_student=self.teacher_sample_follow_student,
             )
         except ValueError as error:  # PredictiveSamplingConfig names its own field
             message = str(error)
@@ -125,7 +125,7 @@ class InHandTrainConfig:
                     f"PredictiveSamplingConfig.{name}", f"teacher_sample_{name}"
                 )
             message = message.replace(
-                "PredictiveSamplingConfig.follow_last_action", "teacher_sample_follow"
+                "PredictiveSamplingConfig.follow_student", "teacher_sample_follow_student"
             ).replace("needs warm_start", "needs teacher_sample_warm_start")
             raise ValueError(message) from None
 

@@ -132,7 +132,9 @@ class TaggedEnvFactory:
 
     def make_teacher(self, env: TaggedEnv):
         # Worker index x 10 + step count: labels only the worker's own env state can give.
-        return lambda policy_obs: np.full((env.num_envs, 1), env.worker_index * 10 + env._steps)
+        return lambda policy_obs, student_actions: np.full(
+            (env.num_envs, 1), env.worker_index * 10 + env._steps
+        )
 
 
 def test_worker_teachers_label_each_rollout_step_in_the_state_the_student_acted_in() -> None:

@@ -383,7 +383,7 @@ def test_bad_config_and_mismatched_checkpoint_raise_value_error(tmp_path: Path) 
         )
 
 
-def head_for_origin(obs: np.ndarray) -> np.ndarray:
+def head_for_origin(obs: np.ndarray, student_actions: np.ndarray | None = None) -> np.ndarray:
     """A teacher for `PointReachEnv` that heads for the origin, not for the rewarded goal."""
     return np.clip(-2.0 * obs[:, 2:4], -1.0, 1.0)
 
@@ -418,12 +418,31 @@ def test_imitation_term_pulls_the_actor_to_the_teacher_and_needs_one(tmp_path: P
 def labels_first_half(action: Callable[[np.ndarray], np.ndarray]) -> Teacher:
     """A teacher acting by `action` on the first half of the envs, leaving the rest NaN."""
 
-    def teacher(obs: np.ndarray) -> np.ndarray:
+    def teacher(obs: np.ndarray, student_actions: np.ndarray) -> np.ndarray:
         labels = np.full((len(obs), 2), np.nan)
         labels[: len(obs) // 2] = action(obs[: len(obs) // 2])
         return labels
 
     return teacher
+
+
+def test_the_teacher_is_given_the_students_mean_action_clipped() -> None:
+    seen = []
+
+    def recording_teacher(obs: np.ndarray, student_actions: np.ndarray) -> np.ndarray:
+        seen.append((obs.copy(), student_actions.copy()))
+        return np.zeros((len(obs), 2))
+
+    collector = RolloutCollector(PointReachEnv(num_envs=8), recording_teacher)
+    collector.reset(seed=0)
+    actor = Actor(4, 2, [16], generator=torch.Generator().manual_seed(0))
+    collector.collect(actor, num_steps=3, seed=1, action_bound=0.002)
+    assert len(seen) == 3
+    for obs, student_actions in seen:
+        with torch.no_grad():
+            mean = actor(torch.from_numpy(obs.astype(np.float32))).mean.numpy()
+        assert np.abs(mean).max() > 0.002  # some are clipped (the initial means are small)
+        np.testing.assert_allclose(student_actions, np.clip(mean, -0.002, 0.002), atol=1e-9)
 
 
 def test_a_driving_teacher_acts_on_the_copies_it_labels() -> None:
@@ -473,7 +492,7 @@ def test_ppo_learns_only_from_the_students_steps(tmp_path: Path) -> None:
 def test_the_students_statistics_leave_the_driven_copies_out(tmp_path: Path) -> None:
     # A teacher heading straight for each goal drives half the envs; the untrained student
     # seldom reaches its goal: the two success rates are logged apart.
-    def head_for_goal(obs: np.ndarray) -> np.ndarray:
+    def head_for_goal(obs: np.ndarray, student_actions: np.ndarray | None = None) -> np.ndarray:
         return np.clip(10.0 * obs[:, :2], -1.0, 1.0)
 
     config = small_config(num_iterations=2, rollout_steps=64, learning_rate=1e-6,

@@ -177,23 +177,19 @@ def test_bad_planner_settings_are_named():
         PredictiveSamplingConfig(elites=0)
 
 
-def test_following_the_last_action_labels_a_correction_to_what_the_env_received():
-    # Without noise the candidates are the nominal and holding still: a follower's action is
-    # the action each copy received last or zero, and it keeps the last action somewhere; the
-    # planner of its own plan (zero from a fresh trial) can only hold still.
+def test_following_the_student_labels_a_correction_to_the_students_action():
+    # Without noise the candidates are the nominal and holding still: a follower's label is
+    # each copy's student action or zero, and it keeps the student's somewhere; the planner
+    # of its own plan (zero on a fresh trial) can only hold still.
     env = reset_env(4, middle_contact=True)
-    last = np.random.default_rng(2).uniform(-0.3, 0.3, (4, 12))
-    batch = env.step(np.concatenate([last[:3], [[2.0] * 12]]))  # the last clipped to 1
-    last[3] = 1.0
-    last[batch.terminated | batch.truncated] = 0.0  # copy 0 reached its goal: a new episode
-    assert np.array_equal(batch.truncated, [True, False, False, False])
-    assert np.array_equal(env.last_actions(), last)
+    student = np.random.default_rng(2).uniform(-0.3, 0.3, (4, 12))
     config = PredictiveSamplingConfig(samples=3, horizon=2, noise=0.0)
-    follower = PredictiveSampling(env, replace(config, follow_last_action=True))(None)
-    kept = np.all(follower == last, axis=1)
-    assert np.all(kept | np.all(follower == 0.0, axis=1)) and kept.any()
-    assert np.all(PredictiveSampling(env, config)(None) == 0.0)
-    env.reset(seed=1)
-    assert np.all(env.last_actions() == 0.0)
-    with pytest.raises(ValueError, match=r"follow_last_action=True needs warm_start=True"):
-        PredictiveSamplingConfig(warm_start=False, follow_last_action=True)
+    follower = PredictiveSampling(env, replace(config, follow_student=True))
+    labels = follower(None, student)
+    kept = np.all(labels == student, axis=1)
+    assert np.all(kept | np.all(labels == 0.0, axis=1)) and kept.any()
+    assert np.all(PredictiveSampling(env, config)(None, student) == 0.0)
+    with pytest.raises(ValueError, match=r"follow_student=True needs the student's actions"):
+        follower(None)
+    with pytest.raises(ValueError, match=r"follow_student=True needs warm_start=True"):
+        PredictiveSamplingConfig(warm_start=False, follow_student=True)

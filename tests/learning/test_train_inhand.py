@@ -152,11 +152,11 @@ def test_the_sampling_teacher_labels_its_copies_and_bad_settings_are_named(tmp_p
     config.teacher_sample_elites, config.teacher_sample_knots = 1, 3
     with pytest.raises(ValueError, match=r"teacher_sample_knots=3 must be in 0..horizon=2"):
         config.validate()
-    config.teacher_sample_knots, config.teacher_sample_follow = 1, True
-    assert config.teacher_sampling().follow_last_action
+    config.teacher_sample_knots, config.teacher_sample_follow_student = 1, True
+    assert config.teacher_sampling().follow_student
     config.teacher_sample_warm_start = False
     with pytest.raises(
-        ValueError, match=r"teacher_sample_follow=True needs teacher_sample_warm_start=True"
+        ValueError, match=r"teacher_sample_follow_student=True needs teacher_sample_warm_start"
     ):
         config.validate()
 
