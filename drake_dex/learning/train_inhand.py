@@ -120,13 +120,11 @@ class InHandTrainConfig:
             )
         except ValueError as error:  # PredictiveSamplingConfig names its own field
             message = str(error)
-            for name in ("horizon", "samples", "elites", "knots"):
+            for name in ("horizon", "samples", "elites", "knots", "follow_student"):
                 message = message.replace(
                     f"PredictiveSamplingConfig.{name}", f"teacher_sample_{name}"
                 )
-            message = message.replace(
-                "PredictiveSamplingConfig.follow_student", "teacher_sample_follow_student"
-            ).replace("needs warm_start", "needs teacher_sample_warm_start")
+            message = message.replace("needs warm_start", "needs teacher_sample_warm_start")
             raise ValueError(message) from None
 
     def validate(self) -> None:
