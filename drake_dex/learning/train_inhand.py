@@ -84,6 +84,9 @@ class InHandTrainConfig:
     teacher_sample_warm_start: bool = True  # ... and its warm_start
     teacher_sample_knots: int = 0  # ... and its knots
     teacher_sample_follow_student: bool = False  # ... and its follow_student (label: a correction)
+    teacher_sample_noise: float = DEFAULT_PREDICTIVE_SAMPLING.noise  # ... and its noise
+    teacher_sample_position_cost: float = DEFAULT_PREDICTIVE_SAMPLING.position_cost  # [1/m] ...
+    teacher_sample_drop_cost: float = DEFAULT_PREDICTIVE_SAMPLING.drop_cost  # ... and drop_cost
     teacher_copies: int = 0  # copies a worker the sampling teacher labels (0: all)
     teacher_drives: bool = False  # the labelled copies act on the teacher's action
     init_agent: str = ""  # agent (name under models/agents, or folder) a new run starts from
@@ -105,8 +108,7 @@ class InHandTrainConfig:
             raise ValueError(f"teacher_{error}") from None
 
     def teacher_sampling(self) -> PredictiveSamplingConfig:
-        """The sampling teacher's settings; a bad horizon, samples, elites or knots is an error
-        naming its field here."""
+        """The sampling teacher's settings; a bad value is an error naming its field here."""
         try:
             return PredictiveSamplingConfig(
                 horizon=self.teacher_sample_horizon,
@@ -117,10 +119,22 @@ class InHandTrainConfig:
                 warm_start=self.teacher_sample_warm_start,
                 knots=self.teacher_sample_knots,
                 follow_student=self.teacher_sample_follow_student,
+                noise=self.teacher_sample_noise,
+                position_cost=self.teacher_sample_position_cost,
+                drop_cost=self.teacher_sample_drop_cost,
             )
         except ValueError as error:  # PredictiveSamplingConfig names its own field
             message = str(error)
-            for name in ("horizon", "samples", "elites", "knots", "follow_student"):
+            for name in (
+                "horizon",
+                "samples",
+                "elites",
+                "knots",
+                "follow_student",
+                "noise",
+                "position_cost",
+                "drop_cost",
+            ):
                 message = message.replace(
                     f"PredictiveSamplingConfig.{name}", f"teacher_sample_{name}"
                 )

@@ -159,6 +159,15 @@ def test_the_sampling_teacher_labels_its_copies_and_bad_settings_are_named(tmp_p
         ValueError, match=r"teacher_sample_follow_student=True needs teacher_sample_warm_start"
     ):
         config.validate()
+    config.teacher_sample_warm_start = True
+    config.teacher_sample_position_cost, config.teacher_sample_drop_cost = 40.0, 30.0
+    assert (config.teacher_sampling().position_cost, config.teacher_sampling().drop_cost) == (
+        40.0,
+        30.0,
+    )
+    config.teacher_sample_drop_cost = -1.0
+    with pytest.raises(ValueError, match=r"teacher_sample_drop_cost=-1.0 must be >= 0"):
+        config.validate()
 
 
 def test_a_driving_teacher_needs_copies_left_to_the_student():
