@@ -85,7 +85,7 @@ class InHandTrainConfig:
     teacher_sample_knots: int = 0  # ... and its knots
     teacher_sample_follow_student: bool = False  # ... and its follow_student (label: a correction)
     teacher_sample_noise: float = DEFAULT_PREDICTIVE_SAMPLING.noise  # ... and its noise
-    teacher_sample_position_cost: float = DEFAULT_PREDICTIVE_SAMPLING.position_cost  # [1/m] ...
+    teacher_sample_position_cost: float = DEFAULT_PREDICTIVE_SAMPLING.position_cost  # [1/m]
     teacher_sample_drop_cost: float = DEFAULT_PREDICTIVE_SAMPLING.drop_cost  # ... and drop_cost
     teacher_copies: int = 0  # copies a worker the sampling teacher labels (0: all)
     teacher_drives: bool = False  # the labelled copies act on the teacher's action
@@ -125,16 +125,7 @@ class InHandTrainConfig:
             )
         except ValueError as error:  # PredictiveSamplingConfig names its own field
             message = str(error)
-            for name in (
-                "horizon",
-                "samples",
-                "elites",
-                "knots",
-                "follow_student",
-                "noise",
-                "position_cost",
-                "drop_cost",
-            ):
+            for name in (f.name for f in fields(PredictiveSamplingConfig)):
                 message = message.replace(
                     f"PredictiveSamplingConfig.{name}", f"teacher_sample_{name}"
                 )

@@ -160,11 +160,10 @@ def test_the_sampling_teacher_labels_its_copies_and_bad_settings_are_named(tmp_p
     ):
         config.validate()
     config.teacher_sample_warm_start = True
+    config.teacher_sample_noise = 0.2
     config.teacher_sample_position_cost, config.teacher_sample_drop_cost = 40.0, 30.0
-    assert (config.teacher_sampling().position_cost, config.teacher_sampling().drop_cost) == (
-        40.0,
-        30.0,
-    )
+    sampling = config.teacher_sampling()
+    assert (sampling.noise, sampling.position_cost, sampling.drop_cost) == (0.2, 40.0, 30.0)
     config.teacher_sample_drop_cost = -1.0
     with pytest.raises(ValueError, match=r"teacher_sample_drop_cost=-1.0 must be >= 0"):
         config.validate()
