@@ -3,15 +3,16 @@
     python docs/results/cuboid_dagger_follow/paired.py NEW.csv PARENT.csv
 
 Prints, for success and drops, the trials only each agent had (with the two-sided sign test
-on those discordant trials) and the successes by goal angle band.
+on those discordant trials) and the successes in `inhand eval`'s goal-angle bins.
 """
 
 import csv
 import sys
 
+import numpy as np
 from scipy.stats import binomtest
 
-BANDS = ((0.0, 0.8), (0.8, 1.6), (1.6, 2.4), (2.4, 4.0))  # [rad]
+from drake_dex.learning.evaluation import by_goal_angle
 
 
 def load(path: str) -> dict[int, dict[str, str]]:
@@ -33,12 +34,19 @@ def main(new_path: str, parent_path: str) -> None:
             f"totals {sum(int(new[t][column]) for t in new)} / "
             f"{sum(int(parent[t][column]) for t in parent)} of {len(new)}"
         )
-    for low, high in BANDS:
-        trials = [t for t in new if low <= float(new[t]["goal_angle_rad"]) < high]
+    trials = sorted(new)
+    goal_angles = np.array([float(new[t]["goal_angle_rad"]) for t in trials])
+    successes = {
+        name: np.array([int(rows[t]["agent_success"]) for t in trials])
+        for name, rows in (("new", new), ("parent", parent))
+    }
+    for row in by_goal_angle(successes, goal_angles):
+        low, high = row["goal_angle_rad"]
+        goals = row["trials"]
+        counts = [round(row[f"{name}_rate"] * goals) if goals else 0 for name in successes]
         print(
-            f"goal angle {low}-{high} rad: {len(trials)} goals, successes "
-            f"{sum(int(new[t]['agent_success']) for t in trials)} / "
-            f"{sum(int(parent[t]['agent_success']) for t in trials)}"
+            f"goal angle {low:.1f}-{high:.2f} rad: {goals} goals, "
+            f"successes {counts[0]} / {counts[1]}"
         )
 
 
