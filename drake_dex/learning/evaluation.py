@@ -13,7 +13,7 @@ scripted (grasp, goal) pairs run in fixed, seeded chunks in worker processes or 
 
 import hashlib
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -198,7 +198,9 @@ class TrialChunk:
     success_at_timeout: bool = False  # judge the goal after its 10 s (the paper's protocol)
     in_grasp: InGraspConfig = DEFAULT_IN_GRASP  # gains of the scripted rotation (its policies)
     reach_following: ReachFollowingConfig = DEFAULT_REACH_FOLLOWING  # (its policy's)
-    predictive_sampling: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING  # (its policy's)
+    predictive_sampling: PredictiveSamplingConfig = field(  # (its policy's)
+        default_factory=PredictiveSamplingConfig
+    )
     stop_angle: float = 0.0  # [rad] the agent stops while the estimate is this near (0: off)
     estimator_state: dict | None = None  # weights the env's estimator runs (None: the agent's)
 
@@ -208,18 +210,18 @@ class TrialChunk:
         agent's weights, config and grasps, so an agent retrained under the same name gets
         new digests)."""
         digest = hashlib.sha256(files_digest.encode())
-        for field in fields(self):
-            value = getattr(self, field.name)
-            if field.name == "trials":
+        for member in fields(self):
+            value = getattr(self, member.name)
+            if member.name == "trials":
                 for grasp, R_HG in value:
                     digest.update(f"{int(grasp)}".encode())
                     digest.update(np.ascontiguousarray(R_HG, float).tobytes())
-            elif field.name == "estimator_state" and value is not None:
+            elif member.name == "estimator_state" and value is not None:
                 for name in sorted(value):
                     digest.update(name.encode())
                     digest.update(np.ascontiguousarray(value[name].cpu().numpy()).tobytes())
             else:
-                digest.update(f"{field.name}={value!r};".encode())
+                digest.update(f"{member.name}={value!r};".encode())
         return digest.hexdigest()
 
 

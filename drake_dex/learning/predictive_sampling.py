@@ -36,7 +36,7 @@ from drake_dex.geometry import rotation_distance
 from drake_dex.learning.inhand_env import NUM_JOINTS, InHandEnv
 
 
-@dataclass(frozen=True)
+@dataclass
 class PredictiveSamplingConfig:
     """The sampling planner's settings."""
 

@@ -10,7 +10,7 @@ With `teacher: in-grasp`, each worker also runs the privileged scripted rotation
 (`InGraspRotation`) in the states the student visits, and PPO's imitation term
 (`ppo.imitation_coef`) pulls the student's actions toward it. With `teacher:
 predictive-sampling`, the teacher is the sampling planner (`PredictiveSampling`, settings
-`teacher_sample_*`), which is costly: it labels only the first `teacher_copies` copies of each
+`teacher_sampling`), which is costly: it labels only the first `teacher_copies` copies of each
 worker. With `teacher_drives: true` those copies act on the teacher's action instead of the
 student's (behaviour cloning of the teacher's own trajectories, whose past actions the student
 sees in its joint targets; PPO learns from the other copies only). The student still sees only
@@ -76,17 +76,9 @@ class InHandTrainConfig:
     teacher: str = ""  # one of TEACHERS: labels for ppo.imitation_coef
     teacher_hold_angle: float = 0.0  # [rad] the teacher holds still this near the goal
     teacher_squeeze_gain: float = 0.0  # [1/s] the teacher's InGraspConfig.squeeze_gain
-    teacher_sample_horizon: int = 4  # the sampling teacher's PredictiveSamplingConfig.horizon
-    teacher_sample_samples: int = 16  # ... and its samples
-    teacher_sample_terminal_cost: bool = False  # ... and its terminal_cost
-    teacher_sample_exact_contact: bool = False  # ... and its exact_contact
-    teacher_sample_elites: int = 1  # ... and its elites
-    teacher_sample_warm_start: bool = True  # ... and its warm_start
-    teacher_sample_knots: int = 0  # ... and its knots
-    teacher_sample_follow_student: bool = False  # ... and its follow_student (label: a correction)
-    teacher_sample_noise: float = DEFAULT_PREDICTIVE_SAMPLING.noise  # ... and its noise
-    teacher_sample_position_cost: float = DEFAULT_PREDICTIVE_SAMPLING.position_cost  # [1/m]
-    teacher_sample_drop_cost: float = DEFAULT_PREDICTIVE_SAMPLING.drop_cost  # ... and drop_cost
+    teacher_sampling: PredictiveSamplingConfig = field(default_factory=PredictiveSamplingConfig)
+    """The sampling teacher's settings (`teacher: predictive-sampling`); its `seed` is added
+    to each worker's env seed, so the workers' noise differs."""
     teacher_copies: int = 0  # copies a worker the sampling teacher labels (0: all)
     teacher_drives: bool = False  # the labelled copies act on the teacher's action
     init_agent: str = ""  # agent (name under models/agents, or folder) a new run starts from
@@ -107,29 +99,14 @@ class InHandTrainConfig:
         except ValueError as error:  # InGraspConfig names the field without the prefix
             raise ValueError(f"teacher_{error}") from None
 
-    def teacher_sampling(self) -> PredictiveSamplingConfig:
-        """The sampling teacher's settings; a bad value is an error naming its field here."""
+    def validate_teacher_sampling(self) -> None:
+        """Checks `teacher_sampling` (YAML loading does not run its checks); a bad value is
+        an error naming its `teacher_sampling.` field."""
         try:
-            return PredictiveSamplingConfig(
-                horizon=self.teacher_sample_horizon,
-                samples=self.teacher_sample_samples,
-                terminal_cost=self.teacher_sample_terminal_cost,
-                exact_contact=self.teacher_sample_exact_contact,
-                elites=self.teacher_sample_elites,
-                warm_start=self.teacher_sample_warm_start,
-                knots=self.teacher_sample_knots,
-                follow_student=self.teacher_sample_follow_student,
-                noise=self.teacher_sample_noise,
-                position_cost=self.teacher_sample_position_cost,
-                drop_cost=self.teacher_sample_drop_cost,
-            )
-        except ValueError as error:  # PredictiveSamplingConfig names its own field
-            message = str(error)
-            for name in (f.name for f in fields(PredictiveSamplingConfig)):
-                message = message.replace(
-                    f"PredictiveSamplingConfig.{name}", f"teacher_sample_{name}"
-                )
-            message = message.replace("needs warm_start", "needs teacher_sample_warm_start")
+            replace(self.teacher_sampling)
+        except ValueError as error:  # PredictiveSamplingConfig names its own fields
+            message = str(error).replace("PredictiveSamplingConfig.", "teacher_sampling.")
+            message = message.replace("needs warm_start", "needs teacher_sampling.warm_start")
             raise ValueError(message) from None
 
     def validate(self) -> None:
@@ -145,7 +122,7 @@ class InHandTrainConfig:
         if self.workers < 1:
             raise ValueError(f"workers={self.workers} must be at least 1")
         self.teacher_gains()
-        self.teacher_sampling()
+        self.validate_teacher_sampling()
         if not 0 <= self.teacher_copies <= self.env.num_copies:
             raise ValueError(
                 f"teacher_copies={self.teacher_copies} must be in 0..env.num_copies "
@@ -178,7 +155,7 @@ def make_batched_env(config: InHandTrainConfig) -> "SubprocessBatchedEnv | RayBa
         config.env,
         config.teacher,
         config.teacher_gains(),
-        config.teacher_sampling(),
+        config.teacher_sampling,
         config.teacher_copies,
         config.teacher_drives,
     )
@@ -212,7 +189,9 @@ class _EnvFactory:
             return None
         if self.teacher == PREDICTIVE_SAMPLING:
             copies = range(self.teacher_copies) if self.teacher_copies else None
-            sampling = replace(self.teacher_sampling, seed=env.config.seed)  # noise per worker
+            sampling = replace(  # noise per worker
+                self.teacher_sampling, seed=self.teacher_sampling.seed + env.config.seed
+            )
             return PredictiveSampling(env, sampling, copies)
         pose_source = IN_GRASP_POLICIES[self.teacher]
         return InGraspRotation(env, replace(self.teacher_gains, pose_source=pose_source))

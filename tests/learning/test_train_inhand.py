@@ -9,7 +9,12 @@ import pytest
 import torch
 
 from drake_dex.learning.rollout import make_collector
-from drake_dex.learning.train_inhand import InHandTrainConfig, _EnvFactory, train_inhand
+from drake_dex.learning.train_inhand import (
+    InHandTrainConfig,
+    _EnvFactory,
+    load_train_config,
+    train_inhand,
+)
 
 
 def tiny_config(num_iterations: int) -> InHandTrainConfig:
@@ -127,7 +132,7 @@ def test_the_sampling_teacher_labels_its_copies_and_bad_settings_are_named(tmp_p
     # the imitation term (a NaN there would make the loss NaN).
     config = tiny_config(1)
     config.teacher, config.teacher_copies = "predictive-sampling", 1
-    config.teacher_sample_horizon, config.ppo.imitation_coef = 2, 1.0
+    config.teacher_sampling.horizon, config.ppo.imitation_coef = 2, 1.0
     train_inhand(config, tmp_path / "taught", progress_bar=False)
     (row,) = rows(tmp_path / "taught")
     assert np.isfinite(float(row["losses/imitation_loss"]))
@@ -136,42 +141,49 @@ def test_the_sampling_teacher_labels_its_copies_and_bad_settings_are_named(tmp_p
     config.teacher_copies = 3
     with pytest.raises(ValueError, match=r"teacher_copies=3 must be in 0..env.num_copies \(2"):
         config.validate()
-    config.teacher_copies, config.teacher_sample_horizon = 0, 0
-    with pytest.raises(ValueError, match=r"teacher_sample_horizon=0 must be >= 1"):
+    config.teacher_copies = 0
+    sampling = config.teacher_sampling
+    sampling.horizon = 0
+    with pytest.raises(ValueError, match=r"teacher_sampling.horizon=0 must be >= 1"):
         config.validate()
-    config.teacher_sample_horizon, config.teacher_sample_elites = 2, 17
-    with pytest.raises(ValueError, match=r"teacher_sample_elites=17 must be in 1..samples=16"):
+    sampling.horizon, sampling.elites = 2, 17
+    with pytest.raises(ValueError, match=r"teacher_sampling.elites=17 must be in 1..samples=16"):
         config.validate()
-    config.teacher_sample_samples = 32  # 17 elites of 32 samples are valid
+    sampling.samples = 32  # 17 elites of 32 samples are valid
     config.validate()
-    assert config.teacher_sampling().samples == 32
-    config.teacher_sample_samples = 2
-    with pytest.raises(ValueError, match=r"teacher_sample_samples=2 must be >= 3"):
+    sampling.samples = 2
+    with pytest.raises(ValueError, match=r"teacher_sampling.samples=2 must be >= 3"):
         config.validate()
-    config.teacher_sample_samples = 16
-    config.teacher_sample_elites, config.teacher_sample_knots = 1, 3
-    with pytest.raises(ValueError, match=r"teacher_sample_knots=3 must be in 0..horizon=2"):
+    sampling.samples, sampling.elites, sampling.knots = 16, 1, 3
+    with pytest.raises(ValueError, match=r"teacher_sampling.knots=3 must be in 0..horizon=2"):
         config.validate()
-    config.teacher_sample_knots, config.teacher_sample_follow_student = 1, True
-    assert config.teacher_sampling().follow_student
-    config.teacher_sample_warm_start = False
+    sampling.knots, sampling.follow_student, sampling.warm_start = 1, True, False
     with pytest.raises(
-        ValueError, match=r"teacher_sample_follow_student=True needs teacher_sample_warm_start"
+        ValueError,
+        match=r"teacher_sampling.follow_student=True needs teacher_sampling.warm_start",
     ):
         config.validate()
-    config.teacher_sample_warm_start = True
-    config.teacher_sample_noise = 0.2
-    config.teacher_sample_position_cost, config.teacher_sample_drop_cost = 40.0, 30.0
-    sampling = config.teacher_sampling()
-    assert (sampling.noise, sampling.position_cost, sampling.drop_cost) == (0.2, 40.0, 30.0)
-    config.teacher_sample_drop_cost = -1.0
-    with pytest.raises(ValueError, match=r"teacher_sample_drop_cost=-1.0 must be >= 0"):
+    sampling.warm_start, sampling.drop_cost = True, -1.0
+    with pytest.raises(ValueError, match=r"teacher_sampling.drop_cost=-1.0 must be >= 0"):
         config.validate()
+
+
+def test_the_sampling_teacher_loads_from_yaml_and_a_bad_value_is_named(tmp_path):
+    path = tmp_path / "train.yaml"
+    path.write_text(
+        "teacher: predictive-sampling\n"
+        "teacher_sampling: {horizon: 8, noise: 0.2, position_cost: 60.0, follow_student: true}\n"
+    )
+    sampling = load_train_config(path).teacher_sampling
+    assert (sampling.horizon, sampling.noise, sampling.position_cost) == (8, 0.2, 60.0)
+    assert sampling.follow_student and sampling.samples == 16  # the rest keep their defaults
+    with pytest.raises(ValueError, match=r"teacher_sampling.horizon=0 must be >= 1"):
+        load_train_config(path, "teacher_sampling: {horizon: 0}")
 
 
 def test_a_driving_teacher_needs_copies_left_to_the_student():
     config = tiny_config(1)
-    config.teacher, config.teacher_sample_horizon = "predictive-sampling", 2
+    config.teacher, config.teacher_sampling.horizon = "predictive-sampling", 2
     config.teacher_drives = True
     for copies in (0, 2):  # 0: it would label, and drive, every copy
         config.teacher_copies = copies
@@ -180,7 +192,7 @@ def test_a_driving_teacher_needs_copies_left_to_the_student():
     config.teacher_copies = 1
     config.validate()
     factory = _EnvFactory(
-        config.env, config.teacher, teacher_sampling=config.teacher_sampling(),
+        config.env, config.teacher, teacher_sampling=config.teacher_sampling,
         teacher_copies=1, teacher_drives=True,
     )  # fmt: skip
     collector = make_collector(factory(0, seed=5), factory)
@@ -193,10 +205,14 @@ def test_a_driving_teacher_needs_copies_left_to_the_student():
 def test_each_workers_sampling_teacher_draws_its_own_noise():
     # Seeded alike, the workers' planners would try the same noisy sequences.
     config = tiny_config(1)
-    config.teacher, config.teacher_sample_horizon = "predictive-sampling", 2
-    factory = _EnvFactory(config.env, config.teacher, teacher_sampling=config.teacher_sampling())
+    config.teacher, config.teacher_sampling.horizon = "predictive-sampling", 2
+    factory = _EnvFactory(config.env, config.teacher, teacher_sampling=config.teacher_sampling)
     seeds = [factory.make_teacher(factory(w, seed=5)).config.seed for w in range(2)]
     assert seeds == [5000, 5001]
+    config.teacher_sampling.seed = 7  # an offset on every worker's seed
+    factory = _EnvFactory(config.env, config.teacher, teacher_sampling=config.teacher_sampling)
+    seeds = [factory.make_teacher(factory(w, seed=5)).config.seed for w in range(2)]
+    assert seeds == [5007, 5008]
 
 
 class _RecordingEnv:

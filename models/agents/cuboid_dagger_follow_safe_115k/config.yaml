@@ -109,17 +109,18 @@ ray_address: ''
 teacher: predictive-sampling
 teacher_hold_angle: 0.2
 teacher_squeeze_gain: 1.0
-teacher_sample_horizon: 8
-teacher_sample_samples: 16
-teacher_sample_terminal_cost: true
-teacher_sample_exact_contact: false
-teacher_sample_elites: 4
-teacher_sample_warm_start: true
-teacher_sample_knots: 1
-teacher_sample_follow_student: true
-teacher_sample_noise: 0.3
-teacher_sample_position_cost: 60.0
-teacher_sample_drop_cost: 30.0
+teacher_sampling:
+  samples: 16
+  horizon: 8
+  noise: 0.3
+  position_cost: 60.0
+  drop_cost: 30.0
+  terminal_cost: true
+  exact_contact: false
+  elites: 4
+  warm_start: true
+  knots: 1
+  follow_student: true
 teacher_copies: 2
 teacher_drives: false
 init_agent: cuboid_dagger_follow_e4_57k

@@ -109,9 +109,10 @@ ray_address: ''
 teacher: predictive-sampling
 teacher_hold_angle: 0.2
 teacher_squeeze_gain: 1.0
-teacher_sample_horizon: 8
-teacher_sample_terminal_cost: true
-teacher_sample_exact_contact: true
-teacher_sample_elites: 4
+teacher_sampling:
+  horizon: 8
+  terminal_cost: true
+  exact_contact: true
+  elites: 4
 teacher_copies: 2
 init_agent: cuboid_dagger_tau_uniform

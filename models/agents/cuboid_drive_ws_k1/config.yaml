@@ -109,13 +109,14 @@ ray_address: ''
 teacher: predictive-sampling
 teacher_hold_angle: 0.2
 teacher_squeeze_gain: 1.0
-teacher_sample_horizon: 8
-teacher_sample_samples: 16
-teacher_sample_terminal_cost: true
-teacher_sample_exact_contact: false
-teacher_sample_elites: 1
-teacher_sample_warm_start: true
-teacher_sample_knots: 1
+teacher_sampling:
+  samples: 16
+  horizon: 8
+  terminal_cost: true
+  exact_contact: false
+  elites: 1
+  warm_start: true
+  knots: 1
 teacher_copies: 2
 teacher_drives: true
 init_agent: cuboid_distill_fresh
