@@ -184,6 +184,15 @@ def _inhand(args: argparse.Namespace) -> None:
         if args.trials_csv:
             write_rows_csv(args.trials_csv, rows)
         _emit(summary, args.json)
+    elif args.action == "paired":
+        from drake_dex.learning.paired import format_paired, paired_comparison
+
+        if not args.trials_csvs:
+            raise SystemExit("paired needs --trials-csvs NEW.csv PARENT.csv")
+        result = paired_comparison(*map(Path, args.trials_csvs), columns=args.columns)
+        print(format_paired(result))
+        if args.json:
+            write_json(args.json, result)
     elif args.action == "export":
         from drake_dex.assets import models_dir
         from drake_dex.learning.agent import export_agent
@@ -461,7 +470,20 @@ def build_parser() -> argparse.ArgumentParser:
             "fit-estimator",
             "trace",
             "reach",
+            "paired",
         ],
+    )
+    inhand.add_argument(
+        "--trials-csvs",
+        nargs=2,
+        metavar=("NEW", "PARENT"),
+        help="paired: two --trials-csv files of the same trials (sign test on the discordant)",
+    )
+    inhand.add_argument(
+        "--columns",
+        default="agent",
+        help="paired: the policy's column group in both files (agent, hold_still, "
+        "agent_at_tau, sampled, ...)",
     )
     inhand.add_argument(
         "--runs", nargs="+", help="LABEL=RUN_DIR or LABEL=progress.csv, one per run (compare)"
