@@ -30,7 +30,7 @@ from drake_dex.learning.in_grasp import (
     InGraspConfig,
     InGraspRotation,
 )
-from drake_dex.learning.inhand_env import SHAPES, InHandEnv, InHandEnvConfig
+from drake_dex.learning.inhand_env import MAX_GOAL_ANGLE, SHAPES, InHandEnv, InHandEnvConfig
 from drake_dex.learning.predictive_sampling import (
     DEFAULT_PREDICTIVE_SAMPLING,
     PREDICTIVE_SAMPLING,
@@ -481,8 +481,10 @@ def draw_trials(
     """(grasp index, R_HG) trials: a random grasp each and a goal uniform on SO(3), or, with
     `goal_angles` (min, max) [rad], uniform among the rotations that far from the grasp's
     object orientation R_HO."""
-    if goal_angles is not None and not 0.0 <= goal_angles[0] < goal_angles[1] <= np.pi:
-        raise ValueError(f"goal_angles={goal_angles} must satisfy 0 <= min < max <= pi")
+    if goal_angles is not None and not 0.0 <= goal_angles[0] < goal_angles[1] <= MAX_GOAL_ANGLE:
+        raise ValueError(
+            f"goal_angles={goal_angles} must satisfy 0 <= min < max <= pi (3.1416 passes)"
+        )
     chosen = rng.integers(len(grasps), size=trials)
     if goal_angles is None:
         goals = uniform_rotations(rng, trials)

@@ -187,6 +187,11 @@ def test_trials_with_goal_angles_lie_in_the_band_from_their_grasp():
     assert np.mean(np.array(far) > 0.8) > 0.8  # uniform SO(3): 0.8 rad or more 97 % of the time
     with pytest.raises(ValueError, match="goal_angles"):
         draw_trials(grasps, 3, np.random.default_rng(0), goal_angles=(0.8, 0.4))
+    far = draw_trials(grasps, 50, np.random.default_rng(0), goal_angles=(2.4, 3.1416))  # pi up
+    angles = [rotation_distance(grasps[g].X_OH.inverse().rotation().matrix(), R) for g, R in far]
+    assert min(angles) >= 2.4 - 1e-9 and max(angles) <= np.pi + 1e-9
+    with pytest.raises(ValueError, match=r"max <= pi \(3.1416 passes\)"):
+        draw_trials(grasps, 3, np.random.default_rng(0), goal_angles=(2.4, 3.15))
 
 
 def test_unknown_agent_lists_the_known_ones():
