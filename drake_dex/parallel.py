@@ -118,6 +118,8 @@ def parallel_map(
                 indexed = functools.partial(_call_indexed, function)
                 for index, result in pool.imap_unordered(indexed, enumerate(tasks)):
                     finished(index, result)
+                pool.close()  # let the workers exit cleanly: `with` would terminate them, and
+                pool.join()  # their semaphores would leak (resource_tracker warnings)
         return results
     finally:
         bar.close()
