@@ -335,7 +335,7 @@ def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="DIR",
         help="keep each finished chunk of trials in DIR and reuse it: a killed run given the "
-        "same DIR resumes where it stopped (empty it after a code change)",
+        "same DIR resumes where it stopped (a chunk run by other code is not reused)",
     )
 
 

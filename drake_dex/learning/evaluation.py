@@ -11,6 +11,7 @@ scripted (grasp, goal) pairs run in fixed, seeded chunks in worker processes or 
 (`run_trials_parallel`); the experiments in `drake_dex.scoring.experiments` use the same.
 """
 
+import functools
 import hashlib
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -208,7 +209,7 @@ class TrialChunk:
         """A hex digest of everything that fixes this chunk's outcomes: its fields, its
         trials, the estimator weights it runs and `files_digest` (`digest_files` of the
         agent's weights, config and grasps, so an agent retrained under the same name gets
-        new digests)."""
+        new digests, and `source_digest`, so other code does too)."""
         digest = hashlib.sha256(files_digest.encode())
         for member in fields(self):
             value = getattr(self, member.name)
@@ -223,6 +224,17 @@ class TrialChunk:
             else:
                 digest.update(f"{member.name}={value!r};".encode())
         return digest.hexdigest()
+
+
+@functools.cache
+def source_digest() -> str:
+    """A hex digest of drake_dex's Python source: a chunk cached by other code is not reused."""
+    package = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for file in sorted(package.rglob("*.py")):
+        digest.update(file.relative_to(package).as_posix().encode())
+        digest.update(file.read_bytes())
+    return digest.hexdigest()
 
 
 def digest_files(files: list[Path]) -> str:
@@ -444,7 +456,7 @@ def run_trials_parallel(
     keys = None
     if options.chunk_cache:
         files = [agent.folder / name for name in ("agent.pt", "estimator.pt", "config.yaml")]
-        files_digest = digest_files([*files, agent.grasp_file(object_name)])
+        files_digest = digest_files([*files, agent.grasp_file(object_name)]) + source_digest()
         keys = [chunk.digest(files_digest) for chunk in chunks]
     results = options.map(run_trial_chunk, chunks, f"{object_name} {policy} trials", keys)
     return {key: np.concatenate([r[key] for r in results]) for key in results[0]}

@@ -221,7 +221,9 @@ def test_mean_interval_is_the_normal_one_for_many_values_and_stays_in_range_for_
     assert np.all(np.isnan(mean_interval(np.array([1.5]))))  # one value: no interval
 
 
-def test_parallel_trials_are_identical_for_any_workers_and_backend(tiny_agent, tmp_path):
+def test_parallel_trials_are_identical_for_any_workers_and_backend(
+    tiny_agent, tmp_path, monkeypatch
+):
     from drake_dex.learning.agent import InHandAgent
     from drake_dex.learning.evaluation import TrialRunOptions, run_trials_parallel
     from drake_dex.planning.grasp import load_grasps
@@ -268,6 +270,12 @@ def test_parallel_trials_are_identical_for_any_workers_and_backend(tiny_agent, t
     assert len(list(cache.glob("*.npz"))) == 3
     assert np.sum(resumed["time_to_goal"] == -1.0) == len(marked["time_to_goal"])
     np.testing.assert_array_equal(resumed["success"], serial["success"])
+    # Other code (another source digest) reuses none of them.
+    from drake_dex.learning import evaluation
+
+    monkeypatch.setattr(evaluation, "source_digest", lambda: "other code")
+    run(workers=1, chunk_cache=str(cache))
+    assert len(list(cache.glob("*.npz"))) == 6
     # Holding still reaches a goal equal to the start orientation at once, and no other.
     held = run("hold-still", workers=1)
     assert held["success"].tolist() == [False, True, False, True, False]
