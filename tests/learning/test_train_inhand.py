@@ -163,7 +163,14 @@ def test_the_sampling_teacher_labels_its_copies_and_bad_settings_are_named(tmp_p
         match=r"teacher_sampling.follow_student=True needs teacher_sampling.warm_start",
     ):
         config.validate()
-    sampling.warm_start, sampling.drop_cost = True, -1.0
+    sampling.warm_start, sampling.samples = True, 32
+    sampling.noise, sampling.position_cost, sampling.drop_cost = 0.2, 40.0, 30.0
+    config.validate()
+    factory = _EnvFactory(config.env, config.teacher, teacher_sampling=sampling)
+    planned = factory.make_teacher(factory(0, seed=5)).config  # the values reach the planner
+    assert (planned.samples, planned.follow_student) == (32, True)
+    assert (planned.noise, planned.position_cost, planned.drop_cost) == (0.2, 40.0, 30.0)
+    sampling.drop_cost = -1.0
     with pytest.raises(ValueError, match=r"teacher_sampling.drop_cost=-1.0 must be >= 0"):
         config.validate()
 
