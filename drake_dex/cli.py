@@ -189,7 +189,8 @@ def _inhand(args: argparse.Namespace) -> None:
 
         if not args.trials_csvs:
             raise SystemExit("paired needs --trials-csvs NEW.csv PARENT.csv")
-        result = paired_comparison(*map(Path, args.trials_csvs), columns=args.columns)
+        pairs = [(Path(new), Path(parent)) for new, parent in args.trials_csvs]
+        result = paired_comparison(pairs, columns=args.columns)
         print(format_paired(result))
         if args.json:
             write_json(args.json, result)
@@ -476,8 +477,10 @@ def build_parser() -> argparse.ArgumentParser:
     inhand.add_argument(
         "--trials-csvs",
         nargs=2,
+        action="append",
         metavar=("NEW", "PARENT"),
-        help="paired: two --trials-csv files of the same trials (sign test on the discordant)",
+        help="paired: two --trials-csv files of the same trials (sign test on the discordant); "
+        "repeated, the pairs (other seeds) pool their trials into one test",
     )
     inhand.add_argument(
         "--columns",

@@ -534,13 +534,18 @@ GOAL_ANGLE_BINS = (0.0, 0.8, 1.6, 2.4, np.pi)
 band; beyond 1.6 rad no in-grasp agent has reached a goal)."""
 
 
+def goal_angle_bins(goal_angles: np.ndarray, edges=GOAL_ANGLE_BINS) -> np.ndarray:
+    """Each goal angle's bin index i, [edges[i], edges[i + 1]) (the last bin includes pi)."""
+    return np.clip(np.searchsorted(edges, goal_angles, side="right") - 1, 0, len(edges) - 2)
+
+
 def by_goal_angle(
     outcomes: dict[str, np.ndarray], goal_angles: np.ndarray, edges=GOAL_ANGLE_BINS
 ) -> list[dict]:
     """The rate of each boolean outcome (`KEY_rate`, with its 95 % Wilson interval
     `KEY_rate_ci95`) over the trials in each goal-angle bin [edges[i], edges[i + 1]) (the
     last bin includes pi)."""
-    bins = np.clip(np.searchsorted(edges, goal_angles, side="right") - 1, 0, len(edges) - 2)
+    bins = goal_angle_bins(goal_angles, edges)
     rows = []
     for i in range(len(edges) - 1):
         in_bin = bins == i

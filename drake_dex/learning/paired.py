@@ -3,17 +3,21 @@
 On shared trials, what decides between two policies is the trials only one of them succeeded
 on (or dropped): McNemar's exact test, the two-sided sign test on those discordant trials.
 Unpaired 95 % intervals over 400 trials overlap for differences that this test resolves.
+Pairs from several seeds pool their trials (repeat `--trials-csvs`).
 
-    drake-dex inhand paired --trials-csvs NEW.csv PARENT.csv [--columns agent] --json PATH
+    drake-dex inhand paired --trials-csvs NEW.csv PARENT.csv [--trials-csvs NEW2 PARENT2]
+        [--columns agent] --json PATH
 """
 
 import csv
+import itertools
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 from scipy.stats import binomtest
 
-from drake_dex.learning.evaluation import by_goal_angle
+from drake_dex.learning.evaluation import GOAL_ANGLE_BINS, goal_angle_bins
 
 OUTCOMES = ("success", "drop")
 
@@ -36,14 +40,8 @@ def _outcome(rows: dict[int, dict[str, str]], trials: list[int], column: str, pa
     return np.array([int(rows[t][column]) for t in trials], bool)
 
 
-def paired_comparison(new_path: Path, parent_path: Path, columns: str = "agent") -> dict:
-    """Compares the `{columns}_success` and `{columns}_drop` outcomes of two trial CSVs made
-    on the same trials (same grasp and goal angle per trial, else an error).
-
-    Returns, per outcome, `only_new`, `only_parent` (the discordant trials), `p_value` (the
-    two-sided sign test on them; 1 without any), `new` and `parent` (totals); `trials`; and
-    `by_goal_angle`: each bin's trials and both policies' successes there.
-    """
+def _same_trials(new_path: Path, parent_path: Path) -> tuple[dict, dict, list[int]]:
+    """Both files' rows and their trials, checked to be the same (grasp and goal angle)."""
     new, parent = read_trials_csv(new_path), read_trials_csv(parent_path)
     if new.keys() != parent.keys():
         raise ValueError(
@@ -58,12 +56,39 @@ def paired_comparison(new_path: Path, parent_path: Path, columns: str = "agent")
                     f"trial {t}: {key} {new[t][key]} in {new_path} but {parent[t][key]} in "
                     f"{parent_path}: not the same trials"
                 )
-    result: dict = {"trials": len(trials), "columns": columns}
-    outcomes = {}
+    return new, parent, trials
+
+
+def paired_comparison(pairs: Sequence[tuple[Path, Path]], columns: str = "agent") -> dict:
+    """Compares the `{columns}_success` and `{columns}_drop` outcomes of pairs of trial CSVs
+    (new, parent), each pair made on the same trials (same grasp and goal angle per trial,
+    else an error); several pairs (other seeds) pool their trials into one test.
+
+    Returns, per outcome, `only_new`, `only_parent` (the discordant trials), `p_value` (the
+    two-sided sign test on them; 1 without any), `new` and `parent` (totals); `trials`;
+    `pairs` (the files); and `by_goal_angle`: each bin's trials and both policies'
+    successes there.
+    """
+    if not pairs:
+        raise ValueError("paired_comparison needs at least one (new, parent) pair of CSVs")
+    pooled: dict[str, list[np.ndarray]] = {"goal_angle_rad": []}
+    for new_path, parent_path in pairs:
+        new, parent, trials = _same_trials(Path(new_path), Path(parent_path))
+        pooled["goal_angle_rad"].append(np.array([float(new[t]["goal_angle_rad"]) for t in trials]))
+        for outcome in OUTCOMES:
+            column = f"{columns}_{outcome}"
+            pooled.setdefault(f"new_{outcome}", []).append(_outcome(new, trials, column, new_path))
+            pooled.setdefault(f"parent_{outcome}", []).append(
+                _outcome(parent, trials, column, parent_path)
+            )
+    joined = {key: np.concatenate(values) for key, values in pooled.items()}
+    result: dict = {
+        "trials": len(joined["goal_angle_rad"]),
+        "columns": columns,
+        "pairs": [[str(new_path), str(parent_path)] for new_path, parent_path in pairs],
+    }
     for outcome in OUTCOMES:
-        column = f"{columns}_{outcome}"
-        a = _outcome(new, trials, column, new_path)
-        b = _outcome(parent, trials, column, parent_path)
+        a, b = joined[f"new_{outcome}"], joined[f"parent_{outcome}"]
         only_new, only_parent = int((a & ~b).sum()), int((b & ~a).sum())
         discordant = only_new + only_parent
         result[outcome] = {
@@ -73,18 +98,15 @@ def paired_comparison(new_path: Path, parent_path: Path, columns: str = "agent")
             "new": int(a.sum()),
             "parent": int(b.sum()),
         }
-        outcomes[outcome] = (a, b)
-    goal_angles = np.array([float(new[t]["goal_angle_rad"]) for t in trials])
-    a, b = outcomes["success"]
-    bins = by_goal_angle({"new": a, "parent": b}, goal_angles)
+    bins = goal_angle_bins(joined["goal_angle_rad"])
     result["by_goal_angle"] = [
         {
-            "goal_angle_rad": row["goal_angle_rad"],
-            "trials": row["trials"],
-            "new_successes": round(row["new_rate"] * row["trials"]) if row["trials"] else 0,
-            "parent_successes": round(row["parent_rate"] * row["trials"]) if row["trials"] else 0,
+            "goal_angle_rad": [float(low), float(high)],
+            "trials": int((bins == i).sum()),
+            "new_successes": int(joined["new_success"][bins == i].sum()),
+            "parent_successes": int(joined["parent_success"][bins == i].sum()),
         }
-        for row in bins
+        for i, (low, high) in enumerate(itertools.pairwise(GOAL_ANGLE_BINS))
     ]
     return result
 
