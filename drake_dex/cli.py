@@ -265,6 +265,8 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "sample_elites": sampling.elites,
         "sample_warm_start": sampling.warm_start,
         "sample_knots": sampling.knots,
+        "sample_noise": sampling.noise,
+        "sample_position_cost": sampling.position_cost,
         "seed": args.seed,
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "protocol": protocol_name(args.success_at_tau),
@@ -278,7 +280,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
 def _sampling_config(args: argparse.Namespace):
     """The sampling planner's settings from `--sample-sequences`, `--sample-horizon`,
     `--sample-terminal-cost`, `--sample-exact-contact`, `--sample-elites`,
-    `--sample-no-warm-start` and `--sample-knots`."""
+    `--sample-no-warm-start`, `--sample-knots`, `--sample-noise` and `--sample-position-cost`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
     given = {
@@ -286,6 +288,8 @@ def _sampling_config(args: argparse.Namespace):
         "horizon": args.sample_horizon,
         "elites": args.sample_elites,
         "knots": args.sample_knots,
+        "noise": args.sample_noise,
+        "position_cost": args.sample_position_cost,
     }
     return PredictiveSamplingConfig(
         **{name: value for name, value in given.items() if value is not None},
@@ -597,6 +601,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach --sample, trace --policy predictive-sampling: the planner's noise is drawn at "
         "K knots over the horizon and interpolated linearly, 1 holding it (PredictiveSampling"
         "Config.knots, default 0: every step its own)",
+    )
+    inhand.add_argument(
+        "--sample-noise",
+        type=float,
+        default=None,
+        help="reach --sample, trace --policy predictive-sampling: standard deviation of the "
+        "samples about the nominal [action units] (PredictiveSamplingConfig.noise, default 0.3)",
+    )
+    inhand.add_argument(
+        "--sample-position-cost",
+        type=float,
+        default=None,
+        help="reach --sample, trace --policy predictive-sampling: cost per metre of the object's "
+        "largest offset from its start [1/m] (PredictiveSamplingConfig.position_cost, "
+        "default 20)",
     )
     inhand.add_argument(
         "--follow-squeeze-gain",

@@ -62,6 +62,10 @@ SAMPLE_FLAGS = [
     "--sample-no-warm-start",
     "--sample-knots",
     "1",
+    "--sample-noise",
+    "0.5",
+    "--sample-position-cost",
+    "5",
 ]
 
 
@@ -88,6 +92,8 @@ def test_the_reach_command_runs_a_privileged_policy_in_simulation(
         assert summary["sampling_config"]["elites"] == 3
         assert summary["sampling_config"]["warm_start"] is False
         assert summary["sampling_config"]["knots"] == 1
+        assert summary["sampling_config"]["noise"] == 0.5
+        assert summary["sampling_config"]["position_cost"] == 5.0
 
 
 def test_the_reach_command_runs_the_eval_trials(tiny_agent, tmp_path, capsys):
