@@ -180,6 +180,7 @@ def _inhand(args: argparse.Namespace) -> None:
             following=ReachFollowingConfig(squeeze_gain=args.follow_squeeze_gain),
             sample=_trial_options(args) if args.sample else None,
             sampling=_sampling_config(args),
+            first_trials=args.first_trials,
         )
         if args.trials_csv:
             write_rows_csv(args.trials_csv, rows)
@@ -190,7 +191,7 @@ def _inhand(args: argparse.Namespace) -> None:
         if not args.trials_csvs:
             raise SystemExit("paired needs --trials-csvs NEW.csv PARENT.csv")
         pairs = [(Path(new), Path(parent)) for new, parent in args.trials_csvs]
-        result = paired_comparison(pairs, columns=args.columns)
+        result = paired_comparison(pairs, columns=args.columns, allow_subset=args.subset)
         print(format_paired(result))
         if args.json:
             write_json(args.json, result)
@@ -601,6 +602,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach --sample, trace --policy predictive-sampling: the planner's noise is drawn at "
         "K knots over the horizon and interpolated linearly, 1 holding it (PredictiveSampling"
         "Config.knots, default 0: every step its own)",
+    )
+    inhand.add_argument(
+        "--first-trials",
+        type=int,
+        default=None,
+        help="reach: run only the first N of the --trials drawn (the same grasps, goals and "
+        "chunks as the full run's first N rows; pair them with `paired --subset`)",
+    )
+    inhand.add_argument(
+        "--subset",
+        action="store_true",
+        help="paired: the new CSV may hold only some of the parent's trials (a --first-trials "
+        "run); the test is on the trials both hold",
     )
     inhand.add_argument(
         "--sample-noise",

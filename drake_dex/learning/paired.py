@@ -40,13 +40,17 @@ def _outcome(rows: dict[int, dict[str, str]], trials: list[int], column: str, pa
     return np.array([int(rows[t][column]) for t in trials], bool)
 
 
-def _same_trials(new_path: Path, parent_path: Path) -> tuple[dict, dict, list[int]]:
-    """Both files' rows and their trials, checked to be the same (grasp and goal angle)."""
+def _same_trials(
+    new_path: Path, parent_path: Path, allow_subset: bool = False
+) -> tuple[dict, dict, list[int]]:
+    """Both files' rows and the trials compared, checked to be the same (grasp and goal
+    angle): all of them, or with `allow_subset` the new file's, which the parent must hold."""
     new, parent = read_trials_csv(new_path), read_trials_csv(parent_path)
-    if new.keys() != parent.keys():
+    if not (new.keys() <= parent.keys() if allow_subset else new.keys() == parent.keys()):
         raise ValueError(
             f"{new_path} ({len(new)} trials) and {parent_path} ({len(parent)}) hold different "
             "trials: make both with the same --trials and --seed"
+            + ("" if allow_subset else " (or the new with --first-trials, paired with --subset)")
         )
     trials = sorted(new)
     for t in trials:
@@ -59,10 +63,13 @@ def _same_trials(new_path: Path, parent_path: Path) -> tuple[dict, dict, list[in
     return new, parent, trials
 
 
-def paired_comparison(pairs: Sequence[tuple[Path, Path]], columns: str = "agent") -> dict:
+def paired_comparison(
+    pairs: Sequence[tuple[Path, Path]], columns: str = "agent", allow_subset: bool = False
+) -> dict:
     """Compares the `{columns}_success` and `{columns}_drop` outcomes of pairs of trial CSVs
     (new, parent), each pair made on the same trials (same grasp and goal angle per trial,
-    else an error); several pairs (other seeds) pool their trials into one test.
+    else an error; with `allow_subset` the new file may hold only some of the parent's trials,
+    and those are compared); several pairs (other seeds) pool their trials into one test.
 
     Returns, per outcome, `only_new`, `only_parent` (the discordant trials), `p_value` (the
     two-sided sign test on them; 1 without any), `new` and `parent` (totals); `trials`;
@@ -73,7 +80,7 @@ def paired_comparison(pairs: Sequence[tuple[Path, Path]], columns: str = "agent"
         raise ValueError("paired_comparison needs at least one (new, parent) pair of CSVs")
     pooled: dict[str, list[np.ndarray]] = {"goal_angle_rad": []}
     for new_path, parent_path in pairs:
-        new, parent, trials = _same_trials(Path(new_path), Path(parent_path))
+        new, parent, trials = _same_trials(Path(new_path), Path(parent_path), allow_subset)
         pooled["goal_angle_rad"].append(np.array([float(new[t]["goal_angle_rad"]) for t in trials]))
         for outcome in OUTCOMES:
             column = f"{columns}_{outcome}"

@@ -69,6 +69,7 @@ def reach_trials(
     following: ReachFollowingConfig = DEFAULT_REACH_FOLLOWING,
     sample: TrialRunOptions | None = None,
     sampling: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING,
+    first_trials: int | None = None,
 ) -> tuple[dict, list[dict]]:
     """The reach on the trials that `inhand eval` runs with the same agent, trials, seed and
     goal angles (the same grasps and goals, in the same order): a summary (the reachable
@@ -77,13 +78,18 @@ def reach_trials(
     same trials: `followed_success_rate`, `followed_drop_rate` (each with its interval) and
     by goal angle, and the columns `followed_success`, `followed_drop`. With `sample`, the
     same for the sampling planner with `sampling` (`sampled_*`), which plans with the
-    simulator instead of the walk."""
+    simulator instead of the walk. With `first_trials`, only the first that many of the
+    `trials` drawn are run: a smaller run on the same trials (grasps, goals and chunks) as
+    the first rows of the full one, to pair with it (`paired_comparison(allow_subset=True)`)."""
     if trials < 1:
         raise ValueError(f"trials must be at least 1; got {trials}")
+    if first_trials is not None and not 1 <= first_trials <= trials:
+        raise ValueError(f"first_trials={first_trials} must be in 1..trials={trials}")
     agent = InHandAgent.load(agent_name)
     if agent.object_name == SHAPES:
         raise ValueError(f"the reach follows one object; {agent.name} is the shape agent")
     grasps, scripted = evaluation_trials(agent, agent.object_name, trials, seed, goal_angles)
+    scripted = scripted[:first_trials]
     grasp_file = agent.grasp_file(agent.object_name)
     size = 8
     chunks = [
@@ -111,10 +117,11 @@ def reach_trials(
         "agent": agent.name,
         "object": agent.object_name,
         "seed": seed,
-        "trials": trials,
+        "trials": len(scripted),
+        "drawn_trials": trials,
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "reachable_rate": float(reachable.mean()),
-        "reachable_rate_ci95": wilson_interval(int(reachable.sum()), trials),
+        "reachable_rate_ci95": wilson_interval(int(reachable.sum()), len(scripted)),
         "by_goal_angle": by_goal_angle({"reachable": reachable}, angles),
         "config": asdict(config),
     }

@@ -106,6 +106,13 @@ def test_the_reach_command_runs_the_eval_trials(tiny_agent, tmp_path, capsys):
     assert summary["reachable_rate"] == pytest.approx(table["reachable"].mean())
     assert np.all((table["goal_angle_rad"] >= 0.4) & (table["goal_angle_rad"] <= 0.8))
     assert sum(row["trials"] for row in summary["by_goal_angle"]) == 3
+    # The first 2 of the 3 trials are the full run's first 2 rows.
+    first = [*argv[:8], "--first-trials", "2", "--goal-angles", "0.4", "0.8"]
+    assert main([*first, "--trials-csv", str(tmp_path / "first.csv")]) == 0
+    prefix = np.genfromtxt(tmp_path / "first.csv", delimiter=",", names=True)
+    assert len(prefix) == 2 and np.array_equal(prefix, table[:2])
+    assert main([*first[:6], "--first-trials", "4"]) == 2
+    assert "first_trials=4 must be in 1..trials=3" in capsys.readouterr().err
     assert main(["inhand", "reach", "--agent", str(tiny_agent), "--trials", "0"]) == 2
     assert "trials must be at least 1; got 0" in capsys.readouterr().err
     assert main(["inhand", "eval", "--agent", str(tiny_agent), "--chunk-size", "0"]) == 2

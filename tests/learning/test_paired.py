@@ -81,6 +81,14 @@ def test_the_command_writes_json_and_bad_files_are_named(tmp_path, capsys):
     shorter = write_trials(tmp_path / "short.csv", [1], [0], [0.5], columns="sampled")
     with pytest.raises(ValueError, match=r"hold different trials"):
         paired_comparison([(new, shorter)], columns="sampled")
+    # A run of the parent's first trial only pairs with it when asked, on that trial alone.
+    subset = paired_comparison([(shorter, parent)], columns="sampled", allow_subset=True)
+    assert subset["trials"] == 1 and subset["success"]["only_new"] == 1
+    with pytest.raises(ValueError, match=r"hold different trials"):  # not the other way round
+        paired_comparison([(new, shorter)], columns="sampled", allow_subset=True)
+    subset_argv = ["inhand", "paired", "--trials-csvs", str(shorter), str(parent), "--subset"]
+    assert main([*subset_argv, "--columns", "sampled"]) == 0
+    assert "success: only new 1, only parent 0" in capsys.readouterr().out
     other = write_trials(tmp_path / "other.csv", [1, 0], [0, 0], [0.5, 2.0], columns="sampled")
     with pytest.raises(ValueError, match=r"trial 1: goal_angle_rad 1.0 .* but 2.0"):
         paired_comparison([(new, other)], columns="sampled")
