@@ -7,7 +7,7 @@ that keep it. Their principal axis (the first right singular vector) is the gras
 its |cos| with the goal's geodesic axis is the trial's alignment. Writes axis_probe.csv,
 axis_probe.json (success by alignment) and axis_probe.png here.
 
-    python docs/results/in_grasp_reach/axis_probe.py   (about 15 min on one core)
+    python docs/results/in_grasp_reach/axis_probe.py   (3 minutes)
 """
 
 import csv
@@ -38,9 +38,9 @@ SAMPLES, STEPS, MAGNITUDE = 32, 8, 0.5
 BINS = [0.0, 1 / 3, 2 / 3, 1.0]
 
 
-def probe(model: InHandEnv, state, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Rotation vectors in H (held rollouts, (m, 3)) of random held joint-target velocities
-    from `state`, and the object's final orientations R_HO (m, 3, 3)."""
+def probe(model: InHandEnv, state, rng: np.random.Generator) -> np.ndarray:
+    """(m, 3) the object's rotation vectors in H after random held joint-target velocities
+    from `state`, over the m rollouts that keep it."""
     for j in range(SAMPLES):
         model.set_copy_state(j, state)
     actions = MAGNITUDE * rng.standard_normal((SAMPLES, NUM_JOINTS))
@@ -53,8 +53,7 @@ def probe(model: InHandEnv, state, rng: np.random.Generator) -> tuple[np.ndarray
         q_desired = model.joint_targets()
     offset = np.linalg.norm(X_HO[:, :3, 3] - state.X_HO[:3, 3], axis=1)
     held = offset < model.config.drop_distance
-    R = X_HO[held, :3, :3]
-    return Rotation.from_matrix(R @ state.X_HO[:3, :3].T).as_rotvec(), R
+    return Rotation.from_matrix(X_HO[held, :3, :3] @ state.X_HO[:3, :3].T).as_rotvec()
 
 
 def _rate(success: np.ndarray, drop: np.ndarray) -> dict:
@@ -86,7 +85,7 @@ if __name__ == "__main__":
         for k in range(env.num_envs):
             t = start + k
             state = env.copy_state(k)
-            omega, _ = probe(model, state, rng)
+            omega = probe(model, state, rng)
             goal = Rotation.from_matrix(R_HG[k] @ X_HO[k, :3, :3].T).as_rotvec()
             axis = goal / np.linalg.norm(goal)
             _, singular, Vt = np.linalg.svd(omega, full_matrices=False)
