@@ -78,16 +78,20 @@ def paired_comparison(
     """
     if not pairs:
         raise ValueError("paired_comparison needs at least one (new, parent) pair of CSVs")
-    pooled: dict[str, list[np.ndarray]] = {"goal_angle_rad": []}
+    pooled: dict[str, list[np.ndarray]] = {
+        key: []
+        for key in [
+            "goal_angle_rad",
+            *(f"{who}_{o}" for who in ("new", "parent") for o in OUTCOMES),
+        ]
+    }
     for new_path, parent_path in pairs:
         new, parent, trials = _same_trials(Path(new_path), Path(parent_path), allow_subset)
         pooled["goal_angle_rad"].append(np.array([float(new[t]["goal_angle_rad"]) for t in trials]))
         for outcome in OUTCOMES:
             column = f"{columns}_{outcome}"
-            pooled.setdefault(f"new_{outcome}", []).append(_outcome(new, trials, column, new_path))
-            pooled.setdefault(f"parent_{outcome}", []).append(
-                _outcome(parent, trials, column, parent_path)
-            )
+            pooled[f"new_{outcome}"].append(_outcome(new, trials, column, new_path))
+            pooled[f"parent_{outcome}"].append(_outcome(parent, trials, column, parent_path))
     joined = {key: np.concatenate(values) for key, values in pooled.items()}
     result: dict = {
         "trials": len(joined["goal_angle_rad"]),
