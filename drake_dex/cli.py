@@ -263,6 +263,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "sample_horizon": sampling.horizon,
         "sample_terminal_cost": sampling.terminal_cost,
         "sample_exact_contact": sampling.exact_contact,
+        "sample_friction_estimate": sampling.friction_estimate,
         "sample_elites": sampling.elites,
         "sample_warm_start": sampling.warm_start,
         "sample_knots": sampling.knots,
@@ -280,7 +281,8 @@ def _inhand_trace(args: argparse.Namespace) -> None:
 
 def _sampling_config(args: argparse.Namespace):
     """The sampling planner's settings from `--sample-sequences`, `--sample-horizon`,
-    `--sample-terminal-cost`, `--sample-exact-contact`, `--sample-elites`,
+    `--sample-terminal-cost`, `--sample-exact-contact`, `--sample-friction-estimate`,
+    `--sample-elites`,
     `--sample-no-warm-start`, `--sample-knots`, `--sample-noise` and `--sample-position-cost`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
@@ -296,6 +298,7 @@ def _sampling_config(args: argparse.Namespace):
         **{name: value for name, value in given.items() if value is not None},
         terminal_cost=args.sample_terminal_cost,
         exact_contact=args.sample_exact_contact,
+        friction_estimate=args.sample_friction_estimate,
         warm_start=not args.sample_no_warm_start,
     )
 
@@ -579,6 +582,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach --sample, trace --policy predictive-sampling: the planner's model takes "
         "each trial's friction and contact stiffness, not the middle of their ranges "
         "(PredictiveSamplingConfig.exact_contact)",
+    )
+    inhand.add_argument(
+        "--sample-friction-estimate",
+        action="store_true",
+        help="reach --sample, trace --policy predictive-sampling: the planner's model fits the "
+        "trial's friction online, from replays of its own steps with friction values over the "
+        "env's range (PredictiveSamplingConfig.friction_estimate)",
     )
     inhand.add_argument(
         "--sample-elites",

@@ -21,7 +21,13 @@ it started the episode, plus `drop_cost` if that offset passes the env's drop di
 
 It reads the true state (privileged). Its model's friction and contact stiffness, which the
 env draws each episode, are the middle of the env's ranges, or, with `exact_contact`, the
-episode's own: then the model's physics is the env's.
+episode's own: then the model's physics is the env's. With `friction_estimate` the friction
+is fitted online instead (the stiffness stays the middle: it hardly changes where a step
+leaves the object, so the motion does not tell it): every step the planner replays its last
+action from the last state in each model copy, with `samples` friction values spread over
+the env's range, and plans with the value whose replays came nearest the object's observed
+poses so far (an error sum that forgets at `friction_memory` a step). It still reads the
+true state, but no longer the episode's friction.
 
 What it answers: whether the hand, with the dynamics of the simulation and no kinematic
 plan, can turn the object where the reach follower cannot.
@@ -33,7 +39,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from drake_dex.geometry import rotation_distance
-from drake_dex.learning.inhand_env import NUM_JOINTS, InHandEnv
+from drake_dex.learning.inhand_env import NUM_JOINTS, CopyState, InHandEnv
 
 
 @dataclass
@@ -47,6 +53,8 @@ class PredictiveSamplingConfig:
     drop_cost: float = 10.0  # on a rollout that drops the object
     terminal_cost: bool = False  # the distance to the goal at the rollout's end, not its mean
     exact_contact: bool = False  # the model takes the episode's friction and contact stiffness
+    friction_estimate: bool = False  # the model's friction fitted online to the motion it sees
+    friction_memory: float = 0.9  # a step's factor on the friction fit's past errors
     elites: int = 1  # the cheapest sequences averaged into the action and the next nominal
     warm_start: bool = True  # the next step's nominal is this plan shifted (else: holding still)
     knots: int = 0  # the noise's knots over the horizon, linearly interpolated (0: every step)
@@ -75,11 +83,22 @@ class PredictiveSamplingConfig:
                 "PredictiveSamplingConfig.follow_student=True needs warm_start=True "
                 "(without warm start the nominal is holding still)"
             )
+        if self.friction_estimate and self.exact_contact:
+            raise ValueError(
+                "PredictiveSamplingConfig.friction_estimate=True and exact_contact=True: the "
+                "model's friction is either the episode's or estimated, not both"
+            )
+        if not 0.0 <= self.friction_memory < 1.0:
+            raise ValueError(
+                f"PredictiveSamplingConfig.friction_memory={self.friction_memory} must be in [0, 1)"
+            )
         for name in ("noise", "position_cost", "drop_cost"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"PredictiveSamplingConfig.{name}={value} must be >= 0")
 
+
+POSE_ERROR_LENGTH = 0.02  # [m] a replay's position error over this counts as 1 rad
 
 PREDICTIVE_SAMPLING = "predictive-sampling"  # its name as a trial policy
 DEFAULT_PREDICTIVE_SAMPLING = PredictiveSamplingConfig()
@@ -119,6 +138,10 @@ class PredictiveSampling:
             "friction": middle.friction,
             "contact_stiffness": middle.contact_stiffness,
         }
+        self.frictions = np.linspace(*r.friction, config.samples)  # what friction_estimate weighs
+        self._friction_error = np.zeros((env.num_envs, config.samples))
+        self._friction_fitted = np.zeros(env.num_envs, bool)  # a step of this trial seen
+        self._last_step: list = [None] * env.num_envs  # (state, action, goal) of each copy
         self._rng = np.random.default_rng(config.seed)
         self._noise_weights = _knot_weights(config.horizon, config.knots)  # (horizon, knots)
         self._nominal = np.zeros((env.num_envs, config.horizon, NUM_JOINTS))
@@ -129,6 +152,23 @@ class PredictiveSampling:
     def config(self) -> PredictiveSamplingConfig:
         """The planner's settings."""
         return self._config
+
+    def model_state(self, k: int) -> CopyState:
+        """The state the model's rollouts for copy k start from: the copy's, with the
+        friction and contact stiffness the model plans with (the middle of the env's ranges,
+        the episode's own with `exact_contact`; with `friction_estimate`, the friction fitted
+        so far)."""
+        return self._with_model_contact(k, self._env.copy_state(k))
+
+    def _with_model_contact(self, k: int, state: CopyState) -> CopyState:
+        if self._config.exact_contact:
+            return state
+        state = replace(state, **self._middle_contact)
+        if self._friction_fitted[k]:
+            state = replace(
+                state, friction=float(self.frictions[np.argmin(self._friction_error[k])])
+            )
+        return state
 
     def __call__(
         self, policy_obs: np.ndarray, student_actions: np.ndarray | None = None
@@ -150,10 +190,17 @@ class PredictiveSampling:
         for k in self._copies:
             if not follow and not np.array_equal(R_HG[k], self._goals[k]):  # a new trial
                 self._nominal[k], self._goals[k] = 0.0, R_HG[k]  # plan afresh
+            state = env.copy_state(k)
+            if self._config.friction_estimate:
+                self._fit_friction(k, state, R_HG[k])
             sequences = self._candidates(self._nominal[k])
-            costs = self._rollout_costs(env.copy_state(k), sequences, R_HG[k], p_HO_start[k])
+            costs = self._rollout_costs(
+                self._with_model_contact(k, state), sequences, R_HG[k], p_HO_start[k]
+            )
             best = sequences[np.argsort(costs, kind="stable")[: self._config.elites]].mean(axis=0)
             actions[k] = best[0]
+            if self._config.friction_estimate:
+                self._last_step[k] = (state, actions[k].copy(), R_HG[k].copy())
             if self._config.warm_start and not follow:
                 self._nominal[k] = np.concatenate([best[1:], np.zeros((1, NUM_JOINTS))])
         return actions
@@ -171,11 +218,10 @@ class PredictiveSampling:
         return np.concatenate([fixed, np.clip(nominal + noise, -1.0, 1.0)])
 
     def _rollout_costs(
-        self, state, sequences: np.ndarray, R_HG: np.ndarray, p_HO_start: np.ndarray
+        self, state: CopyState, sequences: np.ndarray, R_HG: np.ndarray, p_HO_start: np.ndarray
     ) -> np.ndarray:
+        """Each sequence's cost, rolled out in the model from `state` (contact included)."""
         model, c = self._model, self._config
-        if not c.exact_contact:
-            state = replace(state, **self._middle_contact)
         for j in range(c.samples):
             model.set_copy_state(j, state)
         q_desired = np.tile(state.q_desired, (c.samples, 1))
@@ -192,6 +238,28 @@ class PredictiveSampling:
         self.rollouts += c.samples
         dropped = offset > model.config.drop_distance
         return distance + c.position_cost * offset + c.drop_cost * dropped
+
+    def _fit_friction(self, k: int, state: CopyState, R_HG: np.ndarray) -> None:
+        """Replays copy k's last action from its last state with each of `frictions`, one a
+        model copy, and adds each replay's distance from `state`'s object pose to that
+        friction's error (the past errors forgotten at `friction_memory`); a new goal (a new
+        trial) starts the fit afresh."""
+        last = self._last_step[k]
+        if last is None or not np.array_equal(last[2], R_HG):
+            self._last_step[k], self._friction_fitted[k] = None, False
+            self._friction_error[k] = 0.0
+            return
+        previous, action, _ = last
+        model, n = self._model, len(self.frictions)
+        previous = replace(previous, **self._middle_contact)
+        for j, mu in enumerate(self.frictions):
+            model.set_copy_state(j, replace(previous, friction=float(mu)))
+        q_desired = previous.q_desired + model.config.action_scale * action
+        X_HO = model.simulate(np.tile(q_desired, (n, 1)), model.config.policy_period)
+        error = rotation_distance(X_HO[:, :3, :3], np.broadcast_to(state.X_HO[:3, :3], (n, 3, 3)))
+        error += np.linalg.norm(X_HO[:, :3, 3] - state.X_HO[:3, 3], axis=1) / POSE_ERROR_LENGTH
+        self._friction_error[k] = self._config.friction_memory * self._friction_error[k] + error
+        self._friction_fitted[k] = True
 
 
 def _knot_weights(horizon: int, knots: int) -> np.ndarray:

@@ -113,6 +113,9 @@ def test_the_reach_command_runs_the_eval_trials(tiny_agent, tmp_path, capsys):
     assert len(prefix) == 2 and np.array_equal(prefix, table[:2])
     assert main([*first[:6], "--first-trials", "4"]) == 2
     assert "first_trials=4 must be in 1..trials=3" in capsys.readouterr().err
+    both = ["--sample", "--sample-exact-contact", "--sample-friction-estimate"]
+    assert main([*argv[:6], *both]) == 2
+    assert "friction_estimate=True and exact_contact=True" in capsys.readouterr().err
     assert main(["inhand", "reach", "--agent", str(tiny_agent), "--trials", "0"]) == 2
     assert "trials must be at least 1; got 0" in capsys.readouterr().err
     assert main(["inhand", "eval", "--agent", str(tiny_agent), "--chunk-size", "0"]) == 2

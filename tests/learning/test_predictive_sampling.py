@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 from test_reach_following import make_env, succeeds_within_a_second
 
 from drake_dex.geometry import rotation_distance
@@ -100,11 +101,37 @@ def test_with_exact_contact_the_model_follows_the_episodes_friction_and_stiffnes
     sequences = np.random.default_rng(0).uniform(-1, 1, (3, 2, 12))
     errors = {}
     for exact in (False, True):
+        env.set_copy_state(0, state)  # as the replays below leave it
         planner = PredictiveSampling(env, replace(TERMINAL, exact_contact=exact))
-        costs = planner._rollout_costs(state, sequences, R_HG[0], p_HO_start[0])
+        costs = planner._rollout_costs(planner.model_state(0), sequences, R_HG[0], p_HO_start[0])
         errors[exact] = np.abs(costs - replayed_distances(env, state, sequences, R_HG[0])[:, -1])
     assert errors[False].max() > 0.03
     assert errors[True].max() < 0.01
+
+
+def test_the_friction_fit_finds_the_episodes_friction_from_the_motion():
+    # The copy drew friction 0.770 (the model's middle: 0.9). Planning toward a goal 2.5 rad
+    # away, the planner's replays of its own steps pick 0.78 of its 16 values over
+    # [0.7, 1.1] (0.027 apart) after eight steps; before its first step it plans with 0.9.
+    env = reset_env(1, middle_contact=False)
+    X_HO, _, _ = env.privileged_state()
+    env.set_trials([(0, Rotation.from_rotvec([0, 0, 2.5]).as_matrix() @ X_HO[0, :3, :3])])
+    env.reset(seed=0)
+    true_friction = env.contact_parameters()[0][0]
+    assert true_friction == pytest.approx(0.770, abs=1e-3)
+    config = PredictiveSamplingConfig(horizon=2, terminal_cost=True, friction_estimate=True)
+    planner = PredictiveSampling(env, config)
+    middle = planner.model_state(0)
+    assert middle.friction == pytest.approx(0.9)
+    for _ in range(8):
+        env.step(planner(None))
+    fitted = planner.model_state(0)
+    assert abs(fitted.friction - true_friction) < 0.03
+    assert fitted.contact_stiffness == middle.contact_stiffness  # not fitted
+    with pytest.raises(ValueError, match=r"friction_estimate=True and exact_contact=True"):
+        PredictiveSamplingConfig(friction_estimate=True, exact_contact=True)
+    with pytest.raises(ValueError, match=r"PredictiveSamplingConfig.friction_memory=1.0"):
+        PredictiveSamplingConfig(friction_memory=1.0)
 
 
 def test_averaging_the_elite_sequences_makes_the_action_vary_less_between_noise_draws():
