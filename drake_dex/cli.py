@@ -282,8 +282,8 @@ def _inhand_trace(args: argparse.Namespace) -> None:
 def _sampling_config(args: argparse.Namespace):
     """The sampling planner's settings from `--sample-sequences`, `--sample-horizon`,
     `--sample-terminal-cost`, `--sample-exact-contact`, `--sample-friction-estimate`,
-    `--sample-elites`,
-    `--sample-no-warm-start`, `--sample-knots`, `--sample-noise` and `--sample-position-cost`."""
+    `--sample-elites`, `--sample-no-warm-start`, `--sample-knots`, `--sample-noise` and
+    `--sample-position-cost`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
     given = {

@@ -141,11 +141,11 @@ class PredictiveSampling:
         self.frictions = np.linspace(*r.friction, config.samples)  # what friction_estimate weighs
         self._friction_error = np.zeros((env.num_envs, config.samples))
         self._friction_fitted = np.zeros(env.num_envs, bool)  # a step of this trial seen
-        self._last_step: list = [None] * env.num_envs  # (state, action, goal) of each copy
+        self._last_step: list = [None] * env.num_envs  # (state, action) of each copy
         self._rng = np.random.default_rng(config.seed)
         self._noise_weights = _knot_weights(config.horizon, config.knots)  # (horizon, knots)
         self._nominal = np.zeros((env.num_envs, config.horizon, NUM_JOINTS))
-        self._goals = np.zeros((env.num_envs, 3, 3))  # whose nominal it is
+        self._goals = np.zeros((env.num_envs, 3, 3))  # each copy's trial's (a new one resets)
         self.rollouts = 0  # action sequences simulated
 
     @property
@@ -188,11 +188,13 @@ class PredictiveSampling:
                 )
             self._nominal[:] = np.asarray(student_actions, float)[:, None]  # held
         for k in self._copies:
-            if not follow and not np.array_equal(R_HG[k], self._goals[k]):  # a new trial
-                self._nominal[k], self._goals[k] = 0.0, R_HG[k]  # plan afresh
+            new_trial = not np.array_equal(R_HG[k], self._goals[k])
+            self._goals[k] = R_HG[k]
+            if new_trial and not follow:
+                self._nominal[k] = 0.0  # plan afresh
             state = env.copy_state(k)
             if self._config.friction_estimate:
-                self._fit_friction(k, state, R_HG[k])
+                self._fit_friction(k, state, new_trial)
             sequences = self._candidates(self._nominal[k])
             costs = self._rollout_costs(
                 self._with_model_contact(k, state), sequences, R_HG[k], p_HO_start[k]
@@ -200,7 +202,7 @@ class PredictiveSampling:
             best = sequences[np.argsort(costs, kind="stable")[: self._config.elites]].mean(axis=0)
             actions[k] = best[0]
             if self._config.friction_estimate:
-                self._last_step[k] = (state, actions[k].copy(), R_HG[k].copy())
+                self._last_step[k] = (state, actions[k].copy())
             if self._config.warm_start and not follow:
                 self._nominal[k] = np.concatenate([best[1:], np.zeros((1, NUM_JOINTS))])
         return actions
@@ -239,17 +241,16 @@ class PredictiveSampling:
         dropped = offset > model.config.drop_distance
         return distance + c.position_cost * offset + c.drop_cost * dropped
 
-    def _fit_friction(self, k: int, state: CopyState, R_HG: np.ndarray) -> None:
+    def _fit_friction(self, k: int, state: CopyState, new_trial: bool) -> None:
         """Replays copy k's last action from its last state with each of `frictions`, one a
         model copy, and adds each replay's distance from `state`'s object pose to that
-        friction's error (the past errors forgotten at `friction_memory`); a new goal (a new
-        trial) starts the fit afresh."""
-        last = self._last_step[k]
-        if last is None or not np.array_equal(last[2], R_HG):
+        friction's error (the past errors forgotten at `friction_memory`); a new trial (a new
+        goal) starts the fit afresh."""
+        if new_trial or self._last_step[k] is None:
             self._last_step[k], self._friction_fitted[k] = None, False
             self._friction_error[k] = 0.0
             return
-        previous, action, _ = last
+        previous, action = self._last_step[k]
         model, n = self._model, len(self.frictions)
         previous = replace(previous, **self._middle_contact)
         for j, mu in enumerate(self.frictions):
