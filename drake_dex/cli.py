@@ -264,6 +264,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "sample_terminal_cost": sampling.terminal_cost,
         "sample_exact_contact": sampling.exact_contact,
         "sample_friction_estimate": sampling.friction_estimate,
+        "sample_tactile_estimate": sampling.tactile_estimate,
         "sample_elites": sampling.elites,
         "sample_warm_start": sampling.warm_start,
         "sample_knots": sampling.knots,
@@ -282,8 +283,8 @@ def _inhand_trace(args: argparse.Namespace) -> None:
 def _sampling_config(args: argparse.Namespace):
     """The sampling planner's settings from `--sample-sequences`, `--sample-horizon`,
     `--sample-terminal-cost`, `--sample-exact-contact`, `--sample-friction-estimate`,
-    `--sample-elites`, `--sample-no-warm-start`, `--sample-knots`, `--sample-noise` and
-    `--sample-position-cost`."""
+    `--sample-tactile-estimate`, `--sample-elites`, `--sample-no-warm-start`,
+    `--sample-knots`, `--sample-noise` and `--sample-position-cost`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
     given = {
@@ -299,6 +300,7 @@ def _sampling_config(args: argparse.Namespace):
         terminal_cost=args.sample_terminal_cost,
         exact_contact=args.sample_exact_contact,
         friction_estimate=args.sample_friction_estimate,
+        tactile_estimate=args.sample_tactile_estimate,
         warm_start=not args.sample_no_warm_start,
     )
 
@@ -589,6 +591,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach --sample, trace --policy predictive-sampling: the planner's model fits the "
         "trial's friction online, from replays of its own steps with friction values over the "
         "env's range (PredictiveSamplingConfig.friction_estimate)",
+    )
+    inhand.add_argument(
+        "--sample-tactile-estimate",
+        action="store_true",
+        help="reach --sample, trace --policy predictive-sampling: the planner plans from what a "
+        "tactile policy knows, the object at rest at its tactile estimate and the middle of the "
+        "env's ranges of mass, gains, friction and stiffness, not the true state "
+        "(PredictiveSamplingConfig.tactile_estimate)",
     )
     inhand.add_argument(
         "--sample-elites",

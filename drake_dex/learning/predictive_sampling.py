@@ -29,6 +29,12 @@ the env's range, and plans with the value whose replays came nearest the object'
 poses so far (an error sum that forgets at `friction_memory` a step). It still reads the
 true state, but no longer the episode's friction.
 
+With `tactile_estimate` it reads only what a tactile policy knows: its rollouts start from
+the joints' state and targets with the object at rest at the tactile estimate of its pose
+(`InHandEnv.estimated_state`), with the middle of the env's ranges of mass, gains, friction
+and stiffness, and the object's offset is measured from the vision estimate of its start.
+The simulator is still its model.
+
 What it answers: whether the hand, with the dynamics of the simulation and no kinematic
 plan, can turn the object where the reach follower cannot.
 """
@@ -55,6 +61,7 @@ class PredictiveSamplingConfig:
     exact_contact: bool = False  # the model takes the episode's friction and contact stiffness
     friction_estimate: bool = False  # the model's friction fitted online to the motion it sees
     friction_memory: float = 0.9  # a step's factor on the friction fit's past errors
+    tactile_estimate: bool = False  # plans from the tactile estimate, not the true state
     elites: int = 1  # the cheapest sequences averaged into the action and the next nominal
     warm_start: bool = True  # the next step's nominal is this plan shifted (else: holding still)
     knots: int = 0  # the noise's knots over the horizon, linearly interpolated (0: every step)
@@ -88,6 +95,11 @@ class PredictiveSamplingConfig:
                 "PredictiveSamplingConfig.friction_estimate=True and exact_contact=True: the "
                 "model's friction is either the episode's or estimated, not both"
             )
+        if self.tactile_estimate and (self.exact_contact or self.friction_estimate):
+            raise ValueError(
+                "PredictiveSamplingConfig.tactile_estimate=True plans from what a tactile policy "
+                "knows; exact_contact and friction_estimate read the episode's physics"
+            )
         if not 0.0 <= self.friction_memory < 1.0:
             raise ValueError(
                 f"PredictiveSamplingConfig.friction_memory={self.friction_memory} must be in [0, 1)"
@@ -105,10 +117,10 @@ DEFAULT_PREDICTIVE_SAMPLING = PredictiveSamplingConfig()
 
 
 class PredictiveSampling:
-    """`policy(policy_obs) -> actions` for `env`; it reads the env's true state, not the
-    obs. With `copies`, it plans for those copies of the env only and gives the others NaN
-    actions: a teacher that labels some of the states a student visits, at a fraction of the
-    cost."""
+    """`policy(policy_obs) -> actions` for `env`; it reads the env's true state (with
+    `tactile_estimate`, its estimated state), not the obs. With `copies`, it plans for those
+    copies of the env only and gives the others NaN actions: a teacher that labels some of
+    the states a student visits, at a fraction of the cost."""
 
     def __init__(
         self,
@@ -129,15 +141,23 @@ class PredictiveSampling:
             friction=[float(np.mean(r.friction))] * 2,
             contact_stiffness_scale=[float(np.sqrt(np.prod(r.contact_stiffness_scale)))] * 2,
         )
+        if config.tactile_estimate:  # and of mass and gains
+            nominal = replace(
+                nominal,
+                mass_scale=[float(np.mean(r.mass_scale))] * 2,
+                gain_scale=[float(np.sqrt(np.prod(r.gain_scale)))] * 2,
+            )
         self._model = InHandEnv(
             replace(env.config, num_copies=config.samples, max_goals=1, randomization=nominal)
         )
         self._model.reset(seed=config.seed)
         middle = self._model.copy_state(0)
-        self._middle_contact = {  # as the model drew them
+        self._middle_physics = {  # what the model plans with, as the model drew it
             "friction": middle.friction,
             "contact_stiffness": middle.contact_stiffness,
         }
+        if config.tactile_estimate:
+            self._middle_physics |= {"mass": middle.mass, "gains": middle.gains}
         self.frictions = np.linspace(*r.friction, config.samples)  # what friction_estimate weighs
         self._friction_error = np.zeros((env.num_envs, config.samples))
         self._friction_fitted = np.zeros(env.num_envs, bool)  # a step of this trial seen
@@ -157,13 +177,23 @@ class PredictiveSampling:
         """The state the model's rollouts for copy k start from: the copy's, with the
         friction and contact stiffness the model plans with (the middle of the env's ranges,
         the episode's own with `exact_contact`; with `friction_estimate`, the friction fitted
-        so far)."""
-        return self._with_model_contact(k, self._env.copy_state(k))
+        so far); with `tactile_estimate`, the object at rest at its tactile estimate and the
+        middle mass and gains too."""
+        return self._with_model_physics(k, self._observed_state(k))
 
-    def _with_model_contact(self, k: int, state: CopyState) -> CopyState:
+    def _observed_state(self, k: int) -> CopyState:
+        """Copy k's state as the planner knows it: the true one, or with `tactile_estimate`
+        the object's pose replaced by its tactile estimate and its velocity by zero."""
+        state = self._env.copy_state(k)
+        if not self._config.tactile_estimate:
+            return state
+        X_HO_hat, _, _ = self._env.estimated_state()
+        return replace(state, X_HO=X_HO_hat[k], V_HO=np.zeros(6))
+
+    def _with_model_physics(self, k: int, state: CopyState) -> CopyState:
         if self._config.exact_contact:
             return state
-        state = replace(state, **self._middle_contact)
+        state = replace(state, **self._middle_physics)
         if self._friction_fitted[k]:
             state = replace(
                 state, friction=float(self.frictions[np.argmin(self._friction_error[k])])
@@ -176,7 +206,8 @@ class PredictiveSampling:
         """The actions for the env's state; with `follow_student`, corrections to
         `student_actions` (N, 12), which it then needs."""
         env = self._env
-        _, R_HG, p_HO_start = env.privileged_state()
+        known = env.estimated_state if self._config.tactile_estimate else env.privileged_state
+        _, R_HG, p_HO_start = known()
         actions = np.full((env.num_envs, NUM_JOINTS), np.nan)
         follow = self._config.follow_student
         if follow:
@@ -192,12 +223,12 @@ class PredictiveSampling:
             self._goals[k] = R_HG[k]
             if new_trial and not follow:
                 self._nominal[k] = 0.0  # plan afresh
-            state = env.copy_state(k)
+            state = self._observed_state(k)
             if self._config.friction_estimate:
                 self._fit_friction(k, state, new_trial)
             sequences = self._candidates(self._nominal[k])
             costs = self._rollout_costs(
-                self._with_model_contact(k, state), sequences, R_HG[k], p_HO_start[k]
+                self._with_model_physics(k, state), sequences, R_HG[k], p_HO_start[k]
             )
             best = sequences[np.argsort(costs, kind="stable")[: self._config.elites]].mean(axis=0)
             actions[k] = best[0]
@@ -252,7 +283,7 @@ class PredictiveSampling:
             return
         previous, action = self._last_step[k]
         model, n = self._model, len(self.frictions)
-        previous = replace(previous, **self._middle_contact)
+        previous = replace(previous, **self._middle_physics)
         for j, mu in enumerate(self.frictions):
             model.set_copy_state(j, replace(previous, friction=float(mu)))
         q_desired = previous.q_desired + model.config.action_scale * action

@@ -135,11 +135,20 @@ def reach_trials(
         outcomes = run_trials_parallel(
             agent, agent.object_name, scripted, seed, options, policy=policy, **{keyword: settings}
         )
-        for row, success, drop in zip(rows, outcomes["success"], outcomes["drop"], strict=True):
+        columns = zip(
+            rows,
+            outcomes["success"],
+            outcomes["drop"],
+            outcomes["estimator_rotation_error"],
+            strict=True,
+        )
+        for row, success, drop, estimator_error in columns:
             row[f"{prefix}_success"], row[f"{prefix}_drop"] = int(success), int(drop)
+            row[f"{prefix}_estimator_rotation_error_rad"] = float(estimator_error)
         rates = summarize(outcomes)
-        for rate in ("success_rate", "success_rate_ci95", "drop_rate", "drop_rate_ci95"):
-            summary[f"{prefix}_{rate}"] = rates[rate]
+        figures = ("success_rate", "success_rate_ci95", "drop_rate", "drop_rate_ci95")
+        for figure in (*figures, "estimator_rot_err_median_rad"):
+            summary[f"{prefix}_{figure}"] = rates[figure]
         summary[f"{prefix}_by_goal_angle"] = by_goal_angle(
             {"success": outcomes["success"], "drop": outcomes["drop"]}, angles
         )

@@ -134,6 +134,38 @@ def test_the_friction_fit_finds_the_episodes_friction_from_the_motion():
         PredictiveSamplingConfig(friction_memory=1.0)
 
 
+def test_the_tactile_planner_starts_its_rollouts_from_what_a_tactile_policy_knows():
+    # After a few steps the (untrained) estimator's pose is far from the true one; the
+    # tactile planner's model puts the object there, at rest, with the middle of the ranges
+    # of mass (0.8-1.2 x), gains (0.8-1.25 x), friction and stiffness, whatever the copy drew.
+    env = reset_env(2, middle_contact=False)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        env.step(rng.uniform(-1, 1, (2, 12)))
+    X_HO_hat, _, _ = env.estimated_state()
+    privileged = PredictiveSampling(env, PredictiveSamplingConfig(samples=3))
+    tactile = PredictiveSampling(env, PredictiveSamplingConfig(samples=3, tactile_estimate=True))
+    masses, kps = [], []  # (true, known) of each copy
+    for k in range(2):
+        true, known = privileged.model_state(k), tactile.model_state(k)
+        assert np.linalg.norm(true.V_HO) > 1e-3 and np.array_equal(known.V_HO, np.zeros(6))
+        assert rotation_distance(true.X_HO[:3, :3], X_HO_hat[k, :3, :3]) > 0.05
+        np.testing.assert_allclose(known.X_HO, X_HO_hat[k])
+        np.testing.assert_array_equal(known.hand_q, true.hand_q)
+        assert (known.friction, known.contact_stiffness) == (
+            true.friction,
+            true.contact_stiffness,
+        )
+        masses.append((true.mass, known.mass))
+        kps.append((true.gains[0], known.gains[0]))
+    # The cuboid's 0.32 kg and the impedance's Kp 5.0: the copies drew others.
+    assert [known for _, known in masses] == pytest.approx([0.32, 0.32])
+    assert [known for _, known in kps] == pytest.approx([5.0, 5.0])
+    assert masses[0][0] != masses[1][0] and kps[0][0] != kps[1][0]
+    with pytest.raises(ValueError, match=r"tactile_estimate=True plans from what a tactile"):
+        PredictiveSamplingConfig(tactile_estimate=True, exact_contact=True)
+
+
 def test_averaging_the_elite_sequences_makes_the_action_vary_less_between_noise_draws():
     # Four planners with their own noise act in the same state; the spread of their actions
     # (summed over the joints) is 1.03 with the cheapest sequence alone, 0.14 with the mean
