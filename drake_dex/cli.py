@@ -150,6 +150,8 @@ def _inhand(args: argparse.Namespace) -> None:
             goal_angles=tuple(args.goal_angles) if args.goal_angles else None,
             success_at_timeout=args.success_at_tau,
             stop_angle=args.stop_angle,
+            policy=args.policy,
+            predictive_sampling=_sampling_config(args),
         )
         _emit(
             refit_estimator(
@@ -531,9 +533,9 @@ def build_parser() -> argparse.ArgumentParser:
             "reach-following",
             "predictive-sampling",
         ],
-        help="trace: who acts (the agent, holding the grasp's targets, the scripted rotation "
-        "on the true pose or on the tactile estimate, the reach follower or the sampling "
-        "planner)",
+        help="trace, fit-estimator: who acts (the agent, holding the grasp's targets, the "
+        "scripted rotation on the true pose or on the tactile estimate, the reach follower or "
+        "the sampling planner, with the --sample-* settings)",
     )
     inhand.add_argument(
         "--out-dir", default=None, help="trace: CSV, PNG and JSON here (default traces/AGENT)"

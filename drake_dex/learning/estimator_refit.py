@@ -11,13 +11,18 @@ windows of `window` steps and fitted with the training's loss (`fit_sequences`),
 next round runs the new weights. A round's end-of-trial error is therefore that of the
 previous round's estimator on trials it was not fitted to.
 
+With `policy`, a scripted policy acts instead of the agent: the sampling planner
+(`predictive-sampling`, with `predictive_sampling`; with its `tactile_estimate` it acts on
+the current estimate, so the rounds are DAgger for the planner's motion, which turns the
+object faster than the agents do).
+
 Only `estimator.pt` changes; the actor and critic are the agent's. Copies whose trial ended
 keep running unscripted episodes (the agent's training goals) until their chunk's last trial
 ends; those steps are recorded too.
 """
 
 import shutil
-from dataclasses import dataclass, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from functools import partial
 from pathlib import Path
 
@@ -39,6 +44,7 @@ from drake_dex.learning.estimator import (  # noqa: E402
 )
 from drake_dex.learning.evaluation import (  # noqa: E402
     DEFAULT_TRIAL_OPTIONS,
+    TRIAL_POLICIES,
     TrialChunk,
     TrialRunOptions,
     draw_trials,
@@ -47,6 +53,10 @@ from drake_dex.learning.evaluation import (  # noqa: E402
     trial_chunks,
 )
 from drake_dex.learning.inhand_env import SHAPES  # noqa: E402
+from drake_dex.learning.predictive_sampling import (  # noqa: E402
+    PREDICTIVE_SAMPLING,
+    PredictiveSamplingConfig,
+)
 from drake_dex.planning.grasp import load_grasps  # noqa: E402
 
 __all__ = [
@@ -77,13 +87,21 @@ class EstimatorRefitOptions:
     goal_angles: tuple[float, float] | None = None  # None: goals uniform on SO(3)
     success_at_timeout: bool = True  # each trial runs its goal's full 10 s unless dropped
     stop_angle: float = 0.0  # [rad] the agent stops while its estimate is this near (0: off)
+    policy: str = "agent"  # who acts in the trials: one of TRIAL_POLICIES
+    predictive_sampling: PredictiveSamplingConfig = field(  # the planner's, as policy
+        default_factory=PredictiveSamplingConfig
+    )
 
     def __post_init__(self) -> None:
         for name in ("rounds", "trials", "epochs", "window"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1; got {getattr(self, name)}")
+        if self.policy not in TRIAL_POLICIES:
+            raise ValueError(f"policy {self.policy!r} is not one of {TRIAL_POLICIES}")
         if self.stop_angle:
             check_stop_angle(self.stop_angle)
+            if self.policy != "agent":
+                raise ValueError(f"stop_angle is the agent's; the {self.policy!r} policy has none")
 
 
 def window_sequences(sequences: PoseSequences, window: int) -> PoseSequences:
@@ -184,7 +202,10 @@ def refit_estimator(
         "goals": "uniform" if options.goal_angles is None else list(options.goal_angles),
         "success_at_timeout": options.success_at_timeout,
         "stop_angle": options.stop_angle,
+        "policy": options.policy,
     }
+    if options.policy == PREDICTIVE_SAMPLING:
+        summary["predictive_sampling"] = asdict(options.predictive_sampling)
     for round_index in range(options.rounds + 1):
         round_seed = int(np.random.SeedSequence([seed, round_index]).generate_state(1)[0])
         scripted = draw_trials(
@@ -198,6 +219,8 @@ def refit_estimator(
             run_options,
             success_at_timeout=options.success_at_timeout,
             stop_angle=options.stop_angle,
+            policy=options.policy,
+            predictive_sampling=options.predictive_sampling,
             estimator_state={k: v.clone() for k, v in estimator.state_dict().items()},
         )
         results = run_options.map(record_chunk, chunks, f"round {round_index} trials")

@@ -20,6 +20,7 @@ from drake_dex.learning.evaluation import (
     run_trial_chunk,
     trial_chunks,
 )
+from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 from drake_dex.planning.grasp import load_grasps
 
 IN_PROCESS = TrialRunOptions(num_copies=2, chunk_size=3, workers=1, progress=False)
@@ -101,6 +102,23 @@ def test_refit_changes_only_the_estimator_and_writes_every_round(tiny_agent, tmp
     assert any(changed)
 
 
+def test_the_rounds_can_be_the_tactile_sampling_planners_trials(tiny_agent, tmp_path):
+    # The same seed, the same trials: the planner turns the object otherwise than the agent
+    # does, so its round is other data and its fit ends elsewhere.
+    planner = PredictiveSamplingConfig(samples=3, horizon=1, tactile_estimate=True)
+    fits = {}
+    for policy in ("agent", "predictive-sampling"):
+        options = EstimatorRefitOptions(
+            rounds=1, trials=2, epochs=1, window=8, policy=policy, predictive_sampling=planner
+        )
+        summary = refit_estimator(str(tiny_agent), tmp_path / policy, 0, options, IN_PROCESS)
+        assert summary["policy"] == policy
+        fits[policy] = summary["rounds_measured"][0]
+    assert summary["predictive_sampling"]["tactile_estimate"] is True
+    assert fits["agent"]["sequences"] == fits["predictive-sampling"]["sequences"]
+    assert fits["agent"]["fit_loss"] != pytest.approx(fits["predictive-sampling"]["fit_loss"])
+
+
 def test_bad_refit_inputs_are_named(tiny_agent, capsys):
     with pytest.raises(ValueError, match="own folder"):
         refit_estimator(str(tiny_agent), tiny_agent, 0, EstimatorRefitOptions(trials=1))
@@ -108,5 +126,9 @@ def test_bad_refit_inputs_are_named(tiny_agent, capsys):
         EstimatorRefitOptions(rounds=0)
     with pytest.raises(ValueError, match="stop_angle"):
         EstimatorRefitOptions(stop_angle=-0.1)
+    with pytest.raises(ValueError, match="policy 'planner' is not one of"):
+        EstimatorRefitOptions(policy="planner")
+    with pytest.raises(ValueError, match="the 'predictive-sampling' policy has none"):
+        EstimatorRefitOptions(policy="predictive-sampling", stop_angle=0.3)
     assert main(["inhand", "fit-estimator", "--agent", str(tiny_agent)]) == 2
     assert "--out-agent" in capsys.readouterr().err
