@@ -267,6 +267,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "sample_exact_contact": sampling.exact_contact,
         "sample_friction_estimate": sampling.friction_estimate,
         "sample_tactile_estimate": sampling.tactile_estimate,
+        "sample_middle_physics": sampling.middle_physics,
         "sample_elites": sampling.elites,
         "sample_warm_start": sampling.warm_start,
         "sample_knots": sampling.knots,
@@ -285,8 +286,9 @@ def _inhand_trace(args: argparse.Namespace) -> None:
 def _sampling_config(args: argparse.Namespace):
     """The sampling planner's settings from `--sample-sequences`, `--sample-horizon`,
     `--sample-terminal-cost`, `--sample-exact-contact`, `--sample-friction-estimate`,
-    `--sample-tactile-estimate`, `--sample-elites`, `--sample-no-warm-start`,
-    `--sample-knots`, `--sample-noise` and `--sample-position-cost`."""
+    `--sample-tactile-estimate`, `--sample-middle-physics`, `--sample-elites`,
+    `--sample-no-warm-start`, `--sample-knots`, `--sample-noise` and
+    `--sample-position-cost`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
     given = {
@@ -303,6 +305,7 @@ def _sampling_config(args: argparse.Namespace):
         exact_contact=args.sample_exact_contact,
         friction_estimate=args.sample_friction_estimate,
         tactile_estimate=args.sample_tactile_estimate,
+        middle_physics=args.sample_middle_physics,
         warm_start=not args.sample_no_warm_start,
     )
 
@@ -601,6 +604,13 @@ def build_parser() -> argparse.ArgumentParser:
         "tactile policy knows, the object at rest at its tactile estimate and the middle of the "
         "env's ranges of mass, gains, friction and stiffness, not the true state "
         "(PredictiveSamplingConfig.tactile_estimate)",
+    )
+    inhand.add_argument(
+        "--sample-middle-physics",
+        action="store_true",
+        help="reach --sample, trace --policy predictive-sampling: the same on the true pose, the "
+        "object at rest with the middle mass, gains, friction and stiffness "
+        "(PredictiveSamplingConfig.middle_physics)",
     )
     inhand.add_argument(
         "--sample-elites",

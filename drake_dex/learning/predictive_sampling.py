@@ -33,7 +33,9 @@ With `tactile_estimate` it reads only what a tactile policy knows: its rollouts 
 the joints' state and targets with the object at rest at the tactile estimate of its pose
 (`InHandEnv.estimated_state`), with the middle of the env's ranges of mass, gains, friction
 and stiffness, and the object's offset is measured from the vision estimate of its start.
-The simulator is still its model.
+The simulator is still its model. `middle_physics` is the same on the true pose: the object
+at rest where it is, with the middle mass and gains (what separates the estimate's error
+from the rest of what a tactile policy does not know).
 
 What it answers: whether the hand, with the dynamics of the simulation and no kinematic
 plan, can turn the object where the reach follower cannot.
@@ -62,6 +64,7 @@ class PredictiveSamplingConfig:
     friction_estimate: bool = False  # the model's friction fitted online to the motion it sees
     friction_memory: float = 0.9  # a step's factor on the friction fit's past errors
     tactile_estimate: bool = False  # plans from the tactile estimate, not the true state
+    middle_physics: bool = False  # the object at rest, middle mass and gains (true pose)
     elites: int = 1  # the cheapest sequences averaged into the action and the next nominal
     warm_start: bool = True  # the next step's nominal is this plan shifted (else: holding still)
     knots: int = 0  # the noise's knots over the horizon, linearly interpolated (0: every step)
@@ -95,10 +98,16 @@ class PredictiveSamplingConfig:
                 "PredictiveSamplingConfig.friction_estimate=True and exact_contact=True: the "
                 "model's friction is either the episode's or estimated, not both"
             )
-        if self.tactile_estimate and (self.exact_contact or self.friction_estimate):
+        for name in ("tactile_estimate", "middle_physics"):
+            if getattr(self, name) and (self.exact_contact or self.friction_estimate):
+                raise ValueError(
+                    f"PredictiveSamplingConfig.{name}=True plans with the middle of the "
+                    "physics; exact_contact and friction_estimate read the episode's"
+                )
+        if self.tactile_estimate and self.middle_physics:
             raise ValueError(
-                "PredictiveSamplingConfig.tactile_estimate=True plans from what a tactile policy "
-                "knows; exact_contact and friction_estimate read the episode's physics"
+                "PredictiveSamplingConfig.tactile_estimate=True and middle_physics=True: the "
+                "object's pose is either the estimate or the true one"
             )
         if not 0.0 <= self.friction_memory < 1.0:
             raise ValueError(
@@ -141,7 +150,8 @@ class PredictiveSampling:
             friction=[float(np.mean(r.friction))] * 2,
             contact_stiffness_scale=[float(np.sqrt(np.prod(r.contact_stiffness_scale)))] * 2,
         )
-        if config.tactile_estimate:  # and of mass and gains
+        self._at_rest = config.tactile_estimate or config.middle_physics
+        if self._at_rest:  # and of mass and gains
             nominal = replace(
                 nominal,
                 mass_scale=[float(np.mean(r.mass_scale))] * 2,
@@ -156,7 +166,7 @@ class PredictiveSampling:
             "friction": middle.friction,
             "contact_stiffness": middle.contact_stiffness,
         }
-        if config.tactile_estimate:
+        if self._at_rest:
             self._middle_physics |= {"mass": middle.mass, "gains": middle.gains}
         self.frictions = np.linspace(*r.friction, config.samples)  # what friction_estimate weighs
         self._friction_error = np.zeros((env.num_envs, config.samples))
@@ -178,17 +188,19 @@ class PredictiveSampling:
         friction and contact stiffness the model plans with (the middle of the env's ranges,
         the episode's own with `exact_contact`; with `friction_estimate`, the friction fitted
         so far); with `tactile_estimate`, the object at rest at its tactile estimate and the
-        middle mass and gains too."""
+        middle mass and gains too; with `middle_physics`, the same at its true pose."""
         return self._with_model_physics(k, self._observed_state(k))
 
     def _observed_state(self, k: int) -> CopyState:
-        """Copy k's state as the planner knows it: the true one, or with `tactile_estimate`
-        the object's pose replaced by its tactile estimate and its velocity by zero."""
+        """Copy k's state as the planner knows it: the true one; with `middle_physics` the
+        object at rest; with `tactile_estimate` also at its tactile estimate."""
         state = self._env.copy_state(k)
-        if not self._config.tactile_estimate:
-            return state
-        X_HO_hat, _, _ = self._env.estimated_state()
-        return replace(state, X_HO=X_HO_hat[k], V_HO=np.zeros(6))
+        if self._at_rest:
+            state = replace(state, V_HO=np.zeros(6))
+        if self._config.tactile_estimate:
+            X_HO_hat, _, _ = self._env.estimated_state()
+            state = replace(state, X_HO=X_HO_hat[k])
+        return state
 
     def _with_model_physics(self, k: int, state: CopyState) -> CopyState:
         if self._config.exact_contact:

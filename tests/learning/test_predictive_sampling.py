@@ -145,9 +145,14 @@ def test_the_tactile_planner_starts_its_rollouts_from_what_a_tactile_policy_know
     X_HO_hat, _, _ = env.estimated_state()
     privileged = PredictiveSampling(env, PredictiveSamplingConfig(samples=3))
     tactile = PredictiveSampling(env, PredictiveSamplingConfig(samples=3, tactile_estimate=True))
+    middle = PredictiveSampling(env, PredictiveSamplingConfig(samples=3, middle_physics=True))
     masses, kps = [], []  # (true, known) of each copy
     for k in range(2):
-        true, known = privileged.model_state(k), tactile.model_state(k)
+        true, known, at_rest = (p.model_state(k) for p in (privileged, tactile, middle))
+        # middle_physics: the same but for the object's pose, which is the true one.
+        np.testing.assert_array_equal(at_rest.X_HO, true.X_HO)
+        for name in ("hand_q", "hand_v", "V_HO", "q_desired", "mass", "gains", "friction"):
+            np.testing.assert_array_equal(getattr(at_rest, name), getattr(known, name))
         assert np.linalg.norm(true.V_HO) > 1e-3 and np.array_equal(known.V_HO, np.zeros(6))
         assert rotation_distance(true.X_HO[:3, :3], X_HO_hat[k, :3, :3]) > 0.05
         np.testing.assert_allclose(known.X_HO, X_HO_hat[k])
@@ -162,8 +167,12 @@ def test_the_tactile_planner_starts_its_rollouts_from_what_a_tactile_policy_know
     assert [known for _, known in masses] == pytest.approx([0.32, 0.32])
     assert [known for _, known in kps] == pytest.approx([5.0, 5.0])
     assert masses[0][0] != masses[1][0] and kps[0][0] != kps[1][0]
-    with pytest.raises(ValueError, match=r"tactile_estimate=True plans from what a tactile"):
+    with pytest.raises(ValueError, match=r"tactile_estimate=True plans with the middle"):
         PredictiveSamplingConfig(tactile_estimate=True, exact_contact=True)
+    with pytest.raises(ValueError, match=r"middle_physics=True plans with the middle"):
+        PredictiveSamplingConfig(middle_physics=True, friction_estimate=True)
+    with pytest.raises(ValueError, match=r"either the estimate or the true one"):
+        PredictiveSamplingConfig(middle_physics=True, tactile_estimate=True)
 
 
 def test_averaging_the_elite_sequences_makes_the_action_vary_less_between_noise_draws():
