@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from drake_dex.io import atomic_write, write_json, write_png, write_rows_csv  # noqa: E402
-from drake_dex.learning.agent import InHandAgent, check_stop_angle  # noqa: E402
+from drake_dex.learning.agent import InHandAgent  # noqa: E402
 from drake_dex.learning.batched_env import StepBatch  # noqa: E402
 from drake_dex.learning.estimator import (  # noqa: E402
     PoseEstimator,
@@ -44,9 +44,9 @@ from drake_dex.learning.estimator import (  # noqa: E402
 )
 from drake_dex.learning.evaluation import (  # noqa: E402
     DEFAULT_TRIAL_OPTIONS,
-    TRIAL_POLICIES,
     TrialChunk,
     TrialRunOptions,
+    check_trial_policy,
     draw_trials,
     run_trial_chunk,
     summarize,
@@ -87,7 +87,7 @@ class EstimatorRefitOptions:
     goal_angles: tuple[float, float] | None = None  # None: goals uniform on SO(3)
     success_at_timeout: bool = True  # each trial runs its goal's full 10 s unless dropped
     stop_angle: float = 0.0  # [rad] the agent stops while its estimate is this near (0: off)
-    policy: str = "agent"  # who acts in the trials: one of TRIAL_POLICIES
+    policy: str = "agent"  # who acts in the trials: one of evaluation.TRIAL_POLICIES
     predictive_sampling: PredictiveSamplingConfig = field(  # the planner's, as policy
         default_factory=PredictiveSamplingConfig
     )
@@ -96,12 +96,7 @@ class EstimatorRefitOptions:
         for name in ("rounds", "trials", "epochs", "window"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1; got {getattr(self, name)}")
-        if self.policy not in TRIAL_POLICIES:
-            raise ValueError(f"policy {self.policy!r} is not one of {TRIAL_POLICIES}")
-        if self.stop_angle:
-            check_stop_angle(self.stop_angle)
-            if self.policy != "agent":
-                raise ValueError(f"stop_angle is the agent's; the {self.policy!r} policy has none")
+        check_trial_policy(self.policy, self.stop_angle)
 
 
 def window_sequences(sequences: PoseSequences, window: int) -> PoseSequences:

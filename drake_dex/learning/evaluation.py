@@ -384,6 +384,17 @@ def _read_outcomes(path: Path) -> dict[str, np.ndarray]:
 DEFAULT_TRIAL_OPTIONS = TrialRunOptions()
 
 
+def check_trial_policy(policy: str, stop_angle: float = 0.0) -> None:
+    """A clear error unless `policy` is one of TRIAL_POLICIES and a nonzero `stop_angle`
+    is valid and the agent's (no scripted policy stops)."""
+    if policy not in TRIAL_POLICIES:
+        raise ValueError(f"policy={policy!r} must be one of {TRIAL_POLICIES}")
+    if stop_angle:
+        check_stop_angle(stop_angle)
+        if policy != "agent":
+            raise ValueError(f"stop_angle is the agent's; the {policy!r} policy has none")
+
+
 def trial_chunks(
     agent: InHandAgent,
     object_name: str,
@@ -434,12 +445,7 @@ def run_trials_parallel(
     agent stops while its estimate is this near the goal (`StopAtGoal`; 0: it never stops)."""
     if not scripted:
         raise ValueError("no trials to run")
-    if policy not in TRIAL_POLICIES:
-        raise ValueError(f"policy={policy!r} must be one of {TRIAL_POLICIES}")
-    if stop_angle:
-        check_stop_angle(stop_angle)
-        if policy != "agent":
-            raise ValueError(f"stop_angle is the agent's; the {policy!r} policy has none")
+    check_trial_policy(policy, stop_angle)
     chunks = trial_chunks(
         agent,
         object_name,

@@ -126,7 +126,7 @@ def test_bad_refit_inputs_are_named(tiny_agent, capsys):
         EstimatorRefitOptions(rounds=0)
     with pytest.raises(ValueError, match="stop_angle"):
         EstimatorRefitOptions(stop_angle=-0.1)
-    with pytest.raises(ValueError, match="policy 'planner' is not one of"):
+    with pytest.raises(ValueError, match="policy='planner' must be one of"):
         EstimatorRefitOptions(policy="planner")
     with pytest.raises(ValueError, match="the 'predictive-sampling' policy has none"):
         EstimatorRefitOptions(policy="predictive-sampling", stop_angle=0.3)
