@@ -189,18 +189,20 @@ class PredictiveSampling:
         the episode's own with `exact_contact`; with `friction_estimate`, the friction fitted
         so far); with `tactile_estimate`, the object at rest at its tactile estimate and the
         middle mass and gains too; with `middle_physics`, the same at its true pose."""
-        return self._with_model_physics(k, self._observed_state(k))
+        X_HO, _, _ = self._known_state()
+        return self._with_model_physics(k, self._observed_state(k, X_HO[k]))
 
-    def _observed_state(self, k: int) -> CopyState:
-        """Copy k's state as the planner knows it: the true one; with `middle_physics` the
-        object at rest; with `tactile_estimate` also at its tactile estimate."""
-        state = self._env.copy_state(k)
-        if self._at_rest:
-            state = replace(state, V_HO=np.zeros(6))
-        if self._config.tactile_estimate:
-            X_HO_hat, _, _ = self._env.estimated_state()
-            state = replace(state, X_HO=X_HO_hat[k])
-        return state
+    def _known_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """X_HO (N, 4, 4), R_HG (N, 3, 3) and p_HO(0) (N, 3) as the planner knows them: the
+        env's privileged state, or with `tactile_estimate` its estimated state."""
+        env = self._env
+        return env.estimated_state() if self._config.tactile_estimate else env.privileged_state()
+
+    def _observed_state(self, k: int, X_HO: np.ndarray) -> CopyState:
+        """Copy k's state with the object at `X_HO` (the true pose or its tactile estimate),
+        at rest with `tactile_estimate` or `middle_physics`."""
+        state = replace(self._env.copy_state(k), X_HO=X_HO)
+        return replace(state, V_HO=np.zeros(6)) if self._at_rest else state
 
     def _with_model_physics(self, k: int, state: CopyState) -> CopyState:
         if self._config.exact_contact:
@@ -218,8 +220,7 @@ class PredictiveSampling:
         """The actions for the env's state; with `follow_student`, corrections to
         `student_actions` (N, 12), which it then needs."""
         env = self._env
-        known = env.estimated_state if self._config.tactile_estimate else env.privileged_state
-        _, R_HG, p_HO_start = known()
+        X_HO, R_HG, p_HO_start = self._known_state()
         actions = np.full((env.num_envs, NUM_JOINTS), np.nan)
         follow = self._config.follow_student
         if follow:
@@ -235,7 +236,7 @@ class PredictiveSampling:
             self._goals[k] = R_HG[k]
             if new_trial and not follow:
                 self._nominal[k] = 0.0  # plan afresh
-            state = self._observed_state(k)
+            state = self._observed_state(k, X_HO[k])
             if self._config.friction_estimate:
                 self._fit_friction(k, state, new_trial)
             sequences = self._candidates(self._nominal[k])
