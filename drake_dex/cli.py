@@ -327,6 +327,7 @@ def _trial_options(args: argparse.Namespace):
         backend="ray" if args.ray else "processes",
         ray_address=args.ray_address,
         chunk_cache=args.chunk_cache,
+        model_tracking=args.model_tracking,
         **({"chunk_size": args.chunk_size} if args.chunk_size is not None else {}),
     )
 
@@ -352,6 +353,12 @@ def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="keep each finished chunk of trials in DIR and reuse it: a killed run given the "
         "same DIR resumes where it stopped (a chunk run by other code is not reused)",
+    )
+    parser.add_argument(
+        "--model-tracking",
+        action="store_true",
+        help="the trials' tactile estimate is a particle filter that uses the simulator as its "
+        "model (InHandEnvConfig.model_tracking), not the agent's learned estimator",
     )
 
 

@@ -204,6 +204,7 @@ class TrialChunk:
     )
     stop_angle: float = 0.0  # [rad] the agent stops while the estimate is this near (0: off)
     estimator_state: dict | None = None  # weights the env's estimator runs (None: the agent's)
+    model_tracking: bool = False  # the estimate is the model tracker's (InHandEnvConfig's)
 
     def digest(self, files_digest: str) -> str:
         """A hex digest of everything that fixes this chunk's outcomes: its fields, its
@@ -271,17 +272,24 @@ def make_trial_policy(
     return None
 
 
-_CHUNK_ENVIRONMENTS: dict[tuple[str, str, int, bool], tuple[InHandAgent, InHandEnv]] = {}
+_CHUNK_ENVIRONMENTS: dict[tuple[str, str, int, bool, bool], tuple[InHandAgent, InHandEnv]] = {}
 
 
 def chunk_environment(chunk: TrialChunk) -> tuple[InHandAgent, InHandEnv]:
     """The chunk's agent and env, its estimator running `chunk.estimator_state` (a worker
     builds each agent and env once and reuses them)."""
-    key = (chunk.agent, chunk.object_name, chunk.num_copies, chunk.success_at_timeout)
+    key = (
+        chunk.agent,
+        chunk.object_name,
+        chunk.num_copies,
+        chunk.success_at_timeout,
+        chunk.model_tracking,
+    )
     if key not in _CHUNK_ENVIRONMENTS:
         agent = InHandAgent.load(chunk.agent)
         env_config = evaluation_env_config(agent, chunk.num_copies, 0, chunk.success_at_timeout)
         env_config.object = chunk.object_name
+        env_config.model_tracking = chunk.model_tracking
         env_config.grasps = str(agent.grasp_file(chunk.object_name))
         _CHUNK_ENVIRONMENTS[key] = (agent, InHandEnv(env_config))
     agent, env = _CHUNK_ENVIRONMENTS[key]
@@ -326,6 +334,9 @@ class TrialRunOptions:
     backend: str = "processes"  # processes | ray
     ray_address: str | None = None  # Ray cluster (None: RAY_ADDRESS or local)
     progress: bool = True
+    model_tracking: bool = False
+    """The trials' tactile estimate is the simulator-model particle filter's
+    (`InHandEnvConfig.model_tracking`), not the agent's learned estimator's."""
     chunk_cache: str | None = None
     """Folder that keeps each finished chunk's outcomes (one .npz, written atomically, named
     by `TrialChunk.digest`) and gives them back instead of running the chunk again: a killed
@@ -413,6 +424,7 @@ def trial_chunks(
             num_copies=options.num_copies,
             seed=int(np.random.SeedSequence([seed, index]).generate_state(1)[0]),
             trials=tuple(scripted[start : start + size]),
+            model_tracking=options.model_tracking,
             **fields,
         )
         for index, start in enumerate(range(0, len(scripted), size))

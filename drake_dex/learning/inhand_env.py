@@ -17,7 +17,7 @@ than `drop_distance` from where it started in the hand) ends the episode (termin
 With `success_at_timeout` (the paper's protocol), each goal is judged once, after its 10 s.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +38,11 @@ from drake_dex.geometry import (
 )
 from drake_dex.learning.batched_env import StepBatch
 from drake_dex.learning.estimator import EstimatorConfig, PoseEstimator
+from drake_dex.learning.model_tracking import (
+    ModelTracker,
+    ModelTrackingConfig,
+    middle_randomization,
+)
 from drake_dex.modelgen.hand import FINGER_NAMES
 from drake_dex.objects import ObjectSpec, get_object
 from drake_dex.observation import (
@@ -161,6 +166,11 @@ class InHandEnvConfig:
     contact_stiffness: float = 2e4  # [N/m] point-contact stiffness of hand and object
     impedance: ImpedanceConfig = field(default_factory=ImpedanceConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    model_tracking: bool = False
+    """The tactile estimate is the simulator-model particle filter's (`ModelTracker`, with
+    `tracking`) instead of the learned estimator's; the learned one still gives the
+    uncertainty the policy sees, from the tracker's poses."""
+    tracking: ModelTrackingConfig = field(default_factory=ModelTrackingConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
@@ -396,6 +406,16 @@ class InHandEnv:
             config.estimator, generator=torch.Generator().manual_seed(config.seed)
         )
         self._estimator.eval()
+        self._tracker = None
+        if config.model_tracking:
+            model_config = replace(
+                config,
+                num_copies=config.tracking.particles,
+                max_goals=1,
+                model_tracking=False,
+                randomization=middle_randomization(config.randomization, mass_and_gains=True),
+            )
+            self._tracker = ModelTracker(InHandEnv(model_config), n, config.tracking)
         self._rng = np.random.default_rng(config.seed)
         self._reset_seed = 0
         self._trials: list[tuple[int, np.ndarray]] = []
@@ -568,6 +588,17 @@ class InHandEnv:
         self._simulator.AdvanceTo(self._root.get_time() + duration)
         return self._read()[1]
 
+    def plant_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every copy's true joint angles q (N, 12), object pose X_HO (N, 4, 4) and velocity
+        V_HO (N, 6) in H: for policies and trackers that use the env as their model."""
+        return self._read()
+
+    def measured_joint_angles(self) -> np.ndarray:
+        """(N, S, 12) the joint angles measured (with noise) at the last policy step's S
+        sensor samples: what a tactile policy reads of the joints."""
+        steps = int(round(self.config.policy_period / self.config.sensor_period))
+        return self._z[:, -steps:, :NUM_JOINTS].copy()
+
     def joint_targets(self) -> np.ndarray:
         """(N, 12) the joint targets q_desired the policy's actions move."""
         return self._q_d.copy()
@@ -665,6 +696,10 @@ class InHandEnv:
                 rng, X_HO[None, :3, :3], abs(rng.normal(0, r.initial_pose_noise[1]))
             )[0]
             self._pose_hat[i] = pose_features(noisy[None])[0]
+            if self._tracker is not None:
+                self._tracker.reset(
+                    i, noisy, r.initial_pose_noise[0], r.initial_pose_noise[1] / np.sqrt(3.0)
+                )
             self._p_HO_hat_start[i] = noisy[:3, 3]
             self._sigma[i] = 0.0
             self._latent[i] = 0.0
@@ -852,6 +887,7 @@ class InHandEnv:
         self._q_d = np.clip(self._q_d + c.action_scale * a, self._q_lower, self._q_upper)
         self._apply_targets()
         all_k = np.arange(self.num_envs)
+        starts = [] if self._tracker is None else [self.copy_state(k) for k in all_k]
         t0 = self._root.get_time()
         for s in range(1, int(round(c.policy_period / c.sensor_period)) + 1):
             self._simulator.AdvanceTo(t0 + s * c.sensor_period)
@@ -872,6 +908,10 @@ class InHandEnv:
                 self._latent, z_flat, shape_hat, self._pose_hat
             )
         self._pose_hat, self._sigma = pose.astype(float), sigma.astype(float)
+        if self._tracker is not None:
+            measured = self.measured_joint_angles()
+            tracked = [self._tracker.update(k, starts[k], self._q_d[k], measured[k]) for k in all_k]
+            self._pose_hat = pose_features(np.stack(tracked))
         info["estimator/pose_after"] = self._pose_hat.astype(np.float32)
 
         # Rewards (true state).

@@ -48,6 +48,7 @@ import numpy as np
 
 from drake_dex.geometry import rotation_distance
 from drake_dex.learning.inhand_env import NUM_JOINTS, CopyState, InHandEnv
+from drake_dex.learning.model_tracking import middle_randomization
 
 
 @dataclass
@@ -145,20 +146,17 @@ class PredictiveSampling:
             raise ValueError("predictive sampling needs an env with one object, not the pool")
         self._env, self._config = env, config
         r = env.config.randomization
-        nominal = replace(  # the middle of the env's ranges of friction and stiffness
-            r,
-            friction=[float(np.mean(r.friction))] * 2,
-            contact_stiffness_scale=[float(np.sqrt(np.prod(r.contact_stiffness_scale)))] * 2,
-        )
         self._at_rest = config.tactile_estimate or config.middle_physics
-        if self._at_rest:  # and of mass and gains
-            nominal = replace(
-                nominal,
-                mass_scale=[float(np.mean(r.mass_scale))] * 2,
-                gain_scale=[float(np.sqrt(np.prod(r.gain_scale)))] * 2,
-            )
+        # The middle of the env's ranges of friction and stiffness (at rest: and of mass and gains).
+        nominal = middle_randomization(r, mass_and_gains=self._at_rest)
         self._model = InHandEnv(
-            replace(env.config, num_copies=config.samples, max_goals=1, randomization=nominal)
+            replace(
+                env.config,
+                num_copies=config.samples,
+                max_goals=1,
+                model_tracking=False,
+                randomization=nominal,
+            )
         )
         self._model.reset(seed=config.seed)
         middle = self._model.copy_state(0)

@@ -1,0 +1,186 @@
+"""A tactile pose tracker that uses the simulator as its model: a particle filter over the
+object's pose and velocity in the hand.
+
+Each policy step, for one copy of an env, every particle (a model copy) starts from the
+joints' state and targets the copy had at the step's start, with the object at the
+particle's pose and velocity, and is simulated through the step with the step's targets, at
+the middle of the env's ranges of mass, gains, friction and contact stiffness. A particle's
+weight is the likelihood of the joint angles the env measured at 60 Hz during the step given
+the particle's simulated ones (Gaussian, `joint_sigma`): the fingers stop where the object
+is. The estimate is the weighted mean of the particles after the step; the particles are then
+resampled by weight (systematic resampling) and jittered by `rotation_noise` and
+`position_noise`, except the heaviest, which is kept as it is.
+
+It reads what a tactile policy knows: the joints' state, the targets, the measured joint
+angles and the vision estimate of the start. The simulator is its model.
+"""
+
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from drake_dex.observation import NUM_JOINTS
+
+if TYPE_CHECKING:  # inhand_env builds the tracker
+    from drake_dex.learning.inhand_env import CopyState, InHandEnv, RandomizationConfig
+
+__all__ = ["ModelTracker", "ModelTrackingConfig", "middle_randomization"]
+
+
+@dataclass
+class ModelTrackingConfig:
+    """The particle filter's settings."""
+
+    particles: int = 16  # model copies, one a particle
+    joint_sigma: float = 0.01  # [rad] the joint angles' likelihood width (noise and model error)
+    rotation_noise: float = 0.02  # [rad] a particle's jitter a step, each axis
+    position_noise: float = 0.001  # [m] and per coordinate
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not self.particles >= 2:
+            raise ValueError(f"ModelTrackingConfig.particles={self.particles} must be >= 2")
+        for name in ("joint_sigma", "rotation_noise", "position_noise"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"ModelTrackingConfig.{name}={value} must be >= 0")
+        if self.joint_sigma == 0:
+            raise ValueError("ModelTrackingConfig.joint_sigma must be positive")
+
+
+def middle_randomization(r: "RandomizationConfig", mass_and_gains: bool) -> "RandomizationConfig":
+    """`r` with its friction and contact stiffness ranges (and with `mass_and_gains` its
+    mass and gain ranges) collapsed to their middles: what a model that does not know the
+    episode's physics simulates."""
+    middle = replace(
+        r,
+        friction=[float(np.mean(r.friction))] * 2,
+        contact_stiffness_scale=[float(np.sqrt(np.prod(r.contact_stiffness_scale)))] * 2,
+    )
+    if mass_and_gains:
+        middle = replace(
+            middle,
+            mass_scale=[float(np.mean(r.mass_scale))] * 2,
+            gain_scale=[float(np.sqrt(np.prod(r.gain_scale)))] * 2,
+        )
+    return middle
+
+
+class ModelTracker:
+    """Tracks the object of each of `num_envs` copies of an env with the particles of
+    `model`, an env of the same task whose copies are the particles and whose physics is the
+    middle of the env's ranges (`middle_randomization`); `InHandEnv` builds it."""
+
+    def __init__(self, model: "InHandEnv", num_envs: int, config: ModelTrackingConfig):
+        if model.num_envs != config.particles:
+            raise ValueError(
+                f"the model has {model.num_envs} copies; ModelTrackingConfig.particles is "
+                f"{config.particles}"
+            )
+        self.config = config
+        self._model = model
+        self._model.reset(seed=config.seed)
+        drawn = self._model.copy_state(0)
+        self._physics = {  # what the model simulates, as the model drew it
+            "mass": drawn.mass,
+            "gains": drawn.gains,
+            "friction": drawn.friction,
+            "contact_stiffness": drawn.contact_stiffness,
+        }
+        model_config = model.config
+        self._steps = int(round(model_config.policy_period / model_config.sensor_period))
+        self._sensor_period = model_config.sensor_period
+        self._rng = np.random.default_rng(config.seed)
+        n = config.particles
+        self._X_HO = np.tile(np.eye(4), (num_envs, n, 1, 1))  # each copy's particles
+        self._V_HO = np.zeros((num_envs, n, 6))
+
+    @property
+    def model_physics(self) -> dict:
+        """The mass, gains, friction and contact stiffness the particles are simulated with."""
+        return dict(self._physics)
+
+    def particles(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Copy k's particles: poses X_HO (P, 4, 4) and velocities V_HO (P, 6)."""
+        return self._X_HO[k].copy(), self._V_HO[k].copy()
+
+    def reset(self, k: int, X_HO: np.ndarray, position_std: float, rotation_std: float) -> None:
+        """Starts copy k's particles about the estimate `X_HO` (4, 4) (the vision estimate of
+        a new trial's start), at rest, spread by `position_std` [m] and `rotation_std` [rad]
+        per axis; the first particle is `X_HO` itself."""
+        self._X_HO[k] = _jittered(
+            self._rng, X_HO, self.config.particles, position_std, rotation_std
+        )
+        self._X_HO[k, 0] = X_HO
+        self._V_HO[k] = 0.0
+
+    def update(
+        self, k: int, start: "CopyState", q_desired: np.ndarray, q_measured: np.ndarray
+    ) -> np.ndarray:
+        """Advances copy k's particles through one policy step.
+
+        Args:
+            k: The env copy.
+            start: The copy's state at the step's start (its joints and targets are used; its
+                object and physics are not).
+            q_desired: (12,) the step's joint targets.
+            q_measured: (S, 12) the joint angles measured at the step's S sensor samples.
+
+        Returns:
+            The estimate of X_HO (4, 4) after the step.
+        """
+        q_measured = np.asarray(q_measured, float)
+        if q_measured.shape != (self._steps, NUM_JOINTS):
+            raise ValueError(
+                f"q_measured must have shape {(self._steps, NUM_JOINTS)} (a step's samples); "
+                f"got {q_measured.shape}"
+            )
+        model, n = self._model, self.config.particles
+        for j in range(n):
+            model.set_copy_state(
+                j, replace(start, X_HO=self._X_HO[k, j], V_HO=self._V_HO[k, j], **self._physics)
+            )
+        targets = np.tile(q_desired, (n, 1))
+        squared_error = np.zeros(n)
+        for s in range(self._steps):
+            model.simulate(targets, self._sensor_period)
+            q, _, _ = model.plant_state()
+            squared_error += np.sum((q - q_measured[s]) ** 2, axis=1)
+        _, X_HO, V_HO = model.plant_state()
+        log_weight = -squared_error / (2.0 * self.config.joint_sigma**2)
+        weights = np.exp(log_weight - log_weight.max())
+        weights /= weights.sum()
+        estimate = np.eye(4)
+        estimate[:3, :3] = Rotation.from_matrix(X_HO[:, :3, :3]).mean(weights).as_matrix()
+        estimate[:3, 3] = weights @ X_HO[:, :3, 3]
+        self._resample(k, X_HO, V_HO, weights)
+        return estimate
+
+    def _resample(self, k: int, X_HO: np.ndarray, V_HO: np.ndarray, weights: np.ndarray) -> None:
+        """Systematic resampling by `weights`, then jitter; the heaviest particle is kept
+        unjittered as the first."""
+        c, n = self.config, self.config.particles
+        positions = (self._rng.uniform() + np.arange(n)) / n
+        chosen = np.minimum(np.searchsorted(np.cumsum(weights), positions), n - 1)
+        chosen[0] = np.argmax(weights)
+        jittered = np.stack(
+            [
+                _jittered(self._rng, X_HO[i], 1, c.position_noise, c.rotation_noise)[0]
+                for i in chosen
+            ]
+        )
+        jittered[0] = X_HO[chosen[0]]
+        self._X_HO[k], self._V_HO[k] = jittered, V_HO[chosen]
+
+
+def _jittered(
+    rng: np.random.Generator, X_HO: np.ndarray, n: int, position_std: float, rotation_std: float
+) -> np.ndarray:
+    """n poses (n, 4, 4) about `X_HO`: Gaussian position offsets and rotation vectors."""
+    poses = np.tile(X_HO, (n, 1, 1))
+    poses[:, :3, 3] += rng.normal(0.0, position_std, (n, 3))
+    turn = Rotation.from_rotvec(rng.normal(0.0, rotation_std, (n, 3))).as_matrix()
+    poses[:, :3, :3] = X_HO[:3, :3] @ turn
+    return poses

@@ -1,0 +1,111 @@
+"""The model tracker (a particle filter with the simulator as its model): with the env's own
+physics and no noise it follows the object the env moves; the joint angles measured pick the
+particle that started at the true pose out of perturbed ones; an env with `model_tracking`
+reports the tracker's estimate, and so do trials run with it; bad settings are clear errors."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from drake_dex.geometry import rotation_distance
+from drake_dex.learning.agent import InHandAgent
+from drake_dex.learning.evaluation import TrialRunOptions, draw_trials, run_trials_parallel
+from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig, RandomizationConfig
+from drake_dex.learning.model_tracking import ModelTracker, ModelTrackingConfig
+from drake_dex.planning.grasp import load_grasps
+
+GRASPS = "models/grasps/cuboid_fingertips.npz"
+NO_RANDOMIZATION = RandomizationConfig(  # every range a point: the middle is the env's physics
+    mass_scale=[1.0, 1.0],
+    friction=[0.9, 0.9],
+    gain_scale=[1.0, 1.0],
+    contact_stiffness_scale=[1.0, 1.0],
+    q_noise_std=0.0,
+    initial_pose_noise=[0.0, 0.0],
+)
+STILL_PARTICLES = ModelTrackingConfig(particles=3, rotation_noise=0.0, position_noise=0.0)
+
+
+def env_config(num_copies: int, **fields) -> InHandEnvConfig:
+    return InHandEnvConfig(
+        object="cuboid",
+        grasps=GRASPS,
+        num_copies=num_copies,
+        randomization=NO_RANDOMIZATION,
+        **fields,
+    )
+
+
+def pose_errors(X_a: np.ndarray, X_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation [rad] and position [m] differences of (N, 4, 4) poses."""
+    rotation = rotation_distance(X_a[..., :3, :3], X_b[..., :3, :3])
+    return rotation, np.linalg.norm(X_a[..., :3, 3] - X_b[..., :3, 3], axis=-1)
+
+
+def test_with_the_envs_physics_the_tracked_estimate_follows_the_object():
+    env = InHandEnv(env_config(2, model_tracking=True, tracking=STILL_PARTICLES))
+    env.set_coupling(0.0)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    _, X_start, _ = env.plant_state()
+    for _ in range(15):  # small random moves of the targets: the object shifts in the grip
+        batch = env.step(rng.uniform(-0.3, 0.3, (2, 12)))
+        assert not (batch.terminated | batch.truncated).any()
+    _, X_HO, _ = env.plant_state()
+    X_hat, _, _ = env.estimated_state()
+    moved_rotation, moved_position = pose_errors(X_HO, X_start)
+    rotation, position = pose_errors(X_hat, X_HO)
+    assert np.all(moved_rotation > 0.01) or np.all(moved_position > 1e-3)  # it did move
+    # Not exact: the plant's contact solve couples the copies within its tolerance.
+    assert np.all(rotation < 0.01) and np.all(position < 1e-3)
+    assert np.all(rotation < moved_rotation / 3)
+
+
+def test_the_measured_joints_pick_the_particle_that_started_at_the_true_pose():
+    config = env_config(1)
+    env = InHandEnv(config)
+    env.set_coupling(0.0)
+    env.reset(seed=0)
+    tracking = ModelTrackingConfig(particles=8, rotation_noise=0.0, position_noise=0.0)
+    tracker = ModelTracker(InHandEnv(replace(config, num_copies=8)), 1, tracking)
+    _, X_HO, _ = env.plant_state()
+    tracker.reset(0, X_HO[0], position_std=0.004, rotation_std=0.05)  # first: the true pose
+    spread_rotation, spread_position = pose_errors(tracker.particles(0)[0][1:], X_HO[0])
+    assert np.all((spread_rotation > 0.01) | (spread_position > 2e-3))
+    start = env.copy_state(0)
+    env.step(np.full((1, 12), 0.5))
+    _, X_after, _ = env.plant_state()
+    estimate = tracker.update(0, start, env.joint_targets()[0], env.measured_joint_angles()[0])
+    heaviest = tracker.particles(0)[0][0]
+    rotation, position = pose_errors(heaviest, X_after[0])
+    assert rotation < 1e-3 and position < 1e-4
+    rotation, position = pose_errors(estimate, X_after[0])
+    assert rotation < 0.5 * np.median(spread_rotation) and position < 1e-3
+
+
+def test_bad_tracking_settings_are_named():
+    with pytest.raises(ValueError, match="particles=1"):
+        ModelTrackingConfig(particles=1)
+    with pytest.raises(ValueError, match="joint_sigma"):
+        ModelTrackingConfig(joint_sigma=0.0)
+    with pytest.raises(ValueError, match="rotation_noise=-0.1"):
+        ModelTrackingConfig(rotation_noise=-0.1)
+    model = InHandEnv(env_config(2))
+    with pytest.raises(ValueError, match="2 copies"):
+        ModelTracker(model, 1, ModelTrackingConfig(particles=4))
+
+
+def test_trials_run_with_model_tracking_report_the_trackers_estimate(tiny_agent):
+    # Holding still for 0.5 s: the untrained agent's estimator wanders off, the tracker stays
+    # near the object the vision estimate started it at.
+    agent = InHandAgent.load(tiny_agent)
+    grasps = load_grasps(agent.grasp_file(agent.object_name), stable_only=True)
+    scripted = draw_trials(grasps, 2, np.random.default_rng(0), None)
+    errors = {}
+    for tracking in (False, True):
+        options = TrialRunOptions(num_copies=2, workers=1, progress=False, model_tracking=tracking)
+        outcomes = run_trials_parallel(agent, "cuboid", scripted, 0, options, policy="hold-still")
+        errors[tracking] = outcomes["estimator_rotation_error"]
+    assert np.all(errors[True] < 0.1)
+    assert np.all(errors[True] < errors[False])
