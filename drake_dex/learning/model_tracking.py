@@ -7,7 +7,8 @@ particle's pose and velocity, and is simulated through the step with the step's 
 the middle of the env's ranges of mass, gains, friction and contact stiffness. A particle's
 weight is the likelihood of the joint angles the env measured at 60 Hz during the step given
 the particle's simulated ones (Gaussian, `joint_sigma`): the fingers stop where the object
-is. The estimate is the weighted mean of the particles after the step; the particles are then
+is; a particle whose simulation blew up (placed deep in a finger) weighs nothing. The
+estimate is the weighted mean of the particles after the step; the particles are then
 resampled by weight (systematic resampling) and jittered by `rotation_noise` and
 `position_noise`, except the heaviest, which is kept as it is.
 
@@ -96,6 +97,7 @@ class ModelTracker:
         n = config.particles
         self._X_HO = np.tile(np.eye(4), (num_envs, n, 1, 1))  # each copy's particles
         self._V_HO = np.zeros((num_envs, n, 6))
+        self._estimate = np.tile(np.eye(4), (num_envs, 1, 1))  # each copy's last estimate
 
     @property
     def model_physics(self) -> dict:
@@ -115,6 +117,7 @@ class ModelTracker:
         )
         self._X_HO[k, 0] = X_HO
         self._V_HO[k] = 0.0
+        self._estimate[k] = X_HO
 
     def update(
         self, k: int, start: "CopyState", q_desired: np.ndarray, q_measured: np.ndarray
@@ -149,18 +152,29 @@ class ModelTracker:
             q, _, _ = model.plant_state()
             squared_error += np.sum((q - q_measured[s]) ** 2, axis=1)
         _, X_HO, V_HO = model.plant_state()
-        log_weight = -squared_error / (2.0 * self.config.joint_sigma**2)
-        weights = np.exp(log_weight - log_weight.max())
+        valid = (  # a particle placed deep in a finger can blow its simulation up
+            np.isfinite(squared_error)
+            & np.isfinite(X_HO).all(axis=(1, 2))
+            & np.isfinite(V_HO).all(axis=1)
+        )
+        if not valid.any():  # start again about the last estimate
+            c = self.config
+            self.reset(k, self._estimate[k], c.position_noise, c.rotation_noise)
+            return self._estimate[k].copy()
+        log_weight = np.where(valid, -squared_error / (2.0 * self.config.joint_sigma**2), -np.inf)
+        weights = np.exp(log_weight - log_weight[valid].max())
         weights /= weights.sum()
         estimate = np.eye(4)
-        estimate[:3, :3] = Rotation.from_matrix(X_HO[:, :3, :3]).mean(weights).as_matrix()
-        estimate[:3, 3] = weights @ X_HO[:, :3, 3]
+        rotations = Rotation.from_matrix(X_HO[valid, :3, :3])
+        estimate[:3, :3] = rotations.mean(weights[valid]).as_matrix()
+        estimate[:3, 3] = weights[valid] @ X_HO[valid, :3, 3]
+        self._estimate[k] = estimate
         self._resample(k, X_HO, V_HO, weights)
-        return estimate
+        return estimate.copy()
 
     def _resample(self, k: int, X_HO: np.ndarray, V_HO: np.ndarray, weights: np.ndarray) -> None:
-        """Systematic resampling by `weights`, then jitter; the heaviest particle is kept
-        unjittered as the first."""
+        """Systematic resampling by `weights` (a particle of weight 0 is never drawn), then
+        jitter; the heaviest particle is kept unjittered as the first."""
         c, n = self.config, self.config.particles
         positions = (self._rng.uniform() + np.arange(n)) / n
         chosen = np.minimum(np.searchsorted(np.cumsum(weights), positions), n - 1)

@@ -25,6 +25,7 @@ NO_RANDOMIZATION = RandomizationConfig(  # every range a point: the middle is th
     initial_pose_noise=[0.0, 0.0],
 )
 STILL_PARTICLES = ModelTrackingConfig(particles=3, rotation_noise=0.0, position_noise=0.0)
+STILL_PARTICLES_4 = replace(STILL_PARTICLES, particles=4)
 
 
 def env_config(num_copies: int, **fields) -> InHandEnvConfig:
@@ -109,3 +110,28 @@ def test_trials_run_with_model_tracking_report_the_trackers_estimate(tiny_agent)
         errors[tracking] = outcomes["estimator_rotation_error"]
     assert np.all(errors[True] < 0.1)
     assert np.all(errors[True] < errors[False])
+
+
+def test_a_particle_whose_simulation_blew_up_weighs_nothing():
+    config = env_config(1)
+    env = InHandEnv(config)
+    env.reset(seed=0)
+    model = InHandEnv(replace(config, num_copies=4))
+    tracker = ModelTracker(model, 1, STILL_PARTICLES_4)
+    _, X_HO, _ = env.plant_state()
+    tracker.reset(0, X_HO[0], position_std=0.0, rotation_std=0.0)
+    simulated = model.plant_state
+
+    def blown_up():  # particle 1's simulation ends in NaN
+        q, X, V = simulated()
+        X[1] = np.nan
+        return q, X, V
+
+    model.plant_state = blown_up
+    start = env.copy_state(0)
+    env.step(np.zeros((1, 12)))
+    estimate = tracker.update(0, start, env.joint_targets()[0], env.measured_joint_angles()[0])
+    _, X_after, _ = env.plant_state()
+    rotation, position = pose_errors(estimate, X_after[0])
+    assert rotation < 1e-3 and position < 1e-4
+    assert np.isfinite(tracker.particles(0)[0]).all()
