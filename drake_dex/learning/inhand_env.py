@@ -582,10 +582,17 @@ class InHandEnv:
         """Only the physics: every copy's targets set to `q_desired` (N, 12; clipped to the
         joint limits) and the plant advanced by `duration` [s], with no sample, estimate,
         reward or reset; returns X_HO (N, 4, 4). For policies that use the env as their
-        model."""
+        model. Where a copy's state became non-finite (a model's copy put where its contact
+        forces explode), the plant refuses to step on: every X_HO is then NaN, and so is
+        every copy's state until `set_copy_state` sets it again."""
         self._q_d = np.clip(q_desired, self._q_lower, self._q_upper)
         self._apply_targets()
-        self._simulator.AdvanceTo(self._root.get_time() + duration)
+        try:
+            self._simulator.AdvanceTo(self._root.get_time() + duration)
+        except SystemExit as error:  # how pydrake raises Drake's finite-state assertion
+            if "AllFinite" not in str(error):
+                raise
+            return np.full((self.num_envs, 4, 4), np.nan)
         return self._read()[1]
 
     def plant_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -7,7 +7,8 @@ particle's pose and velocity, and is simulated through the step with the step's 
 the middle of the env's ranges of mass, gains, friction and contact stiffness. A particle's
 weight is the likelihood of the joint angles the env measured at 60 Hz during the step given
 the particle's simulated ones (Gaussian, `joint_sigma`): the fingers stop where the object
-is; a particle whose simulation blew up (placed deep in a finger) weighs nothing. The
+is; a particle whose simulation blew up (placed deep in a finger) or that moved further than
+the env's drop distance in the step weighs nothing. The
 estimate is the weighted mean of the particles after the step; the particles are then
 resampled by weight (systematic resampling) and jittered by `rotation_noise` and
 `position_noise`, except the heaviest, which is kept as it is.
@@ -148,14 +149,18 @@ class ModelTracker:
         targets = np.tile(q_desired, (n, 1))
         squared_error = np.zeros(n)
         for s in range(self._steps):
-            model.simulate(targets, self._sensor_period)
+            if np.isnan(model.simulate(targets, self._sensor_period)).all():
+                squared_error[:] = np.nan  # it blew up; which particle is not known
+                break
             q, _, _ = model.plant_state()
             squared_error += np.sum((q - q_measured[s]) ** 2, axis=1)
         _, X_HO, V_HO = model.plant_state()
+        moved = np.linalg.norm(X_HO[:, :3, 3] - self._X_HO[k, :, :3, 3], axis=1)
         valid = (  # a particle placed deep in a finger can blow its simulation up
             np.isfinite(squared_error)
             & np.isfinite(X_HO).all(axis=(1, 2))
             & np.isfinite(V_HO).all(axis=1)
+            & (moved < model.config.drop_distance)  # (nan compares False)
         )
         if not valid.any():  # start again about the last estimate
             c = self.config
@@ -176,8 +181,10 @@ class ModelTracker:
         """Systematic resampling by `weights` (a particle of weight 0 is never drawn), then
         jitter; the heaviest particle is kept unjittered as the first."""
         c, n = self.config, self.config.particles
-        positions = (self._rng.uniform() + np.arange(n)) / n
-        chosen = np.minimum(np.searchsorted(np.cumsum(weights), positions), n - 1)
+        positions = (self._rng.uniform() + np.arange(n)) / n  # in [0, 1)
+        cumulative = np.cumsum(weights)
+        cumulative /= cumulative[-1]  # exactly 1 at the end: every position finds a particle
+        chosen = np.searchsorted(cumulative, positions, side="right")  # weight > 0 each
         chosen[0] = np.argmax(weights)
         jittered = np.stack(
             [

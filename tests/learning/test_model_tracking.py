@@ -1,7 +1,9 @@
 """The model tracker (a particle filter with the simulator as its model): with the env's own
 physics and no noise it follows the object the env moves; the joint angles measured pick the
-particle that started at the true pose out of perturbed ones; an env with `model_tracking`
-reports the tracker's estimate, and so do trials run with it; bad settings are clear errors."""
+particle that started at the true pose out of perturbed ones and a blown-up particle weighs
+nothing; a model whose state blew up goes on once set again; an env with `model_tracking`
+reports the tracker's estimate, and so do trials run with it; bad settings are clear
+errors."""
 
 from dataclasses import replace
 
@@ -122,9 +124,9 @@ def test_a_particle_whose_simulation_blew_up_weighs_nothing():
     tracker.reset(0, X_HO[0], position_std=0.0, rotation_std=0.0)
     simulated = model.plant_state
 
-    def blown_up():  # particle 1's simulation ends in NaN
+    def blown_up():  # the last particle's simulation ends in NaN
         q, X, V = simulated()
-        X[1] = np.nan
+        X[-1] = np.nan
         return q, X, V
 
     model.plant_state = blown_up
@@ -135,3 +137,23 @@ def test_a_particle_whose_simulation_blew_up_weighs_nothing():
     rotation, position = pose_errors(estimate, X_after[0])
     assert rotation < 1e-3 and position < 1e-4
     assert np.isfinite(tracker.particles(0)[0]).all()
+
+
+def test_a_model_whose_state_blew_up_gives_nan_until_its_state_is_set_again():
+    model = InHandEnv(env_config(2))
+    model.reset(seed=0)
+    state = model.copy_state(0)
+    blown_up = state.X_HO.copy()
+    blown_up[0, 3] = np.nan
+    model.set_copy_state(1, replace(state, X_HO=blown_up))
+    targets = model.joint_targets()
+    assert np.isnan(model.simulate(targets, 0.05)).all()
+    for k in range(2):
+        model.set_copy_state(k, state)
+    X_HO = model.simulate(targets, 0.05)
+    fresh = InHandEnv(env_config(1))
+    fresh.reset(seed=0)
+    fresh.set_copy_state(0, state)
+    X_fresh = fresh.simulate(targets[:1], 0.05)
+    rotation, position = pose_errors(X_HO, X_fresh)
+    assert np.all(rotation < 1e-3) and np.all(position < 1e-4)  # as a fresh model goes on
