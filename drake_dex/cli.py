@@ -250,6 +250,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         replay=replay,
         reach_following=ReachFollowingConfig(squeeze_gain=args.follow_squeeze_gain),
         predictive_sampling=sampling,
+        model_tracking=args.model_tracking,
     )
     goals = "uniform goals" if goal_angles is None else f"goals {goal_angles} rad away"
     judged = "judged at tau" if args.success_at_tau else "judged at the first entry"
@@ -273,6 +274,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "sample_knots": sampling.knots,
         "sample_noise": sampling.noise,
         "sample_position_cost": sampling.position_cost,
+        "model_tracking": args.model_tracking,
         "seed": args.seed,
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "protocol": protocol_name(args.success_at_tau),

@@ -704,6 +704,7 @@ def evaluate_agent(
             key: value for key, value in asdict(in_grasp).items() if key != "pose_source"
         }
     summary["agent"] = agent.name
+    summary["model_tracking"] = options.model_tracking
     summary["stop_angle"] = stop_angle
     summary["object"] = name
     summary["seed"] = seed

@@ -153,4 +153,5 @@ def reach_trials(
             {"success": outcomes["success"], "drop": outcomes["drop"]}, angles
         )
         summary[f"{name}_config"] = asdict(settings)
+        summary[f"{prefix}_model_tracking"] = options.model_tracking
     return summary, rows

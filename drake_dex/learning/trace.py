@@ -150,6 +150,7 @@ def trace_trials(
     replay: TrialReplay | None = None,
     reach_following: ReachFollowingConfig = DEFAULT_REACH_FOLLOWING,
     predictive_sampling: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING,
+    model_tracking: bool = False,
 ) -> GripTrace:
     """Traces `trials` one-goal trials of the agent's object (see the module docstring).
 
@@ -158,7 +159,8 @@ def trace_trials(
     `predictive_sampling`); `success_at_timeout`:
     judged after the 10 s (the paper's protocol); `stop_angle` [rad]: the agent stops while
     its estimate is this near the goal (0: never); `replay`: also records the trials there
-    (after the reset and every step) for a Meshcat replay.
+    (after the reset and every step) for a Meshcat replay; `model_tracking`: the estimate is
+    the model tracker's (`InHandEnvConfig.model_tracking`).
     """
     if not 1 <= trials <= MAX_TRACE_TRIALS:
         raise ValueError(f"trials={trials} must be in 1..{MAX_TRACE_TRIALS} (one env copy each)")
@@ -168,7 +170,9 @@ def trace_trials(
     if agent.object_name == SHAPES:
         raise ValueError(f"trace follows one object; {agent.name} is the shape agent")
     _, scripted = evaluation_trials(agent, agent.object_name, trials, seed, goal_angles)
-    env = InHandEnv(evaluation_env_config(agent, trials, seed, success_at_timeout))
+    env_config = evaluation_env_config(agent, trials, seed, success_at_timeout)
+    env_config.model_tracking = model_tracking
+    env = InHandEnv(env_config)
     env.set_estimator_state(agent.estimator.state_dict())
     act = make_trial_policy(
         agent, env, policy, in_grasp, stop_angle, reach_following, predictive_sampling
