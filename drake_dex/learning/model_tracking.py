@@ -8,8 +8,8 @@ the middle of the env's ranges of mass, gains, friction and contact stiffness. A
 weight is the likelihood of the joint angles the env measured at 60 Hz during the step given
 the particle's simulated ones (Gaussian, `joint_sigma`): the fingers stop where the object
 is; a particle whose simulation blew up (placed deep in a finger) or that moved further than
-the env's drop distance in the step weighs nothing. The
-estimate is the weighted mean of the particles after the step; the particles are then
+the env's drop distance in the step weighs nothing. The estimate is the weighted mean of
+the particles after the step (or, with `estimate: heaviest`, the heaviest); they are then
 resampled by weight (systematic resampling) and jittered by `rotation_noise` and
 `position_noise`, except the heaviest, which is kept as it is.
 
@@ -30,6 +30,10 @@ if TYPE_CHECKING:  # inhand_env builds the tracker
 
 __all__ = ["ModelTracker", "ModelTrackingConfig", "middle_randomization"]
 
+ESTIMATES = ("mean", "heaviest")
+"""What the tracker gives as its estimate: the particles' weighted mean pose, or the pose of
+the heaviest particle (one the model's contact put where it is, not an average of such)."""
+
 
 @dataclass
 class ModelTrackingConfig:
@@ -39,6 +43,7 @@ class ModelTrackingConfig:
     joint_sigma: float = 0.01  # [rad] the joint angles' likelihood width (noise and model error)
     rotation_noise: float = 0.02  # [rad] a particle's jitter a step, each axis
     position_noise: float = 0.001  # [m] and per coordinate
+    estimate: str = "mean"  # one of ESTIMATES: the particles' weighted mean, or the heaviest
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -50,6 +55,10 @@ class ModelTrackingConfig:
                 raise ValueError(f"ModelTrackingConfig.{name}={value} must be >= 0")
         if self.joint_sigma == 0:
             raise ValueError("ModelTrackingConfig.joint_sigma must be positive")
+        if self.estimate not in ESTIMATES:
+            raise ValueError(
+                f"ModelTrackingConfig.estimate={self.estimate!r} must be one of {ESTIMATES}"
+            )
 
 
 def middle_randomization(r: "RandomizationConfig", mass_and_gains: bool) -> "RandomizationConfig":
@@ -169,10 +178,13 @@ class ModelTracker:
         log_weight = np.where(valid, -squared_error / (2.0 * self.config.joint_sigma**2), -np.inf)
         weights = np.exp(log_weight - log_weight[valid].max())
         weights /= weights.sum()
-        estimate = np.eye(4)
-        rotations = Rotation.from_matrix(X_HO[valid, :3, :3])
-        estimate[:3, :3] = rotations.mean(weights[valid]).as_matrix()
-        estimate[:3, 3] = weights[valid] @ X_HO[valid, :3, 3]
+        if self.config.estimate == "heaviest":
+            estimate = X_HO[np.argmax(weights)].copy()
+        else:
+            estimate = np.eye(4)
+            rotations = Rotation.from_matrix(X_HO[valid, :3, :3])
+            estimate[:3, :3] = rotations.mean(weights[valid]).as_matrix()
+            estimate[:3, 3] = weights[valid] @ X_HO[valid, :3, 3]
         self._estimate[k] = estimate
         self._resample(k, X_HO, V_HO, weights)
         return estimate.copy()

@@ -65,12 +65,15 @@ def test_with_the_envs_physics_the_tracked_estimate_follows_the_object():
     assert np.all(rotation < moved_rotation / 3)
 
 
-def test_the_measured_joints_pick_the_particle_that_started_at_the_true_pose():
+@pytest.mark.parametrize("estimate", ["mean", "heaviest"])
+def test_the_measured_joints_pick_the_particle_that_started_at_the_true_pose(estimate):
     config = env_config(1)
     env = InHandEnv(config)
     env.set_coupling(0.0)
     env.reset(seed=0)
-    tracking = ModelTrackingConfig(particles=8, rotation_noise=0.0, position_noise=0.0)
+    tracking = ModelTrackingConfig(
+        particles=8, rotation_noise=0.0, position_noise=0.0, estimate=estimate
+    )
     tracker = ModelTracker(InHandEnv(replace(config, num_copies=8)), 1, tracking)
     _, X_HO, _ = env.plant_state()
     tracker.reset(0, X_HO[0], position_std=0.004, rotation_std=0.05)  # first: the true pose
@@ -79,12 +82,14 @@ def test_the_measured_joints_pick_the_particle_that_started_at_the_true_pose():
     start = env.copy_state(0)
     env.step(np.full((1, 12), 0.5))
     _, X_after, _ = env.plant_state()
-    estimate = tracker.update(0, start, env.joint_targets()[0], env.measured_joint_angles()[0])
+    X_hat = tracker.update(0, start, env.joint_targets()[0], env.measured_joint_angles()[0])
     heaviest = tracker.particles(0)[0][0]
     rotation, position = pose_errors(heaviest, X_after[0])
     assert rotation < 1e-3 and position < 1e-4
-    rotation, position = pose_errors(estimate, X_after[0])
+    rotation, position = pose_errors(X_hat, X_after[0])
     assert rotation < 0.5 * np.median(spread_rotation) and position < 1e-3
+    if estimate == "heaviest":
+        assert np.array_equal(X_hat, heaviest)
 
 
 def test_bad_tracking_settings_are_named():
@@ -94,6 +99,8 @@ def test_bad_tracking_settings_are_named():
         ModelTrackingConfig(joint_sigma=0.0)
     with pytest.raises(ValueError, match="rotation_noise=-0.1"):
         ModelTrackingConfig(rotation_noise=-0.1)
+    with pytest.raises(ValueError, match="estimate='median'"):
+        ModelTrackingConfig(estimate="median")
     model = InHandEnv(env_config(2))
     with pytest.raises(ValueError, match="2 copies"):
         ModelTracker(model, 1, ModelTrackingConfig(particles=4))
