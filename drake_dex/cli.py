@@ -250,7 +250,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         replay=replay,
         reach_following=ReachFollowingConfig(squeeze_gain=args.follow_squeeze_gain),
         predictive_sampling=sampling,
-        model_tracking=args.model_tracking,
+        model_tracking=_model_tracking(args),
     )
     goals = "uniform goals" if goal_angles is None else f"goals {goal_angles} rad away"
     judged = "judged at tau" if args.success_at_tau else "judged at the first entry"
@@ -275,6 +275,8 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "sample_noise": sampling.noise,
         "sample_position_cost": sampling.position_cost,
         "model_tracking": args.model_tracking,
+        "tracking_particles": args.tracking_particles,
+        "tracking_estimate": args.tracking_estimate,
         "seed": args.seed,
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "protocol": protocol_name(args.success_at_tau),
@@ -329,9 +331,24 @@ def _trial_options(args: argparse.Namespace):
         backend="ray" if args.ray else "processes",
         ray_address=args.ray_address,
         chunk_cache=args.chunk_cache,
-        model_tracking=args.model_tracking,
+        model_tracking=_model_tracking(args),
         **({"chunk_size": args.chunk_size} if args.chunk_size is not None else {}),
     )
+
+
+def _model_tracking(args: argparse.Namespace):
+    """The model tracker's settings from `--model-tracking`, `--tracking-particles` and
+    `--tracking-estimate`, or None (the learned estimator)."""
+    from drake_dex.learning.model_tracking import ModelTrackingConfig
+
+    given = {"particles": args.tracking_particles, "estimate": args.tracking_estimate}
+    given = {name: value for name, value in given.items() if value is not None}
+    if not args.model_tracking:
+        if given:
+            named = ", ".join(f"--tracking-{name}" for name in given)
+            raise ValueError(f"{named} set without --model-tracking")
+        return None
+    return ModelTrackingConfig(**given)
 
 
 def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
@@ -361,6 +378,18 @@ def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="the trials' tactile estimate is a particle filter that uses the simulator as its "
         "model (InHandEnvConfig.model_tracking), not the agent's learned estimator",
+    )
+    parser.add_argument(
+        "--tracking-particles",
+        type=int,
+        default=None,
+        help="with --model-tracking: its particles (ModelTrackingConfig.particles, default 16)",
+    )
+    parser.add_argument(
+        "--tracking-estimate",
+        choices=["mean", "heaviest"],
+        default=None,
+        help="with --model-tracking: the particles' weighted mean (default) or the heaviest",
     )
 
 

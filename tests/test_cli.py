@@ -62,3 +62,9 @@ def test_perception_eval_command(tmp_path):
     )
     summary = json.loads(path.read_text())
     assert summary["median_translation_err_m"] < 0.01
+
+
+def test_tracking_settings_without_model_tracking_are_reported(capsys):
+    command = ["inhand", "eval", "--agent", "cuboid_dagger_tau_uniform", "--trials", "1"]
+    assert main([*command, "--tracking-particles", "8"]) == 2
+    assert "--tracking-particles set without --model-tracking" in capsys.readouterr().err

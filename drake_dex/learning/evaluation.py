@@ -32,6 +32,7 @@ from drake_dex.learning.in_grasp import (
     InGraspRotation,
 )
 from drake_dex.learning.inhand_env import MAX_GOAL_ANGLE, SHAPES, InHandEnv, InHandEnvConfig
+from drake_dex.learning.model_tracking import ModelTrackingConfig
 from drake_dex.learning.predictive_sampling import (
     DEFAULT_PREDICTIVE_SAMPLING,
     PREDICTIVE_SAMPLING,
@@ -204,7 +205,7 @@ class TrialChunk:
     )
     stop_angle: float = 0.0  # [rad] the agent stops while the estimate is this near (0: off)
     estimator_state: dict | None = None  # weights the env's estimator runs (None: the agent's)
-    model_tracking: bool = False  # the estimate is the model tracker's (InHandEnvConfig's)
+    model_tracking: ModelTrackingConfig | None = None  # the estimate's tracker (None: learned)
 
     def digest(self, files_digest: str) -> str:
         """A hex digest of everything that fixes this chunk's outcomes: its fields, its
@@ -272,7 +273,7 @@ def make_trial_policy(
     return None
 
 
-_CHUNK_ENVIRONMENTS: dict[tuple[str, str, int, bool, bool], tuple[InHandAgent, InHandEnv]] = {}
+_CHUNK_ENVIRONMENTS: dict[tuple[str, str, int, bool, str], tuple[InHandAgent, InHandEnv]] = {}
 
 
 def chunk_environment(chunk: TrialChunk) -> tuple[InHandAgent, InHandEnv]:
@@ -283,13 +284,14 @@ def chunk_environment(chunk: TrialChunk) -> tuple[InHandAgent, InHandEnv]:
         chunk.object_name,
         chunk.num_copies,
         chunk.success_at_timeout,
-        chunk.model_tracking,
+        repr(chunk.model_tracking),
     )
     if key not in _CHUNK_ENVIRONMENTS:
         agent = InHandAgent.load(chunk.agent)
         env_config = evaluation_env_config(agent, chunk.num_copies, 0, chunk.success_at_timeout)
         env_config.object = chunk.object_name
-        env_config.model_tracking = chunk.model_tracking
+        if chunk.model_tracking is not None:
+            env_config.model_tracking, env_config.tracking = True, chunk.model_tracking
         env_config.grasps = str(agent.grasp_file(chunk.object_name))
         _CHUNK_ENVIRONMENTS[key] = (agent, InHandEnv(env_config))
     agent, env = _CHUNK_ENVIRONMENTS[key]
@@ -334,9 +336,10 @@ class TrialRunOptions:
     backend: str = "processes"  # processes | ray
     ray_address: str | None = None  # Ray cluster (None: RAY_ADDRESS or local)
     progress: bool = True
-    model_tracking: bool = False
-    """The trials' tactile estimate is the simulator-model particle filter's
-    (`InHandEnvConfig.model_tracking`), not the agent's learned estimator's."""
+    model_tracking: ModelTrackingConfig | None = None
+    """With settings, the trials' tactile estimate is the model tracker's, a particle filter
+    with the simulator as its model (`InHandEnvConfig.model_tracking`); None: the agent's
+    learned estimator's."""
     chunk_cache: str | None = None
     """Folder that keeps each finished chunk's outcomes (one .npz, written atomically, named
     by `TrialChunk.digest`) and gives them back instead of running the chunk again: a killed
@@ -704,7 +707,8 @@ def evaluate_agent(
             key: value for key, value in asdict(in_grasp).items() if key != "pose_source"
         }
     summary["agent"] = agent.name
-    summary["model_tracking"] = options.model_tracking
+    tracking = options.model_tracking
+    summary["model_tracking"] = None if tracking is None else asdict(tracking)
     summary["stop_angle"] = stop_angle
     summary["object"] = name
     summary["seed"] = seed

@@ -153,5 +153,6 @@ def reach_trials(
             {"success": outcomes["success"], "drop": outcomes["drop"]}, angles
         )
         summary[f"{name}_config"] = asdict(settings)
-        summary[f"{prefix}_model_tracking"] = options.model_tracking
+        tracking = options.model_tracking
+        summary[f"{prefix}_model_tracking"] = None if tracking is None else asdict(tracking)
     return summary, rows

@@ -38,6 +38,7 @@ from drake_dex.learning.evaluation import (  # noqa: E402
 )
 from drake_dex.learning.in_grasp import DEFAULT_IN_GRASP, InGraspConfig  # noqa: E402
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv  # noqa: E402
+from drake_dex.learning.model_tracking import ModelTrackingConfig
 from drake_dex.learning.predictive_sampling import (  # noqa: E402
     DEFAULT_PREDICTIVE_SAMPLING,
     PredictiveSamplingConfig,
@@ -150,7 +151,7 @@ def trace_trials(
     replay: TrialReplay | None = None,
     reach_following: ReachFollowingConfig = DEFAULT_REACH_FOLLOWING,
     predictive_sampling: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING,
-    model_tracking: bool = False,
+    model_tracking: ModelTrackingConfig | None = None,
 ) -> GripTrace:
     """Traces `trials` one-goal trials of the agent's object (see the module docstring).
 
@@ -160,7 +161,8 @@ def trace_trials(
     judged after the 10 s (the paper's protocol); `stop_angle` [rad]: the agent stops while
     its estimate is this near the goal (0: never); `replay`: also records the trials there
     (after the reset and every step) for a Meshcat replay; `model_tracking`: the estimate is
-    the model tracker's (`InHandEnvConfig.model_tracking`).
+    the model tracker's with these settings (`InHandEnvConfig.model_tracking`), not the
+    learned estimator's.
     """
     if not 1 <= trials <= MAX_TRACE_TRIALS:
         raise ValueError(f"trials={trials} must be in 1..{MAX_TRACE_TRIALS} (one env copy each)")
@@ -171,7 +173,8 @@ def trace_trials(
         raise ValueError(f"trace follows one object; {agent.name} is the shape agent")
     _, scripted = evaluation_trials(agent, agent.object_name, trials, seed, goal_angles)
     env_config = evaluation_env_config(agent, trials, seed, success_at_timeout)
-    env_config.model_tracking = model_tracking
+    if model_tracking is not None:
+        env_config.model_tracking, env_config.tracking = True, model_tracking
     env = InHandEnv(env_config)
     env.set_estimator_state(agent.estimator.state_dict())
     act = make_trial_policy(

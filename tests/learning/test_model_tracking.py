@@ -114,7 +114,12 @@ def test_trials_run_with_model_tracking_report_the_trackers_estimate(tiny_agent)
     scripted = draw_trials(grasps, 2, np.random.default_rng(0), None)
     errors = {}
     for tracking in (False, True):
-        options = TrialRunOptions(num_copies=2, workers=1, progress=False, model_tracking=tracking)
+        options = TrialRunOptions(
+            num_copies=2,
+            workers=1,
+            progress=False,
+            model_tracking=ModelTrackingConfig() if tracking else None,
+        )
         outcomes = run_trials_parallel(agent, "cuboid", scripted, 0, options, policy="hold-still")
         errors[tracking] = outcomes["estimator_rotation_error"]
     assert np.all(errors[True] < 0.1)
