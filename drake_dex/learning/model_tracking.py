@@ -7,9 +7,12 @@ particle's pose and velocity, and is simulated through the step with the step's 
 the middle of the env's ranges of mass, gains, friction and contact stiffness. A particle's
 weight is the likelihood of the joint angles the env measured at 60 Hz during the step given
 the particle's simulated ones (Gaussian, `joint_sigma`): the fingers stop where the object
-is; a particle whose simulation blew up (placed deep in a finger) or that moved further than
-the env's drop distance in the step weighs nothing. The estimate is the weighted mean of
-the particles after the step (or, with `estimate: heaviest`, the heaviest); they are then
+is; a particle whose simulation blew up (placed deep in a finger), that moved further than
+the env's drop distance in the step, or that left the hand (further than the drop distance
+from where the trial started: while the trial goes on, the hand holds the object, as its
+fingers feel) weighs nothing, so the particles cannot fall out of the hand together; if
+none is left, they start again about the last estimate. The estimate is the weighted mean
+of the particles after the step (or, with `estimate: heaviest`, the heaviest); they are then
 resampled by weight (systematic resampling) and jittered by `rotation_noise` and
 `position_noise`, except the heaviest, which is kept as it is.
 
@@ -108,6 +111,7 @@ class ModelTracker:
         self._X_HO = np.tile(np.eye(4), (num_envs, n, 1, 1))  # each copy's particles
         self._V_HO = np.zeros((num_envs, n, 6))
         self._estimate = np.tile(np.eye(4), (num_envs, 1, 1))  # each copy's last estimate
+        self._p_HO_start = np.zeros((num_envs, 3))  # where each copy's trial started
 
     @property
     def model_physics(self) -> dict:
@@ -121,7 +125,12 @@ class ModelTracker:
     def reset(self, k: int, X_HO: np.ndarray, position_std: float, rotation_std: float) -> None:
         """Starts copy k's particles about the estimate `X_HO` (4, 4) (the vision estimate of
         a new trial's start), at rest, spread by `position_std` [m] and `rotation_std` [rad]
-        per axis; the first particle is `X_HO` itself."""
+        per axis; the first particle is `X_HO` itself. The object is held within the env's
+        drop distance of this position until the trial ends."""
+        self._p_HO_start[k] = X_HO[:3, 3]
+        self._scatter(k, X_HO, position_std, rotation_std)
+
+    def _scatter(self, k: int, X_HO: np.ndarray, position_std: float, rotation_std: float) -> None:
         self._X_HO[k] = _jittered(
             self._rng, X_HO, self.config.particles, position_std, rotation_std
         )
@@ -165,15 +174,17 @@ class ModelTracker:
             squared_error += np.sum((q - q_measured[s]) ** 2, axis=1)
         _, X_HO, V_HO = model.plant_state()
         moved = np.linalg.norm(X_HO[:, :3, 3] - self._X_HO[k, :, :3, 3], axis=1)
+        offset = np.linalg.norm(X_HO[:, :3, 3] - self._p_HO_start[k], axis=1)
         valid = (  # a particle placed deep in a finger can blow its simulation up
             np.isfinite(squared_error)
             & np.isfinite(X_HO).all(axis=(1, 2))
             & np.isfinite(V_HO).all(axis=1)
             & (moved < model.config.drop_distance)  # (nan compares False)
+            & (offset < model.config.drop_distance)  # the trial goes on: it is held
         )
         if not valid.any():  # start again about the last estimate
             c = self.config
-            self.reset(k, self._estimate[k], c.position_noise, c.rotation_noise)
+            self._scatter(k, self._estimate[k], c.position_noise, c.rotation_noise)
             return self._estimate[k].copy()
         log_weight = np.where(valid, -squared_error / (2.0 * self.config.joint_sigma**2), -np.inf)
         weights = np.exp(log_weight - log_weight[valid].max())

@@ -169,3 +169,24 @@ def test_a_model_whose_state_blew_up_gives_nan_until_its_state_is_set_again():
     X_fresh = fresh.simulate(targets[:1], 0.05)
     rotation, position = pose_errors(X_HO, X_fresh)
     assert np.all(rotation < 1e-3) and np.all(position < 1e-4)  # as a fresh model goes on
+
+
+def test_the_particles_cannot_fall_out_of_the_hand_while_the_trial_goes_on():
+    # The model's hand opens while the joints measured stay where they were: every particle
+    # falls in the model, and none may leave the drop distance of the trial's start.
+    config = env_config(1)
+    env = InHandEnv(config)
+    env.reset(seed=0)
+    model = InHandEnv(replace(config, num_copies=4))
+    tracker = ModelTracker(model, 1, replace(STILL_PARTICLES_4, rotation_noise=0.01))
+    start = env.copy_state(0)
+    tracker.reset(0, start.X_HO, position_std=0.0, rotation_std=0.0)
+    opened = np.full(12, -1.0)  # clipped to the joint limits: the hand lets go
+    measured = np.tile(env.plant_state()[0][0], (3, 1))
+    offsets = []
+    for _ in range(12):
+        X_hat = tracker.update(0, start, opened, measured)
+        offsets.append(np.linalg.norm(X_hat[:3, 3] - start.X_HO[:3, 3]))
+    particles, _ = tracker.particles(0)
+    assert np.isfinite(particles).all()
+    assert max(offsets) < config.drop_distance

@@ -8,9 +8,10 @@ do not depend on the tracker, so every replay moves the object exactly as the pl
 did, and the settings are compared on the same motion. Each copy is followed until its
 trial ends (a drop or the 10 s). Writes `tracking_replay.csv` (per step, each setting's
 median errors over the trials still held, and how many), `tracking_replay.json` (the
-medians at 1, 3 and 10 s) and `tracking_replay.png`.
+medians at 1, 3 and 10 s), `tracking_replay.png` and `tracking_replay_planner.npz` (the
+planner's actions and the learned estimator's errors, which `--reuse-planner` replays).
 
-    python docs/results/in_grasp_reach/tracking_replay.py [--trials 8] [--workers 2]
+    python docs/results/in_grasp_reach/tracking_replay.py [--trials 8] [--reuse-planner]
 """
 
 import argparse
@@ -26,7 +27,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from drake_dex.geometry import rotation_distance  # noqa: E402
-from drake_dex.io import write_json, write_png, write_rows_csv  # noqa: E402
+from drake_dex.io import atomic_write, write_json, write_png, write_rows_csv  # noqa: E402
 from drake_dex.learning.agent import InHandAgent  # noqa: E402
 from drake_dex.learning.evaluation import evaluation_env_config, evaluation_trials  # noqa: E402
 from drake_dex.learning.inhand_env import InHandEnv  # noqa: E402
@@ -104,10 +105,26 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=8)
     parser.add_argument("--seconds", type=float, default=10.0, help="of each trial followed")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument(
+        "--reuse-planner",
+        action="store_true",
+        help="replay the planner's motion recorded by an earlier run in --out",
+    )
     parser.add_argument("--out", default=str(Path(__file__).parent / "tracking_replay"))
     args = parser.parse_args()
     out = Path(args.out)
-    planned = run(args.trials, args.seconds, None, None)
+    planner_file = out / "tracking_replay_planner.npz"  # the motion every replay follows
+    if args.reuse_planner:
+        planned = dict(np.load(planner_file))
+        steps = int(round(args.seconds / 0.05))
+        if planned["actions"].shape[:2] != (steps, args.trials):
+            raise SystemExit(
+                f"{planner_file} holds {planned['actions'].shape[:2]} (steps, trials), not "
+                f"{(steps, args.trials)}: run without --reuse-planner"
+            )
+    else:
+        planned = run(args.trials, args.seconds, None, None)
+        atomic_write(planner_file, lambda f: np.savez(f, **planned), binary=True)
     names = [LEARNED, *SETTINGS]
     with ProcessPoolExecutor(args.workers) as pool:
         replays = list(
@@ -156,7 +173,7 @@ def main() -> None:
         axes[0].plot(time, [row[f"{name}_rotation_rad"] for row in rows], label=name)
         axes[1].plot(time, [1000 * row[f"{name}_position_m"] for row in rows], label=name)
     axes[0].set(xlabel="time [s]", ylabel="median rotation error [rad]")
-    axes[1].set(xlabel="time [s]", ylabel="median position error [mm]")
+    axes[1].set(xlabel="time [s]", ylabel="median position error [mm]", yscale="log")
     axes[0].legend(fontsize=7)
     figure.suptitle(f"estimate errors on the planner's motion, {args.trials} trials (held)")
     figure.tight_layout()
