@@ -113,11 +113,6 @@ class ModelTracker:
         self._estimate = np.tile(np.eye(4), (num_envs, 1, 1))  # each copy's last estimate
         self._p_HO_start = np.zeros((num_envs, 3))  # where each copy's trial started
 
-    @property
-    def model_physics(self) -> dict:
-        """The mass, gains, friction and contact stiffness the particles are simulated with."""
-        return dict(self._physics)
-
     def particles(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """Copy k's particles: poses X_HO (P, 4, 4) and velocities V_HO (P, 6)."""
         return self._X_HO[k].copy(), self._V_HO[k].copy()
