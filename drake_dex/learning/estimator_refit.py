@@ -169,6 +169,11 @@ def refit_estimator(
 
     Row `rounds` measures the last fit on fresh trials, without fitting again.
     """
+    if run_options.model_tracking is not None:
+        raise ValueError(
+            "fit-estimator refits the learned estimator to its own estimates; with "
+            "model_tracking the trials' estimates are the tracker's"
+        )
     agent = InHandAgent.load(agent_name)
     if agent.object_name == SHAPES:
         raise ValueError(f"fit-estimator needs an agent of one object; {agent.name} is not")

@@ -31,7 +31,8 @@ true state, but no longer the episode's friction.
 
 With `tactile_estimate` it reads only what a tactile policy knows: its rollouts start from
 the joints' state and targets with the object at rest at the tactile estimate of its pose
-(`InHandEnv.estimated_state`), with the middle of the env's ranges of mass, gains, friction
+(`InHandEnv.estimated_state`: the learned estimator's, or with the env's `model_tracking`
+the model tracker's), with the middle of the env's ranges of mass, gains, friction
 and stiffness, and the object's offset is measured from the vision estimate of its start.
 The simulator is still its model. `middle_physics` is the same on the true pose: the object
 at rest where it is, with the middle mass and gains (what separates the estimate's error

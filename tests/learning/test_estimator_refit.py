@@ -20,6 +20,7 @@ from drake_dex.learning.evaluation import (
     run_trial_chunk,
     trial_chunks,
 )
+from drake_dex.learning.model_tracking import ModelTrackingConfig
 from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 from drake_dex.planning.grasp import load_grasps
 
@@ -130,5 +131,8 @@ def test_bad_refit_inputs_are_named(tiny_agent, capsys):
         EstimatorRefitOptions(policy="planner")
     with pytest.raises(ValueError, match="the 'predictive-sampling' policy has none"):
         EstimatorRefitOptions(policy="predictive-sampling", stop_angle=0.3)
+    tracked = TrialRunOptions(model_tracking=ModelTrackingConfig())
+    with pytest.raises(ValueError, match="the trials' estimates are the tracker's"):
+        refit_estimator(str(tiny_agent), tiny_agent, 0, EstimatorRefitOptions(), tracked)
     assert main(["inhand", "fit-estimator", "--agent", str(tiny_agent)]) == 2
     assert "--out-agent" in capsys.readouterr().err
