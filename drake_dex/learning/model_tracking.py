@@ -163,11 +163,9 @@ class ModelTracker:
         squared_error = np.zeros(n)
         for s in range(self._steps):
             if np.isnan(model.simulate(targets, self._sensor_period)).all():
-                squared_error[:] = np.nan  # it blew up; which particle is not known
-                break
-            q, _, _ = model.plant_state()
+                return self._restart(k)  # it blew up; which particle is not known
+            q, X_HO, V_HO = model.plant_state()  # the last sample's poses are the step's
             squared_error += np.sum((q - q_measured[s]) ** 2, axis=1)
-        _, X_HO, V_HO = model.plant_state()
         moved = np.linalg.norm(X_HO[:, :3, 3] - self._X_HO[k, :, :3, 3], axis=1)
         offset = np.linalg.norm(X_HO[:, :3, 3] - self._p_HO_start[k], axis=1)
         valid = (  # a particle placed deep in a finger can blow its simulation up
@@ -177,10 +175,8 @@ class ModelTracker:
             & (moved < model.config.drop_distance)  # (nan compares False)
             & (offset < model.config.drop_distance)  # the trial goes on: it is held
         )
-        if not valid.any():  # start again about the last estimate
-            c = self.config
-            self._scatter(k, self._estimate[k], c.position_noise, c.rotation_noise)
-            return self._estimate[k].copy()
+        if not valid.any():
+            return self._restart(k)
         log_weight = np.where(valid, -squared_error / (2.0 * self.config.joint_sigma**2), -np.inf)
         weights = np.exp(log_weight - log_weight[valid].max())
         weights /= weights.sum()
@@ -194,6 +190,12 @@ class ModelTracker:
         self._estimate[k] = estimate
         self._resample(k, X_HO, V_HO, weights)
         return estimate.copy()
+
+    def _restart(self, k: int) -> np.ndarray:
+        """Copy k's particles started again about its last estimate, which it returns."""
+        c = self.config
+        self._scatter(k, self._estimate[k], c.position_noise, c.rotation_noise)
+        return self._estimate[k].copy()
 
     def _resample(self, k: int, X_HO: np.ndarray, V_HO: np.ndarray, weights: np.ndarray) -> None:
         """Systematic resampling by `weights` (a particle of weight 0 is never drawn), then
