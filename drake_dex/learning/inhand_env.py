@@ -17,7 +17,7 @@ than `drop_distance` from where it started in the hand) ends the episode (termin
 With `success_at_timeout` (the paper's protocol), each goal is judged once, after its 10 s.
 """
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +41,7 @@ from drake_dex.learning.estimator import EstimatorConfig, PoseEstimator
 from drake_dex.learning.model_tracking import (
     ModelTracker,
     ModelTrackingConfig,
-    middle_randomization,
+    model_env_config,
 )
 from drake_dex.modelgen.hand import FINGER_NAMES
 from drake_dex.objects import ObjectSpec, get_object
@@ -408,13 +408,7 @@ class InHandEnv:
         self._estimator.eval()
         self._tracker = None
         if config.model_tracking:
-            model_config = replace(
-                config,
-                num_copies=config.tracking.particles,
-                max_goals=1,
-                model_tracking=False,
-                randomization=middle_randomization(config.randomization, mass_and_gains=True),
-            )
+            model_config = model_env_config(config, config.tracking.particles, mass_and_gains=True)
             self._tracker = ModelTracker(InHandEnv(model_config), n, config.tracking)
         self._rng = np.random.default_rng(config.seed)
         self._reset_seed = 0

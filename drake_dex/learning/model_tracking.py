@@ -29,9 +29,9 @@ from scipy.spatial.transform import Rotation
 from drake_dex.observation import NUM_JOINTS
 
 if TYPE_CHECKING:  # inhand_env builds the tracker
-    from drake_dex.learning.inhand_env import CopyState, InHandEnv, RandomizationConfig
+    from drake_dex.learning.inhand_env import CopyState, InHandEnv, InHandEnvConfig
 
-__all__ = ["ModelTracker", "ModelTrackingConfig", "middle_randomization"]
+__all__ = ["ModelTracker", "ModelTrackingConfig", "model_env_config"]
 
 ESTIMATES = ("mean", "heaviest")
 """What the tracker gives as its estimate: the particles' weighted mean pose, or the pose of
@@ -64,10 +64,15 @@ class ModelTrackingConfig:
             )
 
 
-def middle_randomization(r: "RandomizationConfig", mass_and_gains: bool) -> "RandomizationConfig":
-    """`r` with its friction and contact stiffness ranges (and with `mass_and_gains` its
-    mass and gain ranges) collapsed to their middles: what a model that does not know the
-    episode's physics simulates."""
+def model_env_config(
+    config: "InHandEnvConfig", num_copies: int, mass_and_gains: bool
+) -> "InHandEnvConfig":
+    """The config of a model env of `config`'s task (the copies of a planner's or a
+    tracker's rollouts): `num_copies` copies, one goal each, no tracker of its own, and the
+    friction and contact stiffness ranges (with `mass_and_gains`, the mass and gain ranges
+    too) collapsed to their middles: what a model that does not know the episode's physics
+    simulates."""
+    r = config.randomization
     middle = replace(
         r,
         friction=[float(np.mean(r.friction))] * 2,
@@ -79,13 +84,15 @@ def middle_randomization(r: "RandomizationConfig", mass_and_gains: bool) -> "Ran
             mass_scale=[float(np.mean(r.mass_scale))] * 2,
             gain_scale=[float(np.sqrt(np.prod(r.gain_scale)))] * 2,
         )
-    return middle
+    return replace(
+        config, num_copies=num_copies, max_goals=1, model_tracking=False, randomization=middle
+    )
 
 
 class ModelTracker:
     """Tracks the object of each of `num_envs` copies of an env with the particles of
     `model`, an env of the same task whose copies are the particles and whose physics is the
-    middle of the env's ranges (`middle_randomization`); `InHandEnv` builds it."""
+    middle of the env's ranges (`model_env_config`); `InHandEnv` builds it."""
 
     def __init__(self, model: "InHandEnv", num_envs: int, config: ModelTrackingConfig):
         if model.num_envs != config.particles:

@@ -49,7 +49,7 @@ import numpy as np
 
 from drake_dex.geometry import rotation_distance
 from drake_dex.learning.inhand_env import NUM_JOINTS, CopyState, InHandEnv
-from drake_dex.learning.model_tracking import middle_randomization
+from drake_dex.learning.model_tracking import model_env_config
 
 
 @dataclass
@@ -149,15 +149,8 @@ class PredictiveSampling:
         r = env.config.randomization
         self._at_rest = config.tactile_estimate or config.middle_physics
         # The middle of the env's ranges of friction and stiffness (at rest: and of mass and gains).
-        nominal = middle_randomization(r, mass_and_gains=self._at_rest)
         self._model = InHandEnv(
-            replace(
-                env.config,
-                num_copies=config.samples,
-                max_goals=1,
-                model_tracking=False,
-                randomization=nominal,
-            )
+            model_env_config(env.config, config.samples, mass_and_gains=self._at_rest)
         )
         self._model.reset(seed=config.seed)
         middle = self._model.copy_state(0)
