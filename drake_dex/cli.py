@@ -274,6 +274,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "sample_knots": sampling.knots,
         "sample_noise": sampling.noise,
         "sample_position_cost": sampling.position_cost,
+        "sample_tracked_particles": sampling.tracked_particles,
         "model_tracking": args.model_tracking,
         "tracking_particles": args.tracking_particles,
         "tracking_estimate": args.tracking_estimate,
@@ -291,10 +292,12 @@ def _sampling_config(args: argparse.Namespace):
     """The sampling planner's settings from `--sample-sequences`, `--sample-horizon`,
     `--sample-terminal-cost`, `--sample-exact-contact`, `--sample-friction-estimate`,
     `--sample-tactile-estimate`, `--sample-middle-physics`, `--sample-elites`,
-    `--sample-no-warm-start`, `--sample-knots`, `--sample-noise` and
-    `--sample-position-cost`."""
+    `--sample-no-warm-start`, `--sample-knots`, `--sample-noise`, `--sample-position-cost`
+    and `--sample-tracked-particles` (which needs `--model-tracking`)."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
+    if args.sample_tracked_particles is not None and not args.model_tracking:
+        raise ValueError("--sample-tracked-particles set without --model-tracking")
     given = {
         "samples": args.sample_sequences,
         "horizon": args.sample_horizon,
@@ -302,6 +305,7 @@ def _sampling_config(args: argparse.Namespace):
         "knots": args.sample_knots,
         "noise": args.sample_noise,
         "position_cost": args.sample_position_cost,
+        "tracked_particles": args.sample_tracked_particles,
     }
     return PredictiveSamplingConfig(
         **{name: value for name, value in given.items() if value is not None},
@@ -700,6 +704,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach --sample, trace --policy predictive-sampling: cost per metre of the object's "
         "largest offset from its start [1/m] (PredictiveSamplingConfig.position_cost, "
         "default 20)",
+    )
+    inhand.add_argument(
+        "--sample-tracked-particles",
+        type=int,
+        default=None,
+        help="reach --sample, trace --policy predictive-sampling, with --sample-tactile-estimate "
+        "and --model-tracking: each sequence is rolled out from this many of the tracker's "
+        "particles with their velocities (the heaviest first) and costs its mean over them "
+        "(PredictiveSamplingConfig.tracked_particles, default 0: from the estimate, at rest)",
     )
     inhand.add_argument(
         "--follow-squeeze-gain",

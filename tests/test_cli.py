@@ -68,3 +68,7 @@ def test_tracking_settings_without_model_tracking_are_reported(capsys):
     command = ["inhand", "eval", "--agent", "cuboid_dagger_tau_uniform", "--trials", "1"]
     assert main([*command, "--tracking-particles", "8"]) == 2
     assert "--tracking-particles set without --model-tracking" in capsys.readouterr().err
+    planner = ["--policy", "predictive-sampling", "--sample-tactile-estimate"]
+    tracked = [*planner, "--sample-tracked-particles", "1"]
+    assert main(["inhand", "trace", "--agent", "cuboid_dagger_tau_uniform", *tracked]) == 2
+    assert "--sample-tracked-particles set without --model-tracking" in capsys.readouterr().err

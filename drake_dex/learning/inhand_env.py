@@ -600,6 +600,14 @@ class InHandEnv:
         steps = int(round(self.config.policy_period / self.config.sensor_period))
         return self._z[:, -steps:, :NUM_JOINTS].copy()
 
+    def tracked_particles(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Copy k's model-tracker particles after the last step: poses X_HO (P, 4, 4) and
+        velocities V_HO (P, 6), the heaviest first, the rest drawn by weight; an error
+        without `model_tracking`."""
+        if self._tracker is None:
+            raise ValueError("tracked_particles needs an env with InHandEnvConfig.model_tracking")
+        return self._tracker.particles(k)
+
     def joint_targets(self) -> np.ndarray:
         """(N, 12) the joint targets q_desired the policy's actions move."""
         return self._q_d.copy()

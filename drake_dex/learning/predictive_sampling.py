@@ -34,7 +34,11 @@ the joints' state and targets with the object at rest at the tactile estimate of
 (`InHandEnv.estimated_state`: the learned estimator's, or with the env's `model_tracking`
 the model tracker's), with the middle of the env's ranges of mass, gains, friction
 and stiffness, and the object's offset is measured from the vision estimate of its start.
-The simulator is still its model. `middle_physics` is the same on the true pose: the object
+The simulator is still its model. With `tracked_particles` P and the env's model tracking,
+each sequence is instead rolled out from P of the tracker's particles, with their velocities
+(states the model's contact made, not an average of such), and costs its mean over them: the
+heaviest particle alone with P = 1; with more, a plan that does well wherever the tracker
+thinks the object may be. `middle_physics` is the same on the true pose: the object
 at rest where it is, with the middle mass and gains (what separates the estimate's error
 from the rest of what a tactile policy does not know).
 
@@ -67,6 +71,7 @@ class PredictiveSamplingConfig:
     friction_memory: float = 0.9  # a step's factor on the friction fit's past errors
     tactile_estimate: bool = False  # plans from the tactile estimate, not the true state
     middle_physics: bool = False  # the object at rest, middle mass and gains (true pose)
+    tracked_particles: int = 0  # tactile: rollouts from this many tracker particles (0: estimate)
     elites: int = 1  # the cheapest sequences averaged into the action and the next nominal
     warm_start: bool = True  # the next step's nominal is this plan shifted (else: holding still)
     knots: int = 0  # the noise's knots over the horizon, linearly interpolated (0: every step)
@@ -111,6 +116,15 @@ class PredictiveSamplingConfig:
                 "PredictiveSamplingConfig.tactile_estimate=True and middle_physics=True: the "
                 "object's pose is either the estimate or the true one"
             )
+        if not self.tracked_particles >= 0:
+            raise ValueError(
+                f"PredictiveSamplingConfig.tracked_particles={self.tracked_particles} must be >= 0"
+            )
+        if self.tracked_particles and not self.tactile_estimate:
+            raise ValueError(
+                f"PredictiveSamplingConfig.tracked_particles={self.tracked_particles} needs "
+                "tactile_estimate=True (the particles are the tactile tracker's)"
+            )
         if not 0.0 <= self.friction_memory < 1.0:
             raise ValueError(
                 f"PredictiveSamplingConfig.friction_memory={self.friction_memory} must be in [0, 1)"
@@ -145,12 +159,27 @@ class PredictiveSampling:
         specs = env.object_specs
         if any(spec.name != specs[0].name for spec in specs):
             raise ValueError("predictive sampling needs an env with one object, not the pool")
+        if config.tracked_particles:
+            if not env.config.model_tracking:
+                raise ValueError(
+                    f"PredictiveSamplingConfig.tracked_particles={config.tracked_particles} "
+                    "needs an env with InHandEnvConfig.model_tracking"
+                )
+            if config.tracked_particles > env.config.tracking.particles:
+                raise ValueError(
+                    f"PredictiveSamplingConfig.tracked_particles={config.tracked_particles} is "
+                    f"more than the tracker's {env.config.tracking.particles} particles"
+                )
         self._env, self._config = env, config
         r = env.config.randomization
         self._at_rest = config.tactile_estimate or config.middle_physics
-        # The middle of the env's ranges of friction and stiffness (at rest: and of mass and gains).
+        self._starts = max(config.tracked_particles, 1)  # start states a sequence is rolled from
+        # The middle of the env's ranges of friction and stiffness (at rest: and of mass and gains);
+        # a copy for each sequence and start state.
         self._model = InHandEnv(
-            model_env_config(env.config, config.samples, mass_and_gains=self._at_rest)
+            model_env_config(
+                env.config, config.samples * self._starts, mass_and_gains=self._at_rest
+            )
         )
         self._model.reset(seed=config.seed)
         middle = self._model.copy_state(0)
@@ -175,14 +204,15 @@ class PredictiveSampling:
         """The planner's settings."""
         return self._config
 
-    def model_state(self, k: int) -> CopyState:
-        """The state the model's rollouts for copy k start from: the copy's, with the
+    def model_states(self, k: int) -> list[CopyState]:
+        """The states the model's rollouts for copy k start from: the copy's, with the
         friction and contact stiffness the model plans with (the middle of the env's ranges,
         the episode's own with `exact_contact`; with `friction_estimate`, the friction fitted
         so far); with `tactile_estimate`, the object at rest at its tactile estimate and the
-        middle mass and gains too; with `middle_physics`, the same at its true pose."""
+        middle mass and gains too, or with `tracked_particles`, one a tracker particle; with
+        `middle_physics`, the object at rest at its true pose."""
         X_HO, _, _ = self._known_state()
-        return self._with_model_physics(k, self._observed_state(k, X_HO[k]))
+        return self._start_states(k, self._observed_state(k, X_HO[k]))
 
     def _known_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """X_HO (N, 4, 4), R_HG (N, 3, 3) and p_HO(0) (N, 3) as the planner knows them: the
@@ -195,6 +225,17 @@ class PredictiveSampling:
         at rest with `tactile_estimate` or `middle_physics`."""
         state = replace(self._env.copy_state(k), X_HO=X_HO)
         return replace(state, V_HO=np.zeros(6)) if self._at_rest else state
+
+    def _start_states(self, k: int, state: CopyState) -> list[CopyState]:
+        """`state` with the model's physics; with `tracked_particles`, one such a particle:
+        the object at the particle's pose and velocity, the heaviest first, the rest evenly
+        spaced through the resampled set (a stratified draw by weight)."""
+        states = [state]
+        if self._config.tracked_particles:
+            X_HO, V_HO = self._env.tracked_particles(k)
+            chosen = np.round(np.linspace(0, len(X_HO) - 1, self._starts)).astype(int)
+            states = [replace(state, X_HO=X_HO[i], V_HO=V_HO[i]) for i in chosen]
+        return [self._with_model_physics(k, s) for s in states]
 
     def _with_model_physics(self, k: int, state: CopyState) -> CopyState:
         if self._config.exact_contact:
@@ -233,7 +274,7 @@ class PredictiveSampling:
                 self._fit_friction(k, state, new_trial)
             sequences = self._candidates(self._nominal[k])
             costs = self._rollout_costs(
-                self._with_model_physics(k, state), sequences, R_HG[k], p_HO_start[k]
+                self._start_states(k, state), sequences, R_HG[k], p_HO_start[k]
             )
             best = sequences[np.argsort(costs, kind="stable")[: self._config.elites]].mean(axis=0)
             actions[k] = best[0]
@@ -256,26 +297,34 @@ class PredictiveSampling:
         return np.concatenate([fixed, np.clip(nominal + noise, -1.0, 1.0)])
 
     def _rollout_costs(
-        self, state: CopyState, sequences: np.ndarray, R_HG: np.ndarray, p_HO_start: np.ndarray
+        self,
+        starts: list[CopyState],
+        sequences: np.ndarray,
+        R_HG: np.ndarray,
+        p_HO_start: np.ndarray,
     ) -> np.ndarray:
-        """Each sequence's cost, rolled out in the model from `state` (contact included)."""
+        """Each sequence's cost, rolled out in the model from each of `starts` (contact
+        included): its mean over them."""
         model, c = self._model, self._config
-        for j in range(c.samples):
-            model.set_copy_state(j, state)
-        q_desired = np.tile(state.q_desired, (c.samples, 1))
-        distance = np.zeros(c.samples)
-        offset = np.zeros(c.samples)
+        copies = c.samples * len(starts)  # sequence j from start i: copy j * len(starts) + i
+        for j in range(copies):
+            model.set_copy_state(j, starts[j % len(starts)])
+        q_desired = np.tile(starts[0].q_desired, (copies, 1))
+        actions = np.repeat(sequences, len(starts), axis=0)
+        distance = np.zeros(copies)
+        offset = np.zeros(copies)
         scale, period = model.config.action_scale, model.config.policy_period
         for h in range(c.horizon):
-            q_desired = q_desired + scale * sequences[:, h]
+            q_desired = q_desired + scale * actions[:, h]
             X_HO = model.simulate(q_desired, period)
             q_desired = model.joint_targets()  # as clipped to the joint limits
             step_distance = rotation_distance(X_HO[:, :3, :3], R_HG)
             distance = step_distance if c.terminal_cost else distance + step_distance / c.horizon
             offset = np.maximum(offset, np.linalg.norm(X_HO[:, :3, 3] - p_HO_start, axis=1))
-        self.rollouts += c.samples
+        self.rollouts += copies
         dropped = offset > model.config.drop_distance
-        return distance + c.position_cost * offset + c.drop_cost * dropped
+        costs = distance + c.position_cost * offset + c.drop_cost * dropped
+        return costs.reshape(c.samples, len(starts)).mean(axis=1)
 
     def _fit_friction(self, k: int, state: CopyState, new_trial: bool) -> None:
         """Replays copy k's last action from its last state with each of `frictions`, one a

@@ -1,7 +1,7 @@
 """The sampling planner and the env state it copies: a copied state goes on as the original
 does, a rollout's terminal cost is the distance where the same actions leave the object,
-the planner turns the object to a goal that holding still misses, and bad settings are
-clear errors."""
+the planner turns the object to a goal that holding still misses, a plan over the tracker's
+particles costs a sequence its mean over them, and bad settings are clear errors."""
 
 from dataclasses import replace
 
@@ -12,6 +12,7 @@ from test_reach_following import make_env, succeeds_within_a_second
 
 from drake_dex.geometry import rotation_distance
 from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig, RandomizationConfig
+from drake_dex.learning.model_tracking import ModelTrackingConfig
 from drake_dex.learning.predictive_sampling import PredictiveSampling, PredictiveSamplingConfig
 
 GRASPS = "models/grasps/cuboid_fingertips.npz"
@@ -84,7 +85,7 @@ def test_the_terminal_cost_is_the_distance_where_the_actions_leave_the_object():
     state = env.copy_state(0)
     _, R_HG, p_HO_start = env.privileged_state()
     sequences = np.random.default_rng(0).uniform(-1, 1, (3, 2, 12))
-    costs = planner._rollout_costs(state, sequences, R_HG[0], p_HO_start[0])
+    costs = planner._rollout_costs([state], sequences, R_HG[0], p_HO_start[0])
     distances = replayed_distances(env, state, sequences, R_HG[0])
     # The costs are the ends, which are not the means over the steps.
     assert np.abs(distances.mean(axis=1) - distances[:, -1]).max() > 0.01
@@ -103,7 +104,7 @@ def test_with_exact_contact_the_model_follows_the_episodes_friction_and_stiffnes
     for exact in (False, True):
         env.set_copy_state(0, state)  # as the replays below leave it
         planner = PredictiveSampling(env, replace(TERMINAL, exact_contact=exact))
-        costs = planner._rollout_costs(planner.model_state(0), sequences, R_HG[0], p_HO_start[0])
+        costs = planner._rollout_costs(planner.model_states(0), sequences, R_HG[0], p_HO_start[0])
         errors[exact] = np.abs(costs - replayed_distances(env, state, sequences, R_HG[0])[:, -1])
     assert errors[False].max() > 0.03
     assert errors[True].max() < 0.01
@@ -121,11 +122,11 @@ def test_the_friction_fit_finds_the_episodes_friction_from_the_motion():
     assert true_friction == pytest.approx(0.770, abs=1e-3)
     config = PredictiveSamplingConfig(horizon=2, terminal_cost=True, friction_estimate=True)
     planner = PredictiveSampling(env, config)
-    middle = planner.model_state(0)
+    middle = planner.model_states(0)[0]
     assert middle.friction == pytest.approx(0.9)
     for _ in range(8):
         env.step(planner(None))
-    fitted = planner.model_state(0)
+    fitted = planner.model_states(0)[0]
     assert abs(fitted.friction - true_friction) < 0.03
     assert fitted.contact_stiffness == middle.contact_stiffness  # not fitted
     with pytest.raises(ValueError, match=r"friction_estimate=True and exact_contact=True"):
@@ -148,7 +149,7 @@ def test_the_tactile_planner_starts_its_rollouts_from_what_a_tactile_policy_know
     middle = PredictiveSampling(env, PredictiveSamplingConfig(samples=3, middle_physics=True))
     masses, kps = [], []  # (true, known) of each copy
     for k in range(2):
-        true, known, at_rest = (p.model_state(k) for p in (privileged, tactile, middle))
+        true, known, at_rest = (p.model_states(k)[0] for p in (privileged, tactile, middle))
         # middle_physics: the same but for the object's pose, which is the true one.
         np.testing.assert_array_equal(at_rest.X_HO, true.X_HO)
         for name in ("hand_q", "hand_v", "V_HO", "q_desired", "mass", "gains", "friction"):
@@ -173,6 +174,52 @@ def test_the_tactile_planner_starts_its_rollouts_from_what_a_tactile_policy_know
         PredictiveSamplingConfig(middle_physics=True, friction_estimate=True)
     with pytest.raises(ValueError, match=r"either the estimate or the true one"):
         PredictiveSamplingConfig(middle_physics=True, tactile_estimate=True)
+
+
+def test_planning_over_tracked_particles_costs_a_sequence_its_mean_over_them():
+    # A tracker of 4 widely jittered particles; the planner rolls each sequence out from 3 of
+    # them (the heaviest, then evenly through the rest: 0, 2 and 3) with their velocities and
+    # the middle mass and gains. A sequence's cost is its mean over the particles: 4e-3 from
+    # the mean of one-particle plans (plants of 9 and 3 copies solve to their own tolerances)
+    # where the particles' own costs spread 0.06-0.16.
+    config = InHandEnvConfig(
+        object="cuboid",
+        grasps=GRASPS,
+        num_copies=1,
+        max_goals=1,
+        model_tracking=True,
+        tracking=ModelTrackingConfig(particles=4, rotation_noise=0.1, position_noise=0.003),
+    )
+    env = InHandEnv(config)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        env.step(rng.uniform(-1, 1, (1, 12)))
+    X_HO, V_HO = env.tracked_particles(0)
+    tactile = PredictiveSamplingConfig(samples=3, horizon=2, tactile_estimate=True)
+    planner = PredictiveSampling(env, replace(tactile, tracked_particles=3))
+    starts = planner.model_states(0)
+    for start, i in zip(starts, [0, 2, 3], strict=True):
+        np.testing.assert_array_equal(start.X_HO, X_HO[i])
+        np.testing.assert_array_equal(start.V_HO, V_HO[i])
+        assert (start.mass, start.gains[0]) == pytest.approx((0.32, 5.0))
+    assert np.linalg.norm(V_HO[0]) > 1.0  # moving, not at rest
+    _, R_HG, p_HO_start = env.estimated_state()
+    sequences = np.random.default_rng(0).uniform(-1, 1, (3, 2, 12))
+    costs = planner._rollout_costs(starts, sequences, R_HG[0], p_HO_start[0])
+    single = PredictiveSampling(env, tactile)
+    each = np.stack([single._rollout_costs([s], sequences, R_HG[0], p_HO_start[0]) for s in starts])
+    assert np.ptp(each, axis=0).min() > 0.05
+    np.testing.assert_allclose(costs, each.mean(axis=0), atol=0.01)
+    assert np.isfinite(planner(None)).all()
+    with pytest.raises(ValueError, match=r"tracked_particles=5 is more than the tracker's 4"):
+        PredictiveSampling(env, replace(tactile, tracked_particles=5))
+    with pytest.raises(ValueError, match=r"tracked_particles=1 needs an env with"):
+        PredictiveSampling(reset_env(1, middle_contact=True), replace(tactile, tracked_particles=1))
+    with pytest.raises(ValueError, match=r"tracked_particles=1 needs tactile_estimate=True"):
+        PredictiveSamplingConfig(tracked_particles=1)
+    with pytest.raises(ValueError, match=r"PredictiveSamplingConfig.tracked_particles=-1"):
+        PredictiveSamplingConfig(tracked_particles=-1, tactile_estimate=True)
 
 
 def test_averaging_the_elite_sequences_makes_the_action_vary_less_between_noise_draws():
