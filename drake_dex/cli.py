@@ -275,6 +275,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "sample_noise": sampling.noise,
         "sample_position_cost": sampling.position_cost,
         "sample_tracked_particles": sampling.tracked_particles,
+        "sample_particle_cost": sampling.particle_cost,
         "model_tracking": args.model_tracking,
         "tracking_particles": args.tracking_particles,
         "tracking_estimate": args.tracking_estimate,
@@ -293,7 +294,8 @@ def _sampling_config(args: argparse.Namespace):
     `--sample-terminal-cost`, `--sample-exact-contact`, `--sample-friction-estimate`,
     `--sample-tactile-estimate`, `--sample-middle-physics`, `--sample-elites`,
     `--sample-no-warm-start`, `--sample-knots`, `--sample-noise`, `--sample-position-cost`
-    and `--sample-tracked-particles` (which needs `--model-tracking`)."""
+    `--sample-tracked-particles` (which needs `--model-tracking`) and
+    `--sample-particle-cost`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
     if args.sample_tracked_particles is not None and not args.model_tracking:
@@ -306,6 +308,7 @@ def _sampling_config(args: argparse.Namespace):
         "noise": args.sample_noise,
         "position_cost": args.sample_position_cost,
         "tracked_particles": args.sample_tracked_particles,
+        "particle_cost": args.sample_particle_cost,
     }
     return PredictiveSamplingConfig(
         **{name: value for name, value in given.items() if value is not None},
@@ -713,6 +716,14 @@ def build_parser() -> argparse.ArgumentParser:
         "and --model-tracking: each sequence is rolled out from this many of the tracker's "
         "particles with their velocities (the heaviest first) and costs its mean over them "
         "(PredictiveSamplingConfig.tracked_particles, default 0: from the estimate, at rest)",
+    )
+    inhand.add_argument(
+        "--sample-particle-cost",
+        choices=["mean", "worst"],
+        default=None,
+        help="reach --sample, trace --policy predictive-sampling, with --sample-tracked-particles: "
+        "a sequence's cost over the particles, their mean or the largest "
+        "(PredictiveSamplingConfig.particle_cost, default mean)",
     )
     inhand.add_argument(
         "--follow-squeeze-gain",

@@ -36,11 +36,11 @@ the model tracker's), with the middle of the env's ranges of mass, gains, fricti
 and stiffness, and the object's offset is measured from the vision estimate of its start.
 The simulator is still its model. With `tracked_particles` P and the env's model tracking,
 each sequence is instead rolled out from P of the tracker's particles, with their velocities
-(states the model's contact made, not an average of such), and costs its mean over them: the
-heaviest particle alone with P = 1; with more, a plan that does well wherever the tracker
-thinks the object may be. `middle_physics` is the same on the true pose: the object
-at rest where it is, with the middle mass and gains (what separates the estimate's error
-from the rest of what a tactile policy does not know).
+(states the model's contact made, not an average of such), and costs its mean over them, or
+with `particle_cost: worst` its largest: the heaviest particle alone with P = 1; with more,
+a plan that does well wherever the tracker thinks the object may be. `middle_physics` is the
+same on the true pose: the object at rest where it is, with the middle mass and gains (what
+separates the estimate's error from the rest of what a tactile policy does not know).
 
 What it answers: whether the hand, with the dynamics of the simulation and no kinematic
 plan, can turn the object where the reach follower cannot.
@@ -54,6 +54,10 @@ import numpy as np
 from drake_dex.geometry import rotation_distance
 from drake_dex.learning.inhand_env import NUM_JOINTS, CopyState, InHandEnv
 from drake_dex.learning.model_tracking import model_env_config
+
+PARTICLE_COSTS = ("mean", "worst")
+"""A sequence's cost over the start states it is rolled out from (`tracked_particles`):
+their mean, or the largest."""
 
 
 @dataclass
@@ -72,6 +76,7 @@ class PredictiveSamplingConfig:
     tactile_estimate: bool = False  # plans from the tactile estimate, not the true state
     middle_physics: bool = False  # the object at rest, middle mass and gains (true pose)
     tracked_particles: int = 0  # tactile: rollouts from this many tracker particles (0: estimate)
+    particle_cost: str = "mean"  # one of PARTICLE_COSTS: a sequence's cost over the particles
     elites: int = 1  # the cheapest sequences averaged into the action and the next nominal
     warm_start: bool = True  # the next step's nominal is this plan shifted (else: holding still)
     knots: int = 0  # the noise's knots over the horizon, linearly interpolated (0: every step)
@@ -124,6 +129,11 @@ class PredictiveSamplingConfig:
             raise ValueError(
                 f"PredictiveSamplingConfig.tracked_particles={self.tracked_particles} needs "
                 "tactile_estimate=True (the particles are the tactile tracker's)"
+            )
+        if self.particle_cost not in PARTICLE_COSTS:
+            raise ValueError(
+                f"PredictiveSamplingConfig.particle_cost={self.particle_cost!r} must be one of "
+                f"{PARTICLE_COSTS}"
             )
         if not 0.0 <= self.friction_memory < 1.0:
             raise ValueError(
@@ -304,7 +314,7 @@ class PredictiveSampling:
         p_HO_start: np.ndarray,
     ) -> np.ndarray:
         """Each sequence's cost, rolled out in the model from each of `starts` (contact
-        included): its mean over them."""
+        included): its mean over them, or with `particle_cost: worst` the largest."""
         model, c = self._model, self._config
         copies = c.samples * len(starts)  # sequence j from start i: copy j * len(starts) + i
         for j in range(copies):
@@ -324,7 +334,8 @@ class PredictiveSampling:
         self.rollouts += copies
         dropped = offset > model.config.drop_distance
         costs = distance + c.position_cost * offset + c.drop_cost * dropped
-        return costs.reshape(c.samples, len(starts)).mean(axis=1)
+        costs = costs.reshape(c.samples, len(starts))
+        return costs.max(axis=1) if c.particle_cost == "worst" else costs.mean(axis=1)
 
     def _fit_friction(self, k: int, state: CopyState, new_trial: bool) -> None:
         """Replays copy k's last action from its last state with each of `frictions`, one a

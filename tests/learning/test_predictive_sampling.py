@@ -181,7 +181,7 @@ def test_planning_over_tracked_particles_costs_a_sequence_its_mean_over_them():
     # them (the heaviest, then evenly through the rest: 0, 2 and 3) with their velocities and
     # the middle mass and gains. A sequence's cost is its mean over the particles: 4e-3 from
     # the mean of one-particle plans (plants of 9 and 3 copies solve to their own tolerances)
-    # where the particles' own costs spread 0.06-0.16.
+    # where the particles' own costs spread 0.06-0.16; with `worst`, the largest.
     config = InHandEnvConfig(
         object="cuboid",
         grasps=GRASPS,
@@ -211,6 +211,9 @@ def test_planning_over_tracked_particles_costs_a_sequence_its_mean_over_them():
     each = np.stack([single._rollout_costs([s], sequences, R_HG[0], p_HO_start[0]) for s in starts])
     assert np.ptp(each, axis=0).min() > 0.05
     np.testing.assert_allclose(costs, each.mean(axis=0), atol=0.01)
+    worst = PredictiveSampling(env, replace(tactile, tracked_particles=3, particle_cost="worst"))
+    costs = worst._rollout_costs(starts, sequences, R_HG[0], p_HO_start[0])
+    np.testing.assert_allclose(costs, each.max(axis=0), atol=0.01)
     assert np.isfinite(planner(None)).all()
     with pytest.raises(ValueError, match=r"tracked_particles=5 is more than the tracker's 4"):
         PredictiveSampling(env, replace(tactile, tracked_particles=5))
@@ -218,6 +221,8 @@ def test_planning_over_tracked_particles_costs_a_sequence_its_mean_over_them():
         PredictiveSampling(reset_env(1, middle_contact=True), replace(tactile, tracked_particles=1))
     with pytest.raises(ValueError, match=r"tracked_particles=1 needs tactile_estimate=True"):
         PredictiveSamplingConfig(tracked_particles=1)
+    with pytest.raises(ValueError, match=r"particle_cost='median' must be one of"):
+        PredictiveSamplingConfig(particle_cost="median")
     with pytest.raises(ValueError, match=r"PredictiveSamplingConfig.tracked_particles=-1"):
         PredictiveSamplingConfig(tracked_particles=-1, tactile_estimate=True)
 
