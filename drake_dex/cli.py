@@ -293,7 +293,7 @@ def _sampling_config(args: argparse.Namespace):
     """The sampling planner's settings from `--sample-sequences`, `--sample-horizon`,
     `--sample-terminal-cost`, `--sample-exact-contact`, `--sample-friction-estimate`,
     `--sample-tactile-estimate`, `--sample-middle-physics`, `--sample-elites`,
-    `--sample-no-warm-start`, `--sample-knots`, `--sample-noise`, `--sample-position-cost`
+    `--sample-no-warm-start`, `--sample-knots`, `--sample-noise`, `--sample-position-cost`,
     `--sample-tracked-particles` (which needs `--model-tracking`) and
     `--sample-particle-cost`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig

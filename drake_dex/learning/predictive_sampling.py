@@ -135,6 +135,11 @@ class PredictiveSamplingConfig:
                 f"PredictiveSamplingConfig.particle_cost={self.particle_cost!r} must be one of "
                 f"{PARTICLE_COSTS}"
             )
+        if self.particle_cost != "mean" and self.tracked_particles < 2:
+            raise ValueError(
+                f"PredictiveSamplingConfig.particle_cost={self.particle_cost!r} needs "
+                f"tracked_particles >= 2; got {self.tracked_particles}"
+            )
         if not 0.0 <= self.friction_memory < 1.0:
             raise ValueError(
                 f"PredictiveSamplingConfig.friction_memory={self.friction_memory} must be in [0, 1)"
@@ -207,7 +212,7 @@ class PredictiveSampling:
         self._noise_weights = _knot_weights(config.horizon, config.knots)  # (horizon, knots)
         self._nominal = np.zeros((env.num_envs, config.horizon, NUM_JOINTS))
         self._goals = np.zeros((env.num_envs, 3, 3))  # each copy's trial's (a new one resets)
-        self.rollouts = 0  # action sequences simulated
+        self.rollouts = 0  # rollouts simulated (a sequence from one start state each)
 
     @property
     def config(self) -> PredictiveSamplingConfig:
@@ -237,9 +242,9 @@ class PredictiveSampling:
         return replace(state, V_HO=np.zeros(6)) if self._at_rest else state
 
     def _start_states(self, k: int, state: CopyState) -> list[CopyState]:
-        """`state` with the model's physics; with `tracked_particles`, one such a particle:
-        the object at the particle's pose and velocity, the heaviest first, the rest evenly
-        spaced through the resampled set (a stratified draw by weight)."""
+        """`state` with the model's physics; with `tracked_particles`, one such state a
+        particle: the object at the particle's pose and velocity, the heaviest first, the rest
+        evenly spaced through the resampled set (a stratified draw by weight)."""
         states = [state]
         if self._config.tracked_particles:
             X_HO, V_HO = self._env.tracked_particles(k)

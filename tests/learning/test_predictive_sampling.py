@@ -223,6 +223,8 @@ def test_planning_over_tracked_particles_costs_a_sequence_its_mean_over_them():
         PredictiveSamplingConfig(tracked_particles=1)
     with pytest.raises(ValueError, match=r"particle_cost='median' must be one of"):
         PredictiveSamplingConfig(particle_cost="median")
+    with pytest.raises(ValueError, match=r"particle_cost='worst' needs tracked_particles >= 2"):
+        replace(tactile, tracked_particles=1, particle_cost="worst")
     with pytest.raises(ValueError, match=r"PredictiveSamplingConfig.tracked_particles=-1"):
         PredictiveSamplingConfig(tracked_particles=-1, tactile_estimate=True)
 
