@@ -279,6 +279,8 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "model_tracking": args.model_tracking,
         "tracking_particles": args.tracking_particles,
         "tracking_estimate": args.tracking_estimate,
+        "tracking_rotation_noise": args.tracking_rotation_noise,
+        "tracking_position_noise": args.tracking_position_noise,
         "seed": args.seed,
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "protocol": protocol_name(args.success_at_tau),
@@ -344,15 +346,21 @@ def _trial_options(args: argparse.Namespace):
 
 
 def _model_tracking(args: argparse.Namespace):
-    """The model tracker's settings from `--model-tracking`, `--tracking-particles` and
-    `--tracking-estimate`, or None (the learned estimator)."""
+    """The model tracker's settings from `--model-tracking`, `--tracking-particles`,
+    `--tracking-estimate`, `--tracking-rotation-noise` and `--tracking-position-noise`, or
+    None (the learned estimator)."""
     from drake_dex.learning.model_tracking import ModelTrackingConfig
 
-    given = {"particles": args.tracking_particles, "estimate": args.tracking_estimate}
+    given = {
+        "particles": args.tracking_particles,
+        "estimate": args.tracking_estimate,
+        "rotation_noise": args.tracking_rotation_noise,
+        "position_noise": args.tracking_position_noise,
+    }
     given = {name: value for name, value in given.items() if value is not None}
     if not args.model_tracking:
         if given:
-            named = ", ".join(f"--tracking-{name}" for name in given)
+            named = ", ".join(f"--tracking-{name.replace('_', '-')}" for name in given)
             raise ValueError(f"{named} set without --model-tracking")
         return None
     return ModelTrackingConfig(**given)
@@ -397,6 +405,22 @@ def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
         choices=["mean", "heaviest"],
         default=None,
         help="with --model-tracking: the particles' weighted mean (default) or the heaviest",
+    )
+    parser.add_argument(
+        "--tracking-rotation-noise",
+        type=float,
+        default=None,
+        metavar="RAD",
+        help="with --model-tracking: a particle's jitter a step about each axis "
+        "(ModelTrackingConfig.rotation_noise, default 0.02)",
+    )
+    parser.add_argument(
+        "--tracking-position-noise",
+        type=float,
+        default=None,
+        metavar="M",
+        help="with --model-tracking: a particle's jitter a step along each coordinate "
+        "(ModelTrackingConfig.position_noise, default 0.001)",
     )
 
 

@@ -68,6 +68,11 @@ def test_tracking_settings_without_model_tracking_are_reported(capsys):
     command = ["inhand", "eval", "--agent", "cuboid_dagger_tau_uniform", "--trials", "1"]
     assert main([*command, "--tracking-particles", "8"]) == 2
     assert "--tracking-particles set without --model-tracking" in capsys.readouterr().err
+    assert main([*command, "--tracking-position-noise", "0.003"]) == 2
+    assert "--tracking-position-noise set without --model-tracking" in capsys.readouterr().err
+    jitter = ["--model-tracking", "--tracking-rotation-noise", "-0.1"]
+    assert main([*command, *jitter]) == 2
+    assert "ModelTrackingConfig.rotation_noise=-0.1 must be >= 0" in capsys.readouterr().err
     planner = ["--policy", "predictive-sampling", "--sample-tactile-estimate"]
     tracked = [*planner, "--sample-tracked-particles", "1"]
     assert main(["inhand", "trace", "--agent", "cuboid_dagger_tau_uniform", *tracked]) == 2

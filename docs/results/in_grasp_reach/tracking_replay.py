@@ -12,6 +12,7 @@ medians at 1, 3 and 10 s), `tracking_replay.png` and `tracking_replay_planner.np
 planner's actions and the learned estimator's errors, which `--reuse-planner` replays).
 
     python docs/results/in_grasp_reach/tracking_replay.py [--trials 8] [--reuse-planner]
+        [--settings NAME ...] [--planner-npz PATH] [--out DIR]
 """
 
 import argparse
@@ -48,6 +49,9 @@ SETTINGS = {
     "jitter_none": ModelTrackingConfig(rotation_noise=0.0, position_noise=0.0),
     "heaviest": ModelTrackingConfig(estimate="heaviest"),
     "heaviest_32": ModelTrackingConfig(estimate="heaviest", particles=32),
+    # Session 29: a position jitter nearer the tracker's real position error (12 mm at 3 s).
+    "particles_32_position_2mm": ModelTrackingConfig(particles=32, position_noise=0.002),
+    "particles_32_position_4mm": ModelTrackingConfig(particles=32, position_noise=0.004),
 }
 LEARNED = "learned"  # the agent's estimator, in the planner's own run
 REPORT_TIMES = (1.0, 3.0, 10.0)  # [s]
@@ -110,10 +114,20 @@ def main() -> None:
         action="store_true",
         help="replay the planner's motion recorded by an earlier run in --out",
     )
+    parser.add_argument(
+        "--planner-npz",
+        default=None,
+        help="with --reuse-planner: the recorded motion (default: the one in --out)",
+    )
+    parser.add_argument(
+        "--settings", nargs="+", choices=list(SETTINGS), default=list(SETTINGS), metavar="NAME"
+    )
     parser.add_argument("--out", default=str(Path(__file__).parent / "tracking_replay"))
     args = parser.parse_args()
     out = Path(args.out)
-    planner_file = out / "tracking_replay_planner.npz"  # the motion every replay follows
+    settings = {name: SETTINGS[name] for name in args.settings}
+    # The motion every replay follows.
+    planner_file = Path(args.planner_npz or out / "tracking_replay_planner.npz")
     if args.reuse_planner:
         planned = dict(np.load(planner_file))
         steps = int(round(args.seconds / 0.05))
@@ -125,15 +139,15 @@ def main() -> None:
     else:
         planned = run(args.trials, args.seconds, None, None)
         atomic_write(planner_file, lambda f: np.savez(f, **planned), binary=True)
-    names = [LEARNED, *SETTINGS]
+    names = [LEARNED, *settings]
     with ProcessPoolExecutor(args.workers) as pool:
         replays = list(
             pool.map(
                 run,
-                [args.trials] * len(SETTINGS),
-                [args.seconds] * len(SETTINGS),
-                list(SETTINGS.values()),
-                [planned["actions"]] * len(SETTINGS),
+                [args.trials] * len(settings),
+                [args.seconds] * len(settings),
+                list(settings.values()),
+                [planned["actions"]] * len(settings),
             )
         )
     results = dict(zip(names, [planned, *replays], strict=True))
@@ -160,7 +174,7 @@ def main() -> None:
                 "position_error_median_m": float(position[t]),
             }
         summary["settings"][name] = {
-            "tracking": asdict(SETTINGS[name]) if name in SETTINGS else None,
+            "tracking": asdict(settings[name]) if name in settings else None,
             "at": at,
             "rotation_error_median_rad_all_steps": float(np.nanmedian(result["rotation"])),
             "position_error_median_m_all_steps": float(np.nanmedian(result["position"])),
