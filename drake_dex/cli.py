@@ -277,10 +277,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "sample_tracked_particles": sampling.tracked_particles,
         "sample_particle_cost": sampling.particle_cost,
         "model_tracking": args.model_tracking,
-        "tracking_particles": args.tracking_particles,
-        "tracking_estimate": args.tracking_estimate,
-        "tracking_rotation_noise": args.tracking_rotation_noise,
-        "tracking_position_noise": args.tracking_position_noise,
+        **{f"tracking_{name}": getattr(args, f"tracking_{name}") for name in _TRACKING_FIELDS},
         "seed": args.seed,
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "protocol": protocol_name(args.success_at_tau),
@@ -345,18 +342,17 @@ def _trial_options(args: argparse.Namespace):
     )
 
 
+# The ModelTrackingConfig fields with a `--tracking-<field>` flag (argparse dest tracking_<field>).
+_TRACKING_FIELDS = ("particles", "estimate", "rotation_noise", "position_noise")
+
+
 def _model_tracking(args: argparse.Namespace):
     """The model tracker's settings from `--model-tracking`, `--tracking-particles`,
     `--tracking-estimate`, `--tracking-rotation-noise` and `--tracking-position-noise`, or
     None (the learned estimator)."""
     from drake_dex.learning.model_tracking import ModelTrackingConfig
 
-    given = {
-        "particles": args.tracking_particles,
-        "estimate": args.tracking_estimate,
-        "rotation_noise": args.tracking_rotation_noise,
-        "position_noise": args.tracking_position_noise,
-    }
+    given = {name: getattr(args, f"tracking_{name}") for name in _TRACKING_FIELDS}
     given = {name: value for name, value in given.items() if value is not None}
     if not args.model_tracking:
         if given:
