@@ -3,6 +3,7 @@
 import numpy as np
 
 from drake_dex.hold import HoldScenario, run_hold
+from drake_dex.parallel import forkserver_context
 
 
 def bench_sim(duration: float = 10.0) -> dict:
@@ -56,9 +57,7 @@ def _quality_rate(seed: int) -> float:
 def quality_throughput_on_cores(workers: int = 2, repeats: int = 1) -> list[float]:
     """Torque-budget quality evaluations per wall second over `workers` processes that
     evaluate at the same time (one per core): the sum of their rates, `repeats` times."""
-    import multiprocessing as mp
-
-    with mp.get_context("forkserver").Pool(workers) as pool:
+    with forkserver_context().Pool(workers) as pool:
         pool.map(_quality_rate, range(workers))  # warm-up: imports, caches
         return [
             float(sum(pool.map(_quality_rate, range(k * workers, (k + 1) * workers), chunksize=1)))

@@ -19,9 +19,25 @@ from typing import Any, TypeVar
 
 from tqdm import tqdm
 
-__all__ = ["BACKENDS", "end_with_parent", "import_ray", "init_ray", "parallel_map"]
+__all__ = [
+    "BACKENDS",
+    "end_with_parent",
+    "forkserver_context",
+    "import_ray",
+    "init_ray",
+    "parallel_map",
+]
 
 BACKENDS = ("processes", "ray")
+
+FORKSERVER_PRELOAD = (
+    "drake_dex.learning.train_inhand",
+    "drake_dex.learning.reach_evaluation",
+    "drake_dex.scoring.experiments",
+    "drake_dex.planning.candidates",
+)
+"""What the forkserver imports once, before it forks any worker: Drake, torch, open3d and
+the modules whose functions the workers run (several seconds of imports a worker)."""
 
 Task = TypeVar("Task")
 Result = TypeVar("Result")
@@ -49,6 +65,16 @@ def init_ray(address: str | None = None, num_cpus: int | None = None):
             options["num_cpus"] = num_cpus
         ray.init(**options)
     return ray
+
+
+def forkserver_context() -> multiprocessing.context.BaseContext:
+    """The "forkserver" context, its server preloading `FORKSERVER_PRELOAD`: each worker it
+    forks starts with those modules imported instead of importing them itself. (The preload
+    takes effect when this process first starts its forkserver; it forks from a process that
+    has only imported, never run, Drake or torch, so no threads are forked.)"""
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(list(FORKSERVER_PRELOAD))
+    return context
 
 
 def end_with_parent() -> None:
@@ -113,8 +139,8 @@ def parallel_map(
             for index, task in enumerate(tasks):
                 finished(index, function(task))
         else:
-            context = multiprocessing.get_context("forkserver")
-            with context.Pool(min(workers, len(tasks)), initializer=end_with_parent) as pool:
+            processes = min(workers, len(tasks))
+            with forkserver_context().Pool(processes, initializer=end_with_parent) as pool:
                 indexed = functools.partial(_call_indexed, function)
                 for index, result in pool.imap_unordered(indexed, enumerate(tasks)):
                     finished(index, result)

@@ -47,7 +47,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from drake_dex.parallel import end_with_parent
+from drake_dex.parallel import end_with_parent, forkserver_context
 
 __all__ = [
     "BatchedEnv",
@@ -371,7 +371,11 @@ class SubprocessBatchedEnv(ConcatenatedWorkers):
             raise ValueError(f"num_workers must be at least 1; got {num_workers}")
         if start_method not in ("forkserver", "spawn"):
             raise ValueError(f"start_method {start_method!r} is not one of: forkserver, spawn")
-        context = multiprocessing.get_context(start_method)
+        context = (
+            forkserver_context()
+            if start_method == "forkserver"
+            else multiprocessing.get_context(start_method)
+        )
         self._connections: list[multiprocessing.connection.Connection] = []
         self._processes: list[multiprocessing.process.BaseProcess] = []
         self._closed = False

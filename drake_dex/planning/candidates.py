@@ -5,7 +5,6 @@ consumed in index order and the diversity filter runs in that order, so the resu
 not depend on how many workers ran or in which order they finished.
 """
 
-import multiprocessing as mp
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -14,6 +13,7 @@ import numpy as np
 from tqdm import tqdm
 
 from drake_dex.objects import ObjectSpec, get_object, random_primitive_object
+from drake_dex.parallel import forkserver_context
 from drake_dex.planning.grasp import Grasp, save_grasp_object
 from drake_dex.planning.grasp_planner import (
     AnalyticalGraspPlanner,
@@ -105,9 +105,8 @@ def plan_candidate_set(
             if g.stable:
                 bar.update(1)
 
-    context = mp.get_context("forkserver") if workers > 1 else None
     if workers > 1:
-        pool = context.Pool(workers, initializer=_init_worker, initargs=(spec, config))
+        pool = forkserver_context().Pool(workers, initializer=_init_worker, initargs=(spec, config))
         results = pool.imap_unordered(_run_batch, ((seed, b) for b in range(config.max_batches)))
     else:
         _init_worker(spec, config)
