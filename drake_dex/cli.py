@@ -272,6 +272,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "sample_elites": sampling.elites,
         "sample_warm_start": sampling.warm_start,
         "sample_knots": sampling.knots,
+        "sample_gaits": sampling.gaits,
         "sample_noise": sampling.noise,
         "sample_position_cost": sampling.position_cost,
         "sample_tracked_particles": sampling.tracked_particles,
@@ -292,9 +293,9 @@ def _sampling_config(args: argparse.Namespace):
     """The sampling planner's settings from `--sample-sequences`, `--sample-horizon`,
     `--sample-terminal-cost`, `--sample-exact-contact`, `--sample-friction-estimate`,
     `--sample-tactile-estimate`, `--sample-middle-physics`, `--sample-elites`,
-    `--sample-no-warm-start`, `--sample-knots`, `--sample-noise`, `--sample-position-cost`,
-    `--sample-tracked-particles` (which needs `--model-tracking`) and
-    `--sample-particle-cost`."""
+    `--sample-no-warm-start`, `--sample-knots`, `--sample-gaits`, `--sample-noise`,
+    `--sample-position-cost`, `--sample-tracked-particles` (which needs `--model-tracking`)
+    and `--sample-particle-cost`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
     if args.sample_tracked_particles is not None and not args.model_tracking:
@@ -304,6 +305,7 @@ def _sampling_config(args: argparse.Namespace):
         "horizon": args.sample_horizon,
         "elites": args.sample_elites,
         "knots": args.sample_knots,
+        "gaits": args.sample_gaits,
         "noise": args.sample_noise,
         "position_cost": args.sample_position_cost,
         "tracked_particles": args.sample_tracked_particles,
@@ -699,6 +701,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach --sample, trace --policy predictive-sampling: the planner's noise is drawn at "
         "K knots over the horizon and interpolated linearly, 1 holding it (PredictiveSampling"
         "Config.knots, default 0: every step its own)",
+    )
+    inhand.add_argument(
+        "--sample-gaits",
+        type=int,
+        default=None,
+        help="reach --sample, trace --policy predictive-sampling: G of the noisy sequences lift "
+        "one finger (drawn at random) over the first half of the horizon and place it again over "
+        "the second (PredictiveSamplingConfig.gaits, default 0)",
     )
     inhand.add_argument(
         "--first-trials",

@@ -42,6 +42,14 @@ a plan that does well wherever the tracker thinks the object may be. `middle_phy
 same on the true pose: the object at rest where it is, with the middle mass and gains (what
 separates the estimate's error from the rest of what a tactile policy does not know).
 
+With `gaits` G, G of the noisy sequences lift one finger and place it again: the finger
+(drawn at random) opens its two flexion joints' targets at the full rate (action -1) for the
+first half of the horizon and closes them at the full rate for the second, its abduction and
+the other fingers following the nominal plus noise, so the other three fingers may turn the
+object while it is off and it comes back down elsewhere on the surface (a gait step that fits
+in the horizon: at 0.05 rad a step, a settled cuboid grasp's median flexion squeeze, 0.13
+rad, is gone in about three steps).
+
 What it answers: whether the hand, with the dynamics of the simulation and no kinematic
 plan, can turn the object where the reach follower cannot.
 """
@@ -54,6 +62,7 @@ import numpy as np
 from drake_dex.geometry import rotation_distance
 from drake_dex.learning.inhand_env import NUM_JOINTS, CopyState, InHandEnv
 from drake_dex.learning.model_tracking import model_env_config
+from drake_dex.modelgen.hand import FINGER_NAMES
 
 PARTICLE_COSTS = ("mean", "worst")
 """A sequence's cost over the start states it is rolled out from (`tracked_particles`):
@@ -81,6 +90,7 @@ class PredictiveSamplingConfig:
     warm_start: bool = True  # the next step's nominal is this plan shifted (else: holding still)
     knots: int = 0  # the noise's knots over the horizon, linearly interpolated (0: every step)
     follow_student: bool = False  # the nominal is the student's action, held (not the plan)
+    gaits: int = 0  # noisy sequences that lift one finger and place it again
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -95,6 +105,17 @@ class PredictiveSamplingConfig:
             raise ValueError(
                 f"PredictiveSamplingConfig.elites={self.elites} must be in "
                 f"1..samples={self.samples}"
+            )
+        noisy = self.samples - (2 if self.warm_start else 1)  # less the nominal, holding still
+        if not 0 <= self.gaits <= noisy:
+            raise ValueError(
+                f"PredictiveSamplingConfig.gaits={self.gaits} must be in 0..{noisy} (the noisy "
+                f"sequences of samples={self.samples})"
+            )
+        if self.gaits and self.horizon < 2:
+            raise ValueError(
+                f"PredictiveSamplingConfig.gaits={self.gaits} needs horizon >= 2 (a lift and a "
+                f"placing); got {self.horizon}"
             )
         if not 0 <= self.knots <= self.horizon:
             raise ValueError(
@@ -210,6 +231,7 @@ class PredictiveSampling:
         self._last_step: list = [None] * env.num_envs  # (state, action) of each copy
         self._rng = np.random.default_rng(config.seed)
         self._noise_weights = _knot_weights(config.horizon, config.knots)  # (horizon, knots)
+        self._gait_profile = _gait_profile(config.horizon)  # (horizon,) a lifted finger's flexion
         self._nominal = np.zeros((env.num_envs, config.horizon, NUM_JOINTS))
         self._goals = np.zeros((env.num_envs, 3, 3))  # each copy's trial's (a new one resets)
         self.rollouts = 0  # rollouts simulated (a sequence from one start state each)
@@ -300,8 +322,9 @@ class PredictiveSampling:
         return actions
 
     def _candidates(self, nominal: np.ndarray) -> np.ndarray:
-        """(samples, horizon, 12): the nominal, holding still, then noisy nominals; without
-        warm start the nominal is holding still, which is not sampled twice."""
+        """(samples, horizon, 12): the nominal, holding still, then noisy nominals, the last
+        `gaits` of them with one finger lifted and placed again; without warm start the
+        nominal is holding still, which is not sampled twice."""
         c = self._config
         still = np.zeros_like(nominal)[None]
         fixed = np.concatenate([nominal[None], still]) if c.warm_start else still
@@ -309,7 +332,13 @@ class PredictiveSampling:
             (c.samples - len(fixed), self._noise_weights.shape[1], NUM_JOINTS)
         )
         noise = c.noise * np.einsum("hk,skj->shj", self._noise_weights, knot_noise)
-        return np.concatenate([fixed, np.clip(nominal + noise, -1.0, 1.0)])
+        noisy = np.clip(nominal + noise, -1.0, 1.0)
+        if c.gaits:
+            lifted = self._rng.integers(0, len(FINGER_NAMES), c.gaits)
+            for sequence, finger in zip(noisy[len(noisy) - c.gaits :], lifted, strict=True):
+                flexion = slice(3 * finger + 1, 3 * finger + 3)  # knuckle and middle
+                sequence[:, flexion] = self._gait_profile[:, None]
+        return np.concatenate([fixed, noisy])
 
     def _rollout_costs(
         self,
@@ -362,6 +391,14 @@ class PredictiveSampling:
         error += np.linalg.norm(X_HO[:, :3, 3] - state.X_HO[:3, 3], axis=1) / POSE_ERROR_LENGTH
         self._friction_error[k] = self._config.friction_memory * self._friction_error[k] + error
         self._friction_fitted[k] = True
+
+
+def _gait_profile(horizon: int) -> np.ndarray:
+    """(horizon,) a lifted finger's flexion actions: -1 (opening) over the first half of the
+    horizon, +1 (closing) over the second, and 0 on an odd horizon's middle step, so the
+    targets end where they started."""
+    half = horizon // 2
+    return np.concatenate([-np.ones(half), np.zeros(horizon - 2 * half), np.ones(half)])
 
 
 def _knot_weights(horizon: int, knots: int) -> np.ndarray:

@@ -62,6 +62,8 @@ SAMPLE_FLAGS = [
     "--sample-no-warm-start",
     "--sample-knots",
     "1",
+    "--sample-gaits",
+    "2",
     "--sample-noise",
     "0.5",
     "--sample-position-cost",
@@ -92,6 +94,7 @@ def test_the_reach_command_runs_a_privileged_policy_in_simulation(
         assert summary["sampling_config"]["elites"] == 3
         assert summary["sampling_config"]["warm_start"] is False
         assert summary["sampling_config"]["knots"] == 1
+        assert summary["sampling_config"]["gaits"] == 2
         assert summary["sampling_config"]["noise"] == 0.5
         assert summary["sampling_config"]["position_cost"] == 5.0
 

@@ -275,6 +275,24 @@ def test_knotted_noise_is_interpolated_linearly_over_the_horizon():
         PredictiveSamplingConfig(horizon=3, knots=4)
 
 
+def test_a_gait_lifts_one_finger_and_places_it_again():
+    env = reset_env(1, middle_contact=True)
+    nominal = np.zeros((5, 12))
+    config = PredictiveSamplingConfig(samples=12, horizon=5, gaits=10, noise=0.2)
+    sequences = PredictiveSampling(env, config)._candidates(nominal)
+    assert sequences.shape == (12, 5, 12)
+    profile = np.array([-1.0, -1.0, 0.0, 1.0, 1.0])  # open, (odd middle step), close
+    flexion = sequences[2:].reshape(10, 5, 4, 3)[..., 1:]  # (gaits, horizon, finger, 2)
+    lifted = np.all(flexion == profile[None, :, None, None], axis=(1, 3))  # (gaits, finger)
+    assert np.all(lifted.sum(axis=1) == 1)  # one finger each, the others' noise untouched
+    assert len(set(np.argmax(lifted, axis=1))) > 1  # the lifted finger is drawn
+    assert np.all(flexion.sum(axis=1)[lifted] == 0.0)  # its targets end where they started
+    with pytest.raises(ValueError, match=r"PredictiveSamplingConfig.gaits=11 must be in 0..10"):
+        PredictiveSamplingConfig(samples=12, gaits=11)
+    with pytest.raises(ValueError, match=r"gaits=1 needs horizon >= 2"):
+        PredictiveSamplingConfig(horizon=1, gaits=1)
+
+
 @pytest.mark.parametrize("policy", ["predictive-sampling", "hold-still"])
 def test_the_planner_turns_the_object_to_a_goal_that_holding_still_misses(policy):
     # 0.9 rad about the cuboid's long axis: the planner gets there within a second; holding
