@@ -70,8 +70,9 @@ def init_ray(address: str | None = None, num_cpus: int | None = None):
 def forkserver_context() -> multiprocessing.context.BaseContext:
     """The "forkserver" context, its server preloading `FORKSERVER_PRELOAD`: each worker it
     forks starts with those modules imported instead of importing them itself. (The preload
-    takes effect when this process first starts its forkserver; it forks from a process that
-    has only imported, never run, Drake or torch, so no threads are forked.)"""
+    takes effect when this process first starts its forkserver. The server has only imported
+    them, never run Drake or torch; its only threads are numpy's and scipy's OpenBLAS pools,
+    which OpenBLAS itself restarts in a forked child.)"""
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(list(FORKSERVER_PRELOAD))
     return context
