@@ -72,7 +72,7 @@ def forkserver_context() -> multiprocessing.context.BaseContext:
     forks starts with those modules imported instead of importing them itself. (The preload
     takes effect when this process first starts its forkserver. The server has only imported
     them, never run Drake or torch; its only threads are numpy's and scipy's OpenBLAS pools,
-    which OpenBLAS itself restarts in a forked child.)"""
+    which OpenBLAS shuts down before a fork and starts again when next needed.)"""
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(list(FORKSERVER_PRELOAD))
     return context
