@@ -48,7 +48,9 @@ first half of the horizon and closes them at the full rate for the second, its a
 the other fingers following the nominal plus noise, so the other three fingers may turn the
 object while it is off and it comes back down elsewhere on the surface (a gait step that fits
 in the horizon: at 0.05 rad a step, a settled cuboid grasp's median flexion squeeze, 0.13
-rad, is gone in about three steps).
+rad, is gone in under three steps; `docs/results/in_grasp_reach/grasp_squeeze.py`). On the
+cuboid's uniform goals such random lifts drop the object more often and reach no more goals
+(`docs/results/in_grasp_reach/README.md`, session 30).
 
 What it answers: whether the hand, with the dynamics of the simulation and no kinematic
 plan, can turn the object where the reach follower cannot.
