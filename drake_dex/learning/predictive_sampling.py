@@ -49,8 +49,10 @@ the other fingers following the nominal plus noise, so the other three fingers m
 object while it is off and it comes back down elsewhere on the surface (a gait step that fits
 in the horizon: at 0.05 rad a step, a settled cuboid grasp's median flexion squeeze, 0.13
 rad, is gone in under three steps; `docs/results/in_grasp_reach/grasp_squeeze.py`). On the
-cuboid's uniform goals such random lifts dropped the object more often and reached no
-significantly more goals (`docs/results/in_grasp_reach/README.md`, session 30).
+cuboid's uniform goals, with the middle of the physics as the model, such random lifts
+dropped the object more often and reached no significantly more goals; with the trial's own
+contact (`exact_contact`) they reached 0.445 of 128 (`docs/results/in_grasp_reach/README.md`,
+session 30).
 
 What it answers: whether the hand, with the dynamics of the simulation and no kinematic
 plan, can turn the object where the reach follower cannot.
