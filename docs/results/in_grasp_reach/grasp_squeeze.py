@@ -26,13 +26,8 @@ def main() -> None:
     squeeze = []
     for seed in range(4):
         env.reset(seed=seed)
-        q_desired = env.joint_targets()
-        for _ in range(10):  # 0.5 s holding still
-            env.simulate(q_desired, config.policy_period)
-        # The hand instance's joints are proximal, knuckle, middle, distal a finger.
-        q = np.stack(
-            [env.copy_state(k).hand_q.reshape(4, 4)[:, :3].ravel() for k in range(env.num_envs)]
-        )
+        env.simulate(env.joint_targets(), 10 * config.policy_period)  # 0.5 s holding still
+        q, _, _ = env.plant_state()  # the true actuated joint angles (N, 12)
         squeeze.append(env.joint_targets() - q)
     s = np.concatenate(squeeze).reshape(-1, 4, 3)  # (grasps, finger, joint)
     flexion = s[:, :, 1:].max(axis=2)  # each finger's larger flexion squeeze
