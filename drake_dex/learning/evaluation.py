@@ -112,6 +112,7 @@ def run_scripted(
     gamma_dense: float = 0.99,
     gamma_sparse: float = 0.99,
     on_step: Callable[[StepBatch], None] | None = None,
+    step_counts: Callable[[], dict[str, np.ndarray]] | None = None,
 ) -> dict[str, np.ndarray]:
     """Runs scripted (grasp index, R_HG) single-goal trials in one env.
 
@@ -124,6 +125,9 @@ def run_scripted(
         gamma_dense, gamma_sparse: Discounts of the returns below (the critic's).
         on_step: Called with every step's batch, until the last trial has ended (copies
             whose trial ended run unscripted episodes meanwhile).
+        step_counts: Called after every step: named per-copy counts (num_envs,) of what the
+            policy did in that step (`PredictiveSampling.step_counts`), summed over each
+            trial's steps into the outcome of that name.
 
     Returns:
         Per-trial arrays "success", "drop", "time_to_goal" [s] (when the object first came
@@ -131,7 +135,7 @@ def run_scripted(
         "estimator_rotation_error" [rad], the true and estimated orientations "R_HO" and
         "R_HO_estimate" (n, 3, 3), all at the end of the trial, and the discounted returns
         "return_dense" and "return_sparse" from its start: what v_dense and v_sparse at t = 0
-        estimate for this one-goal trial.
+        estimate for this one-goal trial; "steps", its policy steps; and `step_counts`' sums.
     """
     env.set_coupling(0.0)
     env.set_trials(scripted)
@@ -143,6 +147,9 @@ def run_scripted(
     return_dense, return_sparse = np.zeros(n), np.zeros(n)
     running_dense, running_sparse = np.zeros(env.num_envs), np.zeros(env.num_envs)
     steps = np.zeros(env.num_envs)  # policy steps of each copy's episode so far
+    trial_steps = np.zeros(n)
+    running_counts: dict[str, np.ndarray] = {}  # each copy's episode's sums so far
+    counts: dict[str, np.ndarray] = {}
     hold = np.zeros((env.num_envs, env.action_dim))
     bar = tqdm(total=n, desc="trials", disable=not progress)
     while not done.all():
@@ -152,13 +159,23 @@ def run_scripted(
         running_dense += gamma_dense**steps * batch.reward_dense
         running_sparse += gamma_sparse**steps * batch.reward_sparse
         steps += 1
+        for name, count in (step_counts() if step_counts is not None else {}).items():
+            running_counts.setdefault(name, np.zeros(env.num_envs))
+            counts.setdefault(name, np.zeros(n))
+            running_counts[name] += count
         for i in np.flatnonzero(batch.terminated | batch.truncated):
             t = int(batch.info["info/trial"][i])
-            ended_dense, ended_sparse = running_dense[i], running_sparse[i]
+            ended_dense, ended_sparse, ended_steps = running_dense[i], running_sparse[i], steps[i]
+            ended_counts = {name: running[i] for name, running in running_counts.items()}
             running_dense[i] = running_sparse[i] = steps[i] = 0.0
+            for running in running_counts.values():
+                running[i] = 0.0
             if t >= 0 and not done[t]:
                 done[t] = True
                 return_dense[t], return_sparse[t] = ended_dense, ended_sparse
+                trial_steps[t] = ended_steps
+                for name, ended in ended_counts.items():
+                    counts[name][t] = ended
                 success[t] = bool(batch.info["success"][i])
                 drop[t] = bool(batch.info["drop"][i])
                 error[t] = batch.info["info/estimator_rotation_error"][i]
@@ -177,6 +194,8 @@ def run_scripted(
         "R_HO_estimate": R_HO_estimate,
         "return_dense": return_dense,
         "return_sparse": return_sparse,
+        "steps": trial_steps,
+        **counts,
     }
 
 
@@ -323,6 +342,7 @@ def run_trial_chunk(
         gamma_dense=ppo.gamma_dense,
         gamma_sparse=ppo.gamma_sparse,
         on_step=on_step,
+        step_counts=getattr(policy, "step_counts", None),  # a policy that reports them
     )
 
 

@@ -239,11 +239,18 @@ class PredictiveSampling:
         self._nominal = np.zeros((env.num_envs, config.horizon, NUM_JOINTS))
         self._goals = np.zeros((env.num_envs, 3, 3))  # each copy's trial's (a new one resets)
         self.rollouts = 0  # rollouts simulated (a sequence from one start state each)
+        self._chose_gait = np.zeros(env.num_envs)  # the last step's cheapest sequence a gait
 
     @property
     def config(self) -> PredictiveSamplingConfig:
         """The planner's settings."""
         return self._config
+
+    def step_counts(self) -> dict[str, np.ndarray]:
+        """What the last call chose, per copy of the env: "gait_steps" 1 where its cheapest
+        sequence lifted a finger (one of the `gaits`), else 0 (as for copies not planned
+        for). `run_scripted` sums it over each trial."""
+        return {"gait_steps": self._chose_gait.copy()}
 
     def model_states(self, k: int) -> list[CopyState]:
         """The states the model's rollouts for copy k start from: the copy's, with the
@@ -305,6 +312,8 @@ class PredictiveSampling:
                     f"{shape}; got {None if student_actions is None else np.shape(student_actions)}"
                 )
             self._nominal[:] = np.asarray(student_actions, float)[:, None]  # held
+        self._chose_gait[:] = 0.0
+        first_gait = self._config.samples - self._config.gaits  # the gaits are the last
         for k in self._copies:
             new_trial = not np.array_equal(R_HG[k], self._goals[k])
             self._goals[k] = R_HG[k]
@@ -317,8 +326,10 @@ class PredictiveSampling:
             costs = self._rollout_costs(
                 self._start_states(k, state), sequences, R_HG[k], p_HO_start[k]
             )
-            best = sequences[np.argsort(costs, kind="stable")[: self._config.elites]].mean(axis=0)
+            order = np.argsort(costs, kind="stable")
+            best = sequences[order[: self._config.elites]].mean(axis=0)
             actions[k] = best[0]
+            self._chose_gait[k] = float(order[0] >= first_gait)
             if self._config.friction_estimate:
                 self._last_step[k] = (state, actions[k].copy())
             if self._config.warm_start and not follow:

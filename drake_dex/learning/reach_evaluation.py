@@ -142,9 +142,12 @@ def reach_trials(
             outcomes["estimator_rotation_error"],
             strict=True,
         )
-        for row, success, drop, estimator_error in columns:
+        for t, (row, success, drop, estimator_error) in enumerate(columns):
             row[f"{prefix}_success"], row[f"{prefix}_drop"] = int(success), int(drop)
             row[f"{prefix}_estimator_rotation_error_rad"] = float(estimator_error)
+            row[f"{prefix}_steps"] = int(outcomes["steps"][t])
+            if "gait_steps" in outcomes:  # the planner's steps whose cheapest sequence was a gait
+                row[f"{prefix}_gait_steps"] = int(outcomes["gait_steps"][t])
         rates = summarize(outcomes)
         figures = ("success_rate", "success_rate_ci95", "drop_rate", "drop_rate_ci95")
         for figure in (*figures, "estimator_rot_err_median_rad"):
@@ -152,6 +155,9 @@ def reach_trials(
         summary[f"{prefix}_by_goal_angle"] = by_goal_angle(
             {"success": outcomes["success"], "drop": outcomes["drop"]}, angles
         )
+        if "gait_steps" in outcomes:
+            fraction = outcomes["gait_steps"].sum() / outcomes["steps"].sum()
+            summary[f"{prefix}_gait_step_fraction"] = float(fraction)
         summary[f"{name}_config"] = asdict(settings)
         tracking = options.model_tracking
         summary[f"{prefix}_model_tracking"] = None if tracking is None else asdict(tracking)

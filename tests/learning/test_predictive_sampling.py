@@ -11,6 +11,7 @@ from scipy.spatial.transform import Rotation
 from test_reach_following import make_env, succeeds_within_a_second
 
 from drake_dex.geometry import rotation_distance
+from drake_dex.learning.evaluation import run_scripted
 from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig, RandomizationConfig
 from drake_dex.learning.model_tracking import ModelTrackingConfig
 from drake_dex.learning.predictive_sampling import PredictiveSampling, PredictiveSamplingConfig
@@ -291,6 +292,51 @@ def test_a_gait_lifts_one_finger_and_places_it_again():
         PredictiveSamplingConfig(samples=12, gaits=11)
     with pytest.raises(ValueError, match=r"gaits=1 needs horizon >= 2"):
         PredictiveSamplingConfig(horizon=1, gaits=1)
+
+
+def test_the_planner_counts_the_steps_whose_cheapest_sequence_lifted_a_finger(monkeypatch):
+    # Sequences 0-1 are the nominal and holding still, 2-3 noisy, 4-5 the gaits.
+    env = reset_env(2, middle_contact=True)
+    planner = PredictiveSampling(env, PredictiveSamplingConfig(samples=6, horizon=2, gaits=2))
+    cheapest = iter([4, 3, 5, 0])  # copy 0 then copy 1, two calls
+    monkeypatch.setattr(
+        planner, "_rollout_costs", lambda *args: np.eye(6)[next(cheapest)] * -1.0 + 1.0
+    )
+    planner(None)
+    np.testing.assert_array_equal(planner.step_counts()["gait_steps"], [1.0, 0.0])
+    planner(None)
+    np.testing.assert_array_equal(planner.step_counts()["gait_steps"], [1.0, 0.0])
+
+
+class HoldCounting:
+    """Holds the targets and counts one "ticks" a copy a step."""
+
+    def __init__(self, num_envs: int):
+        self.num_envs = num_envs
+
+    def __call__(self, policy_obs: np.ndarray) -> np.ndarray:
+        return np.zeros((self.num_envs, 12))
+
+    def step_counts(self) -> dict[str, np.ndarray]:
+        return {"ticks": np.ones(self.num_envs)}
+
+
+def test_a_policys_step_counts_are_summed_over_each_trials_steps():
+    env = reset_env(2, middle_contact=True)
+    scripted = [(g, np.eye(3)) for g in (0, 1, 2)]  # copy 0 takes a third trial after its first
+    outcomes = run_scripted(
+        env,
+        HoldCounting(2),
+        scripted,
+        seed=0,
+        progress=False,
+        step_counts=HoldCounting(2).step_counts,
+    )
+    np.testing.assert_array_equal(outcomes["ticks"], outcomes["steps"])
+    episode_steps = round(env.config.goal_timeout / env.config.policy_period)
+    held = ~outcomes["drop"] & ~outcomes["success"]
+    assert held.any() and np.all(outcomes["steps"][held] == episode_steps)
+    assert np.all((outcomes["steps"] >= 1) & (outcomes["steps"] <= episode_steps))
 
 
 @pytest.mark.parametrize("policy", ["predictive-sampling", "hold-still"])
