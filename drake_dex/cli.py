@@ -266,6 +266,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "sample_horizon": sampling.horizon,
         "sample_terminal_cost": sampling.terminal_cost,
         "sample_exact_contact": sampling.exact_contact,
+        "sample_exact_friction": sampling.exact_friction,
         "sample_friction_estimate": sampling.friction_estimate,
         "sample_tactile_estimate": sampling.tactile_estimate,
         "sample_middle_physics": sampling.middle_physics,
@@ -291,7 +292,8 @@ def _inhand_trace(args: argparse.Namespace) -> None:
 
 def _sampling_config(args: argparse.Namespace):
     """The sampling planner's settings from `--sample-sequences`, `--sample-horizon`,
-    `--sample-terminal-cost`, `--sample-exact-contact`, `--sample-friction-estimate`,
+    `--sample-terminal-cost`, `--sample-exact-contact`, `--sample-exact-friction`,
+    `--sample-friction-estimate`,
     `--sample-tactile-estimate`, `--sample-middle-physics`, `--sample-elites`,
     `--sample-no-warm-start`, `--sample-knots`, `--sample-gaits`, `--sample-noise`,
     `--sample-position-cost`, `--sample-tracked-particles` (which needs `--model-tracking`)
@@ -315,6 +317,7 @@ def _sampling_config(args: argparse.Namespace):
         **{name: value for name, value in given.items() if value is not None},
         terminal_cost=args.sample_terminal_cost,
         exact_contact=args.sample_exact_contact,
+        exact_friction=args.sample_exact_friction,
         friction_estimate=args.sample_friction_estimate,
         tactile_estimate=args.sample_tactile_estimate,
         middle_physics=args.sample_middle_physics,
@@ -656,6 +659,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach --sample, trace --policy predictive-sampling: the planner's model takes "
         "each trial's friction and contact stiffness, not the middle of their ranges "
         "(PredictiveSamplingConfig.exact_contact)",
+    )
+    inhand.add_argument(
+        "--sample-exact-friction",
+        action="store_true",
+        help="reach --sample, trace --policy predictive-sampling: the planner's model takes "
+        "each trial's friction, the contact stiffness the middle of its range "
+        "(PredictiveSamplingConfig.exact_friction)",
     )
     inhand.add_argument(
         "--sample-friction-estimate",

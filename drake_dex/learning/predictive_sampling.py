@@ -21,9 +21,10 @@ it started the episode, plus `drop_cost` if that offset passes the env's drop di
 
 It reads the true state (privileged). Its model's friction and contact stiffness, which the
 env draws each episode, are the middle of the env's ranges, or, with `exact_contact`, the
-episode's own: then the model's physics is the env's. With `friction_estimate` the friction
-is fitted online instead (the stiffness stays the middle: it hardly changes where a step
-leaves the object, so the motion does not tell it): every step the planner replays its last
+episode's own: then the model's physics is the env's; with `exact_friction`, the episode's
+friction and the middle stiffness (which separates the two). With `friction_estimate` the
+friction is fitted online instead (the stiffness stays the middle: it hardly changes where a
+step leaves the object, so the motion does not tell it): every step the planner replays its last
 action from the last state in each model copy, with `samples` friction values spread over
 the env's range, and plans with the value whose replays came nearest the object's observed
 poses so far (an error sum that forgets at `friction_memory` a step). It still reads the
@@ -84,6 +85,7 @@ class PredictiveSamplingConfig:
     drop_cost: float = 10.0  # on a rollout that drops the object
     terminal_cost: bool = False  # the distance to the goal at the rollout's end, not its mean
     exact_contact: bool = False  # the model takes the episode's friction and contact stiffness
+    exact_friction: bool = False  # the model takes the episode's friction (stiffness: the middle)
     friction_estimate: bool = False  # the model's friction fitted online to the motion it sees
     friction_memory: float = 0.9  # a step's factor on the friction fit's past errors
     tactile_estimate: bool = False  # plans from the tactile estimate, not the true state
@@ -130,16 +132,21 @@ class PredictiveSamplingConfig:
                 "PredictiveSamplingConfig.follow_student=True needs warm_start=True "
                 "(without warm start the nominal is holding still)"
             )
-        if self.friction_estimate and self.exact_contact:
+        contact = [
+            name
+            for name in ("friction_estimate", "exact_contact", "exact_friction")
+            if getattr(self, name)
+        ]
+        if len(contact) > 1:
             raise ValueError(
-                "PredictiveSamplingConfig.friction_estimate=True and exact_contact=True: the "
-                "model's friction is either the episode's or estimated, not both"
+                f"PredictiveSamplingConfig.{contact[0]}=True and {contact[1]}=True: the "
+                "model's contact is the episode's, its friction alone or estimated, one of them"
             )
         for name in ("tactile_estimate", "middle_physics"):
-            if getattr(self, name) and (self.exact_contact or self.friction_estimate):
+            if getattr(self, name) and contact:
                 raise ValueError(
                     f"PredictiveSamplingConfig.{name}=True plans with the middle of the "
-                    "physics; exact_contact and friction_estimate read the episode's"
+                    f"physics; {contact[0]} reads the episode's"
                 )
         if self.tactile_estimate and self.middle_physics:
             raise ValueError(
@@ -255,7 +262,8 @@ class PredictiveSampling:
     def model_states(self, k: int) -> list[CopyState]:
         """The states the model's rollouts for copy k start from: the copy's, with the
         friction and contact stiffness the model plans with (the middle of the env's ranges,
-        the episode's own with `exact_contact`; with `friction_estimate`, the friction fitted
+        the episode's own with `exact_contact`, its friction with `exact_friction`; with
+        `friction_estimate`, the friction fitted
         so far); with `tactile_estimate`, the object at rest at its tactile estimate and the
         middle mass and gains too, or with `tracked_particles`, one a tracker particle; with
         `middle_physics`, the object at rest at its true pose."""
@@ -288,6 +296,8 @@ class PredictiveSampling:
     def _with_model_physics(self, k: int, state: CopyState) -> CopyState:
         if self._config.exact_contact:
             return state
+        if self._config.exact_friction:
+            return replace(state, contact_stiffness=self._middle_physics["contact_stiffness"])
         state = replace(state, **self._middle_physics)
         if self._friction_fitted[k]:
             state = replace(

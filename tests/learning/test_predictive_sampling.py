@@ -111,6 +111,20 @@ def test_with_exact_contact_the_model_follows_the_episodes_friction_and_stiffnes
     assert errors[True].max() < 0.01
 
 
+def test_with_exact_friction_the_model_takes_the_episodes_friction_and_the_middle_stiffness():
+    env = reset_env(1, middle_contact=False)
+    state = env.copy_state(0)
+    config = replace(TERMINAL, exact_friction=True)
+    model = PredictiveSampling(env, config).model_states(0)[0]
+    middle = PredictiveSampling(env, TERMINAL).model_states(0)[0]
+    assert model.friction == state.friction != middle.friction
+    assert model.contact_stiffness == middle.contact_stiffness != state.contact_stiffness
+    with pytest.raises(ValueError, match=r"exact_contact=True and exact_friction=True"):
+        PredictiveSamplingConfig(exact_contact=True, exact_friction=True)
+    with pytest.raises(ValueError, match=r"middle_physics=True plans with the middle"):
+        PredictiveSamplingConfig(middle_physics=True, exact_friction=True)
+
+
 def test_the_friction_fit_finds_the_episodes_friction_from_the_motion():
     # The copy drew friction 0.770 (the model's middle: 0.9). Planning toward a goal 2.5 rad
     # away, the planner's replays of its own steps pick 0.78 of its 16 values over
