@@ -348,13 +348,13 @@ def _trial_options(args: argparse.Namespace):
 
 
 # The ModelTrackingConfig fields with a `--tracking-<field>` flag (argparse dest tracking_<field>).
-_TRACKING_FIELDS = ("particles", "estimate", "rotation_noise", "position_noise", "contact_estimate")
+_TRACKING_FIELDS = ("particles", "estimate", "rotation_noise", "position_noise")
 
 
 def _model_tracking(args: argparse.Namespace):
     """The model tracker's settings from `--model-tracking`, `--tracking-particles`,
-    `--tracking-estimate`, `--tracking-rotation-noise`, `--tracking-position-noise` and
-    `--tracking-contact-estimate`, or None (the learned estimator)."""
+    `--tracking-estimate`, `--tracking-rotation-noise` and `--tracking-position-noise`, or
+    None (the learned estimator)."""
     from drake_dex.learning.model_tracking import ModelTrackingConfig
 
     given = {name: getattr(args, f"tracking_{name}") for name in _TRACKING_FIELDS}
@@ -422,15 +422,6 @@ def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="M",
         help="with --model-tracking: a particle's jitter a step along each coordinate "
         "(ModelTrackingConfig.position_noise, default 0.001)",
-    )
-    parser.add_argument(
-        "--tracking-contact-estimate",
-        action="store_const",
-        const=True,
-        default=None,
-        help="with --model-tracking: each particle carries its own friction and contact "
-        "stiffness, drawn over the env's ranges and weighed by the joints with its pose "
-        "(ModelTrackingConfig.contact_estimate)",
     )
 
 

@@ -70,8 +70,6 @@ def test_tracking_settings_without_model_tracking_are_reported(capsys):
     assert "--tracking-particles set without --model-tracking" in capsys.readouterr().err
     assert main([*command, "--tracking-position-noise", "0.003"]) == 2
     assert "--tracking-position-noise set without --model-tracking" in capsys.readouterr().err
-    assert main([*command, "--tracking-contact-estimate"]) == 2
-    assert "--tracking-contact-estimate set without --model-tracking" in capsys.readouterr().err
     jitter = ["--model-tracking", "--tracking-rotation-noise", "-0.1"]
     assert main([*command, *jitter]) == 2
     assert "ModelTrackingConfig.rotation_noise=-0.1 must be >= 0" in capsys.readouterr().err

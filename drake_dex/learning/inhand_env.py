@@ -409,9 +409,7 @@ class InHandEnv:
         self._tracker = None
         if config.model_tracking:
             model_config = model_env_config(config, config.tracking.particles, mass_and_gains=True)
-            self._tracker = ModelTracker(
-                InHandEnv(model_config), n, config.tracking, config.randomization
-            )
+            self._tracker = ModelTracker(InHandEnv(model_config), n, config.tracking)
         self._rng = np.random.default_rng(config.seed)
         self._reset_seed = 0
         self._trials: list[tuple[int, np.ndarray]] = []
@@ -609,14 +607,6 @@ class InHandEnv:
         if self._tracker is None:
             raise ValueError("tracked_particles needs an env with InHandEnvConfig.model_tracking")
         return self._tracker.particles(k)
-
-    def tracked_contact(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """Copy k's model-tracker particles' friction (P,) and contact stiffness (P,) [N/m],
-        in `tracked_particles`' order (`ModelTrackingConfig.contact_estimate`: each its own;
-        otherwise the middle of the env's ranges); an error without `model_tracking`."""
-        if self._tracker is None:
-            raise ValueError("tracked_contact needs an env with InHandEnvConfig.model_tracking")
-        return self._tracker.particle_contact(k)
 
     def joint_targets(self) -> np.ndarray:
         """(N, 12) the joint targets q_desired the policy's actions move."""

@@ -16,13 +16,6 @@ of the particles after the step (or, with `estimate: heaviest`, the heaviest); t
 resampled by weight (systematic resampling) and jittered by `rotation_noise` and
 `position_noise`, except the heaviest, which is kept as it is.
 
-With `contact_estimate`, each particle also carries its own friction and contact stiffness,
-drawn over the env's ranges at a trial's start (friction uniform, stiffness log-uniform),
-simulated with it, resampled with its pose and jittered by `friction_noise` and
-`stiffness_noise` (kept within the ranges): the joint angles weigh the contact with the pose,
-and a planner that rolls out from the particles (`PredictiveSamplingConfig.tracked_particles`)
-plans with each one's contact.
-
 It reads what a tactile policy knows: the joints' state, the targets, the measured joint
 angles and the vision estimate of the start. The simulator is its model.
 """
@@ -36,12 +29,7 @@ from scipy.spatial.transform import Rotation
 from drake_dex.observation import NUM_JOINTS
 
 if TYPE_CHECKING:  # inhand_env builds the tracker
-    from drake_dex.learning.inhand_env import (
-        CopyState,
-        InHandEnv,
-        InHandEnvConfig,
-        RandomizationConfig,
-    )
+    from drake_dex.learning.inhand_env import CopyState, InHandEnv, InHandEnvConfig
 
 __all__ = ["ModelTracker", "ModelTrackingConfig", "model_env_config"]
 
@@ -59,21 +47,12 @@ class ModelTrackingConfig:
     rotation_noise: float = 0.02  # [rad] a particle's jitter a step, each axis
     position_noise: float = 0.001  # [m] and per coordinate
     estimate: str = "mean"  # one of ESTIMATES: the particles' weighted mean, or the heaviest
-    contact_estimate: bool = False  # each particle carries its own friction and stiffness
-    friction_noise: float = 0.01  # with contact_estimate: a particle's friction jitter a step
-    stiffness_noise: float = 0.05  # and its stiffness's, in log (a factor of about 5 %)
     seed: int = 0
 
     def __post_init__(self) -> None:
         if not self.particles >= 2:
             raise ValueError(f"ModelTrackingConfig.particles={self.particles} must be >= 2")
-        for name in (
-            "joint_sigma",
-            "rotation_noise",
-            "position_noise",
-            "friction_noise",
-            "stiffness_noise",
-        ):
+        for name in ("joint_sigma", "rotation_noise", "position_noise"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"ModelTrackingConfig.{name}={value} must be >= 0")
@@ -113,17 +92,9 @@ def model_env_config(
 class ModelTracker:
     """Tracks the object of each of `num_envs` copies of an env with the particles of
     `model`, an env of the same task whose copies are the particles and whose physics is the
-    middle of the env's ranges (`model_env_config`); `randomization` is the env's own, whose
-    friction and stiffness ranges `contact_estimate` draws from (it needs them). `InHandEnv`
-    builds it."""
+    middle of the env's ranges (`model_env_config`); `InHandEnv` builds it."""
 
-    def __init__(
-        self,
-        model: "InHandEnv",
-        num_envs: int,
-        config: ModelTrackingConfig,
-        randomization: "RandomizationConfig | None" = None,
-    ):
+    def __init__(self, model: "InHandEnv", num_envs: int, config: ModelTrackingConfig):
         if model.num_envs != config.particles:
             raise ValueError(
                 f"the model has {model.num_envs} copies; ModelTrackingConfig.particles is "
@@ -148,26 +119,10 @@ class ModelTracker:
         self._V_HO = np.zeros((num_envs, n, 6))
         self._estimate = np.tile(np.eye(4), (num_envs, 1, 1))  # each copy's last estimate
         self._p_HO_start = np.zeros((num_envs, 3))  # where each copy's trial started
-        if config.contact_estimate and randomization is None:
-            raise ValueError(
-                "ModelTrackingConfig.contact_estimate=True needs the env's randomization (the "
-                "friction and stiffness ranges its particles are drawn over)"
-            )
-        if randomization is not None:  # the model's middle stiffness: the middle factor's
-            scale = np.asarray(randomization.contact_stiffness_scale, float)
-            self._friction_range = np.asarray(randomization.friction, float)
-            self._stiffness_range = drawn.contact_stiffness * scale / np.sqrt(np.prod(scale))
-        self._friction = np.full((num_envs, n), drawn.friction)  # each particle's contact
-        self._stiffness = np.full((num_envs, n), drawn.contact_stiffness)
 
     def particles(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """Copy k's particles: poses X_HO (P, 4, 4) and velocities V_HO (P, 6)."""
         return self._X_HO[k].copy(), self._V_HO[k].copy()
-
-    def particle_contact(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """Copy k's particles' friction (P,) and contact stiffness (P,) [N/m] (without
-        `contact_estimate`, the middle of the env's ranges for every particle)."""
-        return self._friction[k].copy(), self._stiffness[k].copy()
 
     def reset(self, k: int, X_HO: np.ndarray, position_std: float, rotation_std: float) -> None:
         """Starts copy k's particles about the estimate `X_HO` (4, 4) (the vision estimate of
@@ -176,10 +131,6 @@ class ModelTracker:
         drop distance of this position until the trial ends."""
         self._p_HO_start[k] = X_HO[:3, 3]
         self._scatter(k, X_HO, position_std, rotation_std)
-        if self.config.contact_estimate:  # drawn afresh: the trial's contact is not known
-            n = self.config.particles
-            self._friction[k] = self._rng.uniform(*self._friction_range, n)
-            self._stiffness[k] = np.exp(self._rng.uniform(*np.log(self._stiffness_range), n))
 
     def _scatter(self, k: int, X_HO: np.ndarray, position_std: float, rotation_std: float) -> None:
         self._X_HO[k] = _jittered(
@@ -212,9 +163,9 @@ class ModelTracker:
             )
         model, n = self._model, self.config.particles
         for j in range(n):
-            state = replace(start, X_HO=self._X_HO[k, j], V_HO=self._V_HO[k, j], **self._physics)
-            friction, stiffness = float(self._friction[k, j]), float(self._stiffness[k, j])
-            model.set_copy_state(j, replace(state, friction=friction, contact_stiffness=stiffness))
+            model.set_copy_state(
+                j, replace(start, X_HO=self._X_HO[k, j], V_HO=self._V_HO[k, j], **self._physics)
+            )
         targets = np.tile(q_desired, (n, 1))
         squared_error = np.zeros(n)
         for s in range(self._steps):
@@ -255,8 +206,7 @@ class ModelTracker:
 
     def _resample(self, k: int, X_HO: np.ndarray, V_HO: np.ndarray, weights: np.ndarray) -> None:
         """Systematic resampling by `weights` (a particle of weight 0 is never drawn), then
-        jitter (of the contact too, with `contact_estimate`); the heaviest particle is kept
-        unjittered as the first."""
+        jitter; the heaviest particle is kept unjittered as the first."""
         c, n = self.config, self.config.particles
         positions = (self._rng.uniform() + np.arange(n)) / n  # in [0, 1)
         cumulative = np.cumsum(weights)
@@ -271,16 +221,6 @@ class ModelTracker:
         )
         jittered[0] = X_HO[chosen[0]]
         self._X_HO[k], self._V_HO[k] = jittered, V_HO[chosen]
-        self._friction[k], self._stiffness[k] = (
-            self._friction[k, chosen],
-            self._stiffness[k, chosen],
-        )
-        if c.contact_estimate:
-            friction = self._friction[k, 1:] + self._rng.normal(0.0, c.friction_noise, n - 1)
-            log_stiffness = np.log(self._stiffness[k, 1:])
-            log_stiffness += self._rng.normal(0.0, c.stiffness_noise, n - 1)
-            self._friction[k, 1:] = np.clip(friction, *self._friction_range)
-            self._stiffness[k, 1:] = np.clip(np.exp(log_stiffness), *self._stiffness_range)
 
 
 def _jittered(

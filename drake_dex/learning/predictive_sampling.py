@@ -284,24 +284,14 @@ class PredictiveSampling:
 
     def _start_states(self, k: int, state: CopyState) -> list[CopyState]:
         """`state` with the model's physics; with `tracked_particles`, one such state a
-        particle: the object at the particle's pose and velocity (and, with the tracker's
-        `contact_estimate`, the particle's friction and stiffness), the heaviest first, the rest
+        particle: the object at the particle's pose and velocity, the heaviest first, the rest
         evenly spaced through the resampled set (a stratified draw by weight)."""
-        if not self._config.tracked_particles:
-            return [self._with_model_physics(k, state)]
-        env = self._env
-        X_HO, V_HO = env.tracked_particles(k)
-        chosen = np.round(np.linspace(0, len(X_HO) - 1, self._starts)).astype(int)
-        states = [
-            self._with_model_physics(k, replace(state, X_HO=X_HO[i], V_HO=V_HO[i])) for i in chosen
-        ]
-        if env.config.tracking.contact_estimate:  # each particle's own contact
-            friction, stiffness = env.tracked_contact(k)
-            states = [
-                replace(s, friction=float(friction[i]), contact_stiffness=float(stiffness[i]))
-                for s, i in zip(states, chosen, strict=True)
-            ]
-        return states
+        states = [state]
+        if self._config.tracked_particles:
+            X_HO, V_HO = self._env.tracked_particles(k)
+            chosen = np.round(np.linspace(0, len(X_HO) - 1, self._starts)).astype(int)
+            states = [replace(state, X_HO=X_HO[i], V_HO=V_HO[i]) for i in chosen]
+        return [self._with_model_physics(k, s) for s in states]
 
     def _with_model_physics(self, k: int, state: CopyState) -> CopyState:
         if self._config.exact_contact:

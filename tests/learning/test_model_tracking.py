@@ -14,11 +14,7 @@ from drake_dex.geometry import rotation_distance
 from drake_dex.learning.agent import InHandAgent
 from drake_dex.learning.evaluation import TrialRunOptions, draw_trials, run_trials_parallel
 from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig, RandomizationConfig
-from drake_dex.learning.model_tracking import (
-    ModelTracker,
-    ModelTrackingConfig,
-    model_env_config,
-)
+from drake_dex.learning.model_tracking import ModelTracker, ModelTrackingConfig
 from drake_dex.planning.grasp import load_grasps
 
 GRASPS = "models/grasps/cuboid_fingertips.npz"
@@ -108,34 +104,6 @@ def test_bad_tracking_settings_are_named():
     model = InHandEnv(env_config(2))
     with pytest.raises(ValueError, match="2 copies"):
         ModelTracker(model, 1, ModelTrackingConfig(particles=4))
-
-
-def test_with_a_contact_estimate_each_particle_carries_its_own_contact_through_resampling():
-    # The env's ranges: friction [0.7, 1.1], stiffness factor [0.5, 2] about the middle.
-    randomization = RandomizationConfig()
-    config = InHandEnvConfig(object="cuboid", grasps=GRASPS, num_copies=1, max_goals=1)
-    env = InHandEnv(config)
-    env.reset(seed=0)
-    tracking = ModelTrackingConfig(particles=8, contact_estimate=True, friction_noise=0.0)
-    model = InHandEnv(model_env_config(config, 8, mass_and_gains=True))
-    tracker = ModelTracker(model, 1, tracking, randomization)
-    middle_stiffness = model.copy_state(0).contact_stiffness
-    start = env.copy_state(0)
-    tracker.reset(0, start.X_HO, position_std=0.0, rotation_std=0.0)  # only the contact varies
-    friction, stiffness = tracker.particle_contact(0)
-    assert np.all((friction >= 0.7) & (friction <= 1.1)) and np.ptp(friction) > 0.1
-    factor = stiffness / middle_stiffness
-    assert np.all((factor >= 0.5 - 1e-9) & (factor <= 2.0 + 1e-9)) and np.ptp(factor) > 0.5
-    env.step(np.full((1, 12), 0.5))
-    tracker.update(0, start, env.joint_targets()[0], env.measured_joint_angles()[0])
-    resampled, jittered = tracker.particle_contact(0)
-    assert set(resampled) <= set(friction)  # drawn from the particles (no friction jitter)
-    assert jittered[0] in stiffness  # the heaviest kept as it was, the rest jittered
-    assert not set(jittered[1:]) & set(stiffness)
-    with pytest.raises(ValueError, match="contact_estimate=True needs the env's randomization"):
-        ModelTracker(model, 1, tracking)
-    with pytest.raises(ValueError, match="friction_noise=-0.01"):
-        ModelTrackingConfig(friction_noise=-0.01)
 
 
 def test_trials_run_with_model_tracking_report_the_trackers_estimate(tiny_agent):

@@ -230,13 +230,6 @@ def test_planning_over_tracked_particles_costs_a_sequence_its_mean_over_them():
     costs = worst._rollout_costs(starts, sequences, R_HG[0], p_HO_start[0])
     np.testing.assert_allclose(costs, each.max(axis=0), atol=0.01)
     assert np.isfinite(planner(None)).all()
-    # With the tracker's contact estimate, each start takes its particle's contact.
-    env = InHandEnv(replace(config, tracking=replace(config.tracking, contact_estimate=True)))
-    env.reset(seed=0)
-    friction, stiffness = env.tracked_contact(0)
-    starts = PredictiveSampling(env, replace(tactile, tracked_particles=3)).model_states(0)
-    assert [s.friction for s in starts] == list(friction[[0, 2, 3]])
-    assert [s.contact_stiffness for s in starts] == list(stiffness[[0, 2, 3]])
     with pytest.raises(ValueError, match=r"tracked_particles=5 is more than the tracker's 4"):
         PredictiveSampling(env, replace(tactile, tracked_particles=5))
     with pytest.raises(ValueError, match=r"tracked_particles=1 needs an env with"):
