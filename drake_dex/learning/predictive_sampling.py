@@ -53,7 +53,9 @@ rad, is gone in under three steps; `docs/results/in_grasp_reach/grasp_squeeze.py
 cuboid's uniform goals, with the middle of the physics as the model, such random lifts
 dropped the object more often and reached no significantly more goals; with the trial's own
 contact (`exact_contact`) they reached 0.445 of 128 (`docs/results/in_grasp_reach/README.md`,
-session 30).
+session 30). The contact is what they need: with the trial's state, mass and gains but the
+middle friction and stiffness they drop as often as with the middle physics (session 31).
+`step_counts` reports the steps whose cheapest sequence was a gait.
 
 What it answers: whether the hand, with the dynamics of the simulation and no kinematic
 plan, can turn the object where the reach follower cannot.
