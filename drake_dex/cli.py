@@ -278,6 +278,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "sample_position_cost": sampling.position_cost,
         "sample_tracked_particles": sampling.tracked_particles,
         "sample_particle_cost": sampling.particle_cost,
+        "sample_friction_starts": sampling.friction_starts,
         "model_tracking": args.model_tracking,
         **{f"tracking_{name}": getattr(args, f"tracking_{name}") for name in _TRACKING_FIELDS},
         "seed": args.seed,
@@ -296,8 +297,8 @@ def _sampling_config(args: argparse.Namespace):
     `--sample-friction-estimate`,
     `--sample-tactile-estimate`, `--sample-middle-physics`, `--sample-elites`,
     `--sample-no-warm-start`, `--sample-knots`, `--sample-gaits`, `--sample-noise`,
-    `--sample-position-cost`, `--sample-tracked-particles` (which needs `--model-tracking`)
-    and `--sample-particle-cost`."""
+    `--sample-position-cost`, `--sample-tracked-particles` (which needs `--model-tracking`),
+    `--sample-friction-starts` and `--sample-particle-cost`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
     if args.sample_tracked_particles is not None and not args.model_tracking:
@@ -312,6 +313,7 @@ def _sampling_config(args: argparse.Namespace):
         "position_cost": args.sample_position_cost,
         "tracked_particles": args.sample_tracked_particles,
         "particle_cost": args.sample_particle_cost,
+        "friction_starts": args.sample_friction_starts,
     }
     return PredictiveSamplingConfig(
         **{name: value for name, value in given.items() if value is not None},
@@ -761,9 +763,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--sample-particle-cost",
         choices=["mean", "worst"],
         default=None,
-        help="reach --sample, trace --policy predictive-sampling, with --sample-tracked-particles: "
-        "a sequence's cost over the particles, their mean or the largest "
-        "(PredictiveSamplingConfig.particle_cost, default mean)",
+        help="reach --sample, trace --policy predictive-sampling, with --sample-tracked-particles "
+        "or --sample-friction-starts: a sequence's cost over its start states, their mean or the "
+        "largest (PredictiveSamplingConfig.particle_cost, default mean)",
+    )
+    inhand.add_argument(
+        "--sample-friction-starts",
+        type=int,
+        default=None,
+        help="reach --sample, trace --policy predictive-sampling: each sequence is rolled out "
+        "with this many frictions spread over the env's range, its ends included, not the "
+        "middle one (PredictiveSamplingConfig.friction_starts, default 0)",
     )
     inhand.add_argument(
         "--follow-squeeze-gain",

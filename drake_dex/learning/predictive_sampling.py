@@ -43,6 +43,12 @@ a plan that does well wherever the tracker thinks the object may be. `middle_phy
 same on the true pose: the object at rest where it is, with the middle mass and gains (what
 separates the estimate's error from the rest of what a tactile policy does not know).
 
+With `friction_starts` F (on the true state, `middle_physics` or `tactile_estimate`), each
+sequence is rolled out F times, with F frictions spread evenly over the env's range (its
+ends included) instead of the middle one, and costs its mean over them or, with
+`particle_cost: worst`, its largest: a plan that must work whatever the friction, not an
+estimate of it.
+
 With `gaits` G, G of the noisy sequences lift one finger and place it again: the finger
 (drawn at random) opens its two flexion joints' targets at the full rate (action -1) for the
 first half of the horizon and closes them at the full rate for the second, its abduction and
@@ -72,8 +78,8 @@ from drake_dex.learning.model_tracking import model_env_config
 from drake_dex.modelgen.hand import FINGER_NAMES
 
 PARTICLE_COSTS = ("mean", "worst")
-"""A sequence's cost over the start states it is rolled out from (`tracked_particles`):
-their mean, or the largest."""
+"""A sequence's cost over the start states it is rolled out from (`tracked_particles`,
+`friction_starts`): their mean, or the largest."""
 
 
 @dataclass
@@ -94,6 +100,7 @@ class PredictiveSamplingConfig:
     middle_physics: bool = False  # the object at rest, middle mass and gains (true pose)
     tracked_particles: int = 0  # tactile: rollouts from this many tracker particles (0: estimate)
     particle_cost: str = "mean"  # one of PARTICLE_COSTS: a sequence's cost over the particles
+    friction_starts: int = 0  # rollouts with this many frictions over the env's range (0: one)
     elites: int = 1  # the cheapest sequences averaged into the action and the next nominal
     warm_start: bool = True  # the next step's nominal is this plan shifted (else: holding still)
     knots: int = 0  # the noise's knots over the horizon, linearly interpolated (0: every step)
@@ -169,10 +176,22 @@ class PredictiveSamplingConfig:
                 f"PredictiveSamplingConfig.particle_cost={self.particle_cost!r} must be one of "
                 f"{PARTICLE_COSTS}"
             )
-        if self.particle_cost != "mean" and self.tracked_particles < 2:
+        if self.friction_starts < 0 or self.friction_starts == 1:
+            raise ValueError(
+                f"PredictiveSamplingConfig.friction_starts={self.friction_starts} must be 0 or "
+                ">= 2 (frictions spread over the env's range, its ends included)"
+            )
+        if self.friction_starts and contact:
+            raise ValueError(
+                f"PredictiveSamplingConfig.friction_starts={self.friction_starts} rolls out with "
+                f"frictions over the env's range; {contact[0]}=True fixes the friction"
+            )
+        starts = max(self.tracked_particles, 1) * max(self.friction_starts, 1)
+        if self.particle_cost != "mean" and starts < 2:
             raise ValueError(
                 f"PredictiveSamplingConfig.particle_cost={self.particle_cost!r} needs "
-                f"tracked_particles >= 2; got {self.tracked_particles}"
+                f"tracked_particles >= 2 or friction_starts >= 2; got {self.tracked_particles} "
+                f"and {self.friction_starts}"
             )
         if not 0.0 <= self.friction_memory < 1.0:
             raise ValueError(
@@ -222,7 +241,8 @@ class PredictiveSampling:
         self._env, self._config = env, config
         r = env.config.randomization
         self._at_rest = config.tactile_estimate or config.middle_physics
-        self._starts = max(config.tracked_particles, 1)  # start states a sequence is rolled from
+        self._particles = max(config.tracked_particles, 1)  # tracker particles a sequence uses
+        self._starts = self._particles * max(config.friction_starts, 1)  # start states a sequence
         # The middle of the env's ranges of friction and stiffness (at rest: and of mass and gains);
         # a copy for each sequence and start state.
         self._model = InHandEnv(
@@ -287,13 +307,21 @@ class PredictiveSampling:
     def _start_states(self, k: int, state: CopyState) -> list[CopyState]:
         """`state` with the model's physics; with `tracked_particles`, one such state a
         particle: the object at the particle's pose and velocity, the heaviest first, the rest
-        evenly spaced through the resampled set (a stratified draw by weight)."""
+        evenly spaced through the resampled set (a stratified draw by weight); with
+        `friction_starts` F, each of those F times, with F frictions spread evenly over the
+        env's range, its ends included."""
         states = [state]
         if self._config.tracked_particles:
             X_HO, V_HO = self._env.tracked_particles(k)
-            chosen = np.round(np.linspace(0, len(X_HO) - 1, self._starts)).astype(int)
+            chosen = np.round(np.linspace(0, len(X_HO) - 1, self._particles)).astype(int)
             states = [replace(state, X_HO=X_HO[i], V_HO=V_HO[i]) for i in chosen]
-        return [self._with_model_physics(k, s) for s in states]
+        states = [self._with_model_physics(k, s) for s in states]
+        if self._config.friction_starts:
+            frictions = np.linspace(
+                *self._env.config.randomization.friction, self._config.friction_starts
+            )
+            states = [replace(s, friction=float(mu)) for s in states for mu in frictions]
+        return states
 
     def _with_model_physics(self, k: int, state: CopyState) -> CopyState:
         if self._config.exact_contact:

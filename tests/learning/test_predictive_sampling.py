@@ -125,6 +125,32 @@ def test_with_exact_friction_the_model_takes_the_episodes_friction_and_the_middl
         PredictiveSamplingConfig(middle_physics=True, exact_friction=True)
 
 
+def test_with_friction_starts_a_sequence_costs_its_worst_over_the_frictions_of_the_range():
+    # Each sequence is rolled out with frictions 0.7, 0.9 and 1.1 (the env's range), the
+    # trial's state otherwise; `worst` costs it the largest of the three one-friction costs.
+    env = reset_env(1, middle_contact=False)
+    state = env.copy_state(0)
+    _, R_HG, p_HO_start = env.privileged_state()
+    config = replace(TERMINAL, friction_starts=3, particle_cost="worst")
+    planner = PredictiveSampling(env, config)
+    starts = planner.model_states(0)
+    assert [s.friction for s in starts] == pytest.approx([0.7, 0.9, 1.1])
+    middle = PredictiveSampling(env, TERMINAL).model_states(0)[0]
+    assert all(s.contact_stiffness == middle.contact_stiffness for s in starts)
+    assert all(np.array_equal(s.X_HO, state.X_HO) and s.mass == state.mass for s in starts)
+    sequences = np.random.default_rng(0).uniform(-1, 1, (3, 2, 12))
+    costs = planner._rollout_costs(starts, sequences, R_HG[0], p_HO_start[0])
+    single = PredictiveSampling(env, TERMINAL)
+    each = np.stack([single._rollout_costs([s], sequences, R_HG[0], p_HO_start[0]) for s in starts])
+    np.testing.assert_allclose(costs, each.max(axis=0), atol=0.01)
+    with pytest.raises(ValueError, match=r"friction_starts=1 must be 0 or >= 2"):
+        PredictiveSamplingConfig(friction_starts=1)
+    with pytest.raises(ValueError, match=r"friction_starts=2 rolls out .* exact_friction=True"):
+        PredictiveSamplingConfig(friction_starts=2, exact_friction=True)
+    with pytest.raises(ValueError, match=r"needs tracked_particles >= 2 or friction_starts >= 2"):
+        PredictiveSamplingConfig(particle_cost="worst")
+
+
 def test_the_friction_fit_finds_the_episodes_friction_from_the_motion():
     # The copy drew friction 0.770 (the model's middle: 0.9). Planning toward a goal 2.5 rad
     # away, the planner's replays of its own steps pick 0.78 of its 16 values over
