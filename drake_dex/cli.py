@@ -294,11 +294,10 @@ def _inhand_trace(args: argparse.Namespace) -> None:
 def _sampling_config(args: argparse.Namespace):
     """The sampling planner's settings from `--sample-sequences`, `--sample-horizon`,
     `--sample-terminal-cost`, `--sample-exact-contact`, `--sample-exact-friction`,
-    `--sample-friction-estimate`,
-    `--sample-tactile-estimate`, `--sample-middle-physics`, `--sample-elites`,
-    `--sample-no-warm-start`, `--sample-knots`, `--sample-gaits`, `--sample-noise`,
-    `--sample-position-cost`, `--sample-tracked-particles` (which needs `--model-tracking`),
-    `--sample-friction-starts` and `--sample-particle-cost`."""
+    `--sample-friction-estimate`, `--sample-tactile-estimate`, `--sample-middle-physics`,
+    `--sample-elites`, `--sample-no-warm-start`, `--sample-knots`, `--sample-gaits`,
+    `--sample-noise`, `--sample-position-cost`, `--sample-tracked-particles` (which needs
+    `--model-tracking`), `--sample-friction-starts` and `--sample-particle-cost`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
     if args.sample_tracked_particles is not None and not args.model_tracking:

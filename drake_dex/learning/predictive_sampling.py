@@ -24,10 +24,10 @@ env draws each episode, are the middle of the env's ranges, or, with `exact_cont
 episode's own: then the model's physics is the env's; with `exact_friction`, the episode's
 friction and the middle stiffness (which separates the two). With `friction_estimate` the
 friction is fitted online instead (the stiffness stays the middle: it hardly changes where a
-step leaves the object, so the motion does not tell it): every step the planner replays its last
-action from the last state in each model copy, with `samples` friction values spread over
-the env's range, and plans with the value whose replays came nearest the object's observed
-poses so far (an error sum that forgets at `friction_memory` a step). It still reads the
+step leaves the object, so the motion does not tell it): every step the planner replays its
+last action from the last state in each model copy, with `samples` friction values spread
+over the env's range, and plans with the value whose replays came nearest the object's
+observed poses so far (an error sum that forgets at `friction_memory` a step). It still reads the
 true state, but no longer the episode's friction.
 
 With `tactile_estimate` it reads only what a tactile policy knows: its rollouts start from
@@ -285,10 +285,10 @@ class PredictiveSampling:
         """The states the model's rollouts for copy k start from: the copy's, with the
         friction and contact stiffness the model plans with (the middle of the env's ranges,
         the episode's own with `exact_contact`, its friction with `exact_friction`; with
-        `friction_estimate`, the friction fitted
-        so far); with `tactile_estimate`, the object at rest at its tactile estimate and the
-        middle mass and gains too, or with `tracked_particles`, one a tracker particle; with
-        `middle_physics`, the object at rest at its true pose."""
+        `friction_estimate`, the friction fitted so far); with `tactile_estimate`, the object
+        at rest at its tactile estimate and the middle mass and gains too, or with
+        `tracked_particles`, one a tracker particle; with `middle_physics`, the object at rest
+        at its true pose; with `friction_starts`, each of those with each friction."""
         X_HO, _, _ = self._known_state()
         return self._start_states(k, self._observed_state(k, X_HO[k]))
 
