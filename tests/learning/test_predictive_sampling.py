@@ -1,7 +1,9 @@
 """The sampling planner and the env state it copies: a copied state goes on as the original
 does, a rollout's terminal cost is the distance where the same actions leave the object,
 the planner turns the object to a goal that holding still misses, a plan over the tracker's
-particles costs a sequence its mean over them, and bad settings are clear errors."""
+particles (or over the friction range's ends) costs a sequence its mean (or worst) over them,
+the steps whose cheapest sequence was a gait are counted and summed per trial, and bad
+settings are clear errors."""
 
 from dataclasses import replace
 
