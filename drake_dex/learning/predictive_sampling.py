@@ -27,8 +27,8 @@ friction is fitted online instead (the stiffness stays the middle: it hardly cha
 step leaves the object, so the motion does not tell it): every step the planner replays its
 last action from the last state in each model copy, with `samples` friction values spread
 over the env's range, and plans with the value whose replays came nearest the object's
-observed poses so far (an error sum that forgets at `friction_memory` a step). It still reads the
-true state, but no longer the episode's friction.
+observed poses so far (an error sum that forgets at `friction_memory` a step). It still
+reads the true state, but no longer the episode's friction.
 
 With `tactile_estimate` it reads only what a tactile policy knows: its rollouts start from
 the joints' state and targets with the object at rest at the tactile estimate of its pose
@@ -108,6 +108,12 @@ class PredictiveSamplingConfig:
     gaits: int = 0  # noisy sequences that lift one finger and place it again
     seed: int = 0
 
+    @property
+    def start_states(self) -> int:
+        """The start states each sequence is rolled out from: a tracker particle (or the one
+        known state) for each of the `friction_starts` frictions (or the model's one)."""
+        return max(self.tracked_particles, 1) * max(self.friction_starts, 1)
+
     def __post_init__(self) -> None:
         if not self.samples >= 3:
             raise ValueError(
@@ -186,8 +192,7 @@ class PredictiveSamplingConfig:
                 f"PredictiveSamplingConfig.friction_starts={self.friction_starts} rolls out with "
                 f"frictions over the env's range; {contact[0]}=True fixes the friction"
             )
-        starts = max(self.tracked_particles, 1) * max(self.friction_starts, 1)
-        if self.particle_cost != "mean" and starts < 2:
+        if self.particle_cost != "mean" and self.start_states < 2:
             raise ValueError(
                 f"PredictiveSamplingConfig.particle_cost={self.particle_cost!r} needs "
                 f"tracked_particles >= 2 or friction_starts >= 2; got {self.tracked_particles} "
@@ -241,13 +246,11 @@ class PredictiveSampling:
         self._env, self._config = env, config
         r = env.config.randomization
         self._at_rest = config.tactile_estimate or config.middle_physics
-        self._particles = max(config.tracked_particles, 1)  # tracker particles a sequence uses
-        self._starts = self._particles * max(config.friction_starts, 1)  # start states a sequence
         # The middle of the env's ranges of friction and stiffness (at rest: and of mass and gains);
         # a copy for each sequence and start state.
         self._model = InHandEnv(
             model_env_config(
-                env.config, config.samples * self._starts, mass_and_gains=self._at_rest
+                env.config, config.samples * config.start_states, mass_and_gains=self._at_rest
             )
         )
         self._model.reset(seed=config.seed)
@@ -259,6 +262,7 @@ class PredictiveSampling:
         if self._at_rest:
             self._middle_physics |= {"mass": middle.mass, "gains": middle.gains}
         self.frictions = np.linspace(*r.friction, config.samples)  # what friction_estimate weighs
+        self._start_frictions = np.linspace(*r.friction, config.friction_starts)  # (F,)
         self._friction_error = np.zeros((env.num_envs, config.samples))
         self._friction_fitted = np.zeros(env.num_envs, bool)  # a step of this trial seen
         self._last_step: list = [None] * env.num_envs  # (state, action) of each copy
@@ -313,14 +317,14 @@ class PredictiveSampling:
         states = [state]
         if self._config.tracked_particles:
             X_HO, V_HO = self._env.tracked_particles(k)
-            chosen = np.round(np.linspace(0, len(X_HO) - 1, self._particles)).astype(int)
+            chosen = np.round(np.linspace(0, len(X_HO) - 1, self._config.tracked_particles))
+            chosen = chosen.astype(int)
             states = [replace(state, X_HO=X_HO[i], V_HO=V_HO[i]) for i in chosen]
         states = [self._with_model_physics(k, s) for s in states]
         if self._config.friction_starts:
-            frictions = np.linspace(
-                *self._env.config.randomization.friction, self._config.friction_starts
-            )
-            states = [replace(s, friction=float(mu)) for s in states for mu in frictions]
+            states = [
+                replace(s, friction=float(mu)) for s in states for mu in self._start_frictions
+            ]
         return states
 
     def _with_model_physics(self, k: int, state: CopyState) -> CopyState:

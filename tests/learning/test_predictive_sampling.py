@@ -366,13 +366,9 @@ class HoldCounting:
 def test_a_policys_step_counts_are_summed_over_each_trials_steps():
     env = reset_env(2, middle_contact=True)
     scripted = [(g, np.eye(3)) for g in (0, 1, 2)]  # copy 0 takes a third trial after its first
+    policy = HoldCounting(2)
     outcomes = run_scripted(
-        env,
-        HoldCounting(2),
-        scripted,
-        seed=0,
-        progress=False,
-        step_counts=HoldCounting(2).step_counts,
+        env, policy, scripted, seed=0, progress=False, step_counts=policy.step_counts
     )
     np.testing.assert_array_equal(outcomes["ticks"], outcomes["steps"])
     episode_steps = round(env.config.goal_timeout / env.config.policy_period)
