@@ -9,12 +9,13 @@ identical results on every backend and for any number of workers.
 Ray is an optional dependency: `pip install "drake-dex[ray]"`.
 """
 
-import functools
 import multiprocessing
 import multiprocessing.connection
 import os
 import threading
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
 from tqdm import tqdm
@@ -140,21 +141,41 @@ def parallel_map(
             for index, task in enumerate(tasks):
                 finished(index, function(task))
         else:
-            processes = min(workers, len(tasks))
-            with forkserver_context().Pool(processes, initializer=end_with_parent) as pool:
-                indexed = functools.partial(_call_indexed, function)
-                for index, result in pool.imap_unordered(indexed, enumerate(tasks)):
-                    finished(index, result)
-                pool.close()  # let the workers exit cleanly: `with` would terminate them, and
-                pool.join()  # their semaphores would leak (resource_tracker warnings)
+            _process_map(function, tasks, min(workers, len(tasks)), finished)
         return results
     finally:
         bar.close()
 
 
-def _call_indexed(function: Callable[[Task], Result], item: tuple[int, Task]) -> tuple[int, Result]:
-    index, task = item
-    return index, function(task)
+def _process_map(function, tasks, workers: int, finished: Callable[[int, Any], None]) -> None:
+    """The "processes" backend. A worker that dies (killed, out of memory, a crash in Drake)
+    ends the map with a RuntimeError naming the tasks left unfinished, every finished task
+    reported first, rather than a wait for ever (what `multiprocessing.Pool` does); a task's
+    error, or an interrupt, ends the other workers' tasks at once."""
+    executor = ProcessPoolExecutor(
+        workers, mp_context=forkserver_context(), initializer=end_with_parent
+    )
+    futures = {executor.submit(function, task): index for index, task in enumerate(tasks)}
+    unfinished: list[int] = []
+    try:
+        for future in as_completed(futures):
+            if isinstance(future.exception(), BrokenProcessPool):
+                unfinished.append(futures[future])  # a broken pool fails all it had not done
+            else:
+                finished(futures[future], future.result())
+    except BaseException:
+        # Python 3.14's `terminate_workers`: the running tasks' workers end now, not with them.
+        processes = list((executor._processes or {}).values())
+        executor.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.terminate()
+        raise
+    executor.shutdown(wait=True)  # the workers exit cleanly (no leaked semaphores)
+    if unfinished:
+        raise RuntimeError(
+            "a worker process died (killed, out of memory or crashed) with tasks "
+            f"{sorted(unfinished)} of {len(tasks)} unfinished"
+        )
 
 
 def _ray_map(
