@@ -363,8 +363,8 @@ class TrialRunOptions:
     chunk_cache: str | None = None
     """Folder that keeps each finished chunk's outcomes (one .npz, written atomically, named
     by `TrialChunk.digest`) and gives them back instead of running the chunk again: a killed
-    run given the same folder resumes where it stopped. A code change that alters outcomes
-    is not in the digest: start such a run with an empty folder."""
+    run given the same folder resumes where it stopped. The digest includes drake_dex's
+    source (`source_digest`): after any code change every chunk runs again."""
 
     def __post_init__(self) -> None:
         for name in ("num_copies", "chunk_size", "workers"):
