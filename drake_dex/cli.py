@@ -228,6 +228,8 @@ def _inhand(args: argparse.Namespace) -> None:
 
 def _inhand_trace(args: argparse.Namespace) -> None:
     """`inhand trace`: CSV, PNG and JSON of the grip over trials."""
+    from dataclasses import asdict
+
     from drake_dex.io import write_text
     from drake_dex.learning.in_grasp import InGraspConfig
     from drake_dex.learning.reach_following import ReachFollowingConfig
@@ -237,7 +239,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
 
     goal_angles = tuple(args.goal_angles) if args.goal_angles else None
     replay = TrialReplay() if args.replay else None
-    sampling = _sampling_config(args)
+    sampling, tracking = _sampling_config(args), _model_tracking(args)
     trace = trace_trials(
         args.agent,
         args.trials,
@@ -250,7 +252,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         replay=replay,
         reach_following=ReachFollowingConfig(squeeze_gain=args.follow_squeeze_gain),
         predictive_sampling=sampling,
-        model_tracking=_model_tracking(args),
+        model_tracking=tracking,
     )
     goals = "uniform goals" if goal_angles is None else f"goals {goal_angles} rad away"
     judged = "judged at tau" if args.success_at_tau else "judged at the first entry"
@@ -262,25 +264,8 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "policy": args.policy,
         "stop_angle": args.stop_angle,
         "follow_squeeze_gain": args.follow_squeeze_gain,
-        "sample_sequences": sampling.samples,
-        "sample_horizon": sampling.horizon,
-        "sample_terminal_cost": sampling.terminal_cost,
-        "sample_exact_contact": sampling.exact_contact,
-        "sample_exact_friction": sampling.exact_friction,
-        "sample_friction_estimate": sampling.friction_estimate,
-        "sample_tactile_estimate": sampling.tactile_estimate,
-        "sample_middle_physics": sampling.middle_physics,
-        "sample_elites": sampling.elites,
-        "sample_warm_start": sampling.warm_start,
-        "sample_knots": sampling.knots,
-        "sample_gaits": sampling.gaits,
-        "sample_noise": sampling.noise,
-        "sample_position_cost": sampling.position_cost,
-        "sample_tracked_particles": sampling.tracked_particles,
-        "sample_particle_cost": sampling.particle_cost,
-        "sample_friction_starts": sampling.friction_starts,
-        "model_tracking": args.model_tracking,
-        **{f"tracking_{name}": getattr(args, f"tracking_{name}") for name in _TRACKING_FIELDS},
+        "sampling_config": asdict(sampling),
+        "model_tracking": None if tracking is None else asdict(tracking),
         "seed": args.seed,
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "protocol": protocol_name(args.success_at_tau),
