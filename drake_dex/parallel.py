@@ -4,7 +4,9 @@
 in "forkserver" processes; `backend="ray"` sends the same calls to Ray tasks instead (a local
 Ray instance, or the cluster at `ray_address` / the RAY_ADDRESS environment variable). Results
 come back in task order, so a computation whose tasks are seeded by their own content gives
-identical results on every backend and for any number of workers.
+identical results on every backend and for any number of workers. A worker process that
+dies (killed, out of memory, a crash) ends a map with a RuntimeError naming the tasks it
+left unfinished.
 
 Ray is an optional dependency: `pip install "drake-dex[ray]"`.
 """
@@ -147,7 +149,12 @@ def parallel_map(
         bar.close()
 
 
-def _process_map(function, tasks, workers: int, finished: Callable[[int, Any], None]) -> None:
+def _process_map(
+    function: Callable[[Task], Result],
+    tasks: Sequence[Task],
+    workers: int,
+    finished: Callable[[int, Result], None],
+) -> None:
     """The "processes" backend. A worker that dies (killed, out of memory, a crash in Drake)
     ends the map with a RuntimeError naming the tasks left unfinished, every finished task
     reported first, rather than a wait for ever (what `multiprocessing.Pool` does); a task's

@@ -37,7 +37,7 @@ def sleep_or_fail(task: tuple[str, str]) -> None:
     other task's worker has written its process id."""
     action, folder = task
     if action == "sleep":
-        record_pid_and_sleep(folder)
+        return record_pid_and_sleep(folder)
     while not any(Path(folder).iterdir()):
         time.sleep(0.05)
     raise ValueError("this task failed")
@@ -87,8 +87,7 @@ def test_each_result_is_reported_once_with_its_task_index() -> None:
 def test_busy_workers_end_when_the_parent_is_killed(tmp_path, processes_end) -> None:
     # The parent dies by SIGKILL while both workers sleep in their tasks; without their
     # threads waiting on its sentinel they would sleep on and hold its output open.
-    script = textwrap.dedent(
-        """
+    script = """
         import os, signal, sys, threading, time
         from pathlib import Path
         sys.path.insert(0, sys.argv[1])
@@ -105,13 +104,7 @@ def test_busy_workers_end_when_the_parent_is_killed(tmp_path, processes_end) -> 
             time.sleep(0.05)
         os.kill(os.getpid(), signal.SIGKILL)
         """
-    )
-    parent = subprocess.run(
-        [sys.executable, "-c", script, str(Path(__file__).parent), str(tmp_path)],
-        capture_output=True,
-        text=True,
-        timeout=25,
-    )
+    parent = run_script(script, str(tmp_path))
     assert parent.returncode == -signal.SIGKILL, parent.stderr
     worker_ids = [int(path.name) for path in tmp_path.iterdir()]
     assert len(worker_ids) == 2
