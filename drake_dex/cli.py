@@ -282,7 +282,8 @@ def _sampling_config(args: argparse.Namespace):
     `--sample-friction-estimate`, `--sample-tactile-estimate`, `--sample-middle-physics`,
     `--sample-elites`, `--sample-no-warm-start`, `--sample-knots`, `--sample-gaits`,
     `--sample-noise`, `--sample-position-cost`, `--sample-tracked-particles` (which needs
-    `--model-tracking`), `--sample-friction-starts` and `--sample-particle-cost`."""
+    `--model-tracking`), `--sample-friction-starts`, `--sample-stiffness-starts` and
+    `--sample-particle-cost`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
     if args.sample_tracked_particles is not None and not args.model_tracking:
@@ -298,6 +299,7 @@ def _sampling_config(args: argparse.Namespace):
         "tracked_particles": args.sample_tracked_particles,
         "particle_cost": args.sample_particle_cost,
         "friction_starts": args.sample_friction_starts,
+        "stiffness_starts": args.sample_stiffness_starts,
     }
     return PredictiveSamplingConfig(
         **{name: value for name, value in given.items() if value is not None},
@@ -748,7 +750,8 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["mean", "worst"],
         default=None,
         help="reach --sample, trace --policy predictive-sampling, with --sample-tracked-particles "
-        "or --sample-friction-starts: a sequence's cost over its start states, their mean or the "
+        "or --sample-friction-starts or --sample-stiffness-starts: a sequence's cost over its "
+        "start states, their mean or the "
         "largest (PredictiveSamplingConfig.particle_cost, default mean)",
     )
     inhand.add_argument(
@@ -758,6 +761,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach --sample, trace --policy predictive-sampling: each sequence is rolled out "
         "with this many frictions spread over the env's range, its ends included, not the "
         "middle one (PredictiveSamplingConfig.friction_starts, default 0)",
+    )
+    inhand.add_argument(
+        "--sample-stiffness-starts",
+        type=int,
+        default=None,
+        help="reach --sample, trace --policy predictive-sampling: each sequence is rolled out "
+        "with this many contact stiffnesses spread log-evenly over the env's range, its ends "
+        "included, not the middle one (PredictiveSamplingConfig.stiffness_starts, default 0)",
     )
     inhand.add_argument(
         "--follow-squeeze-gain",

@@ -47,7 +47,10 @@ With `friction_starts` F (on the true state, `middle_physics` or `tactile_estima
 sequence is rolled out F times, with F frictions spread evenly over the env's range (its
 ends included) instead of the middle one, and costs its mean over them or, with
 `particle_cost: worst`, its largest: a plan that must work whatever the friction, not an
-estimate of it.
+estimate of it. `stiffness_starts` S does the same over the env's range of contact
+stiffness (S values spread log-evenly, its ends included; with `friction_starts` too, every
+pair of the two), also with `exact_friction` or `friction_estimate`: the stiffness, which
+a step's joint angles hardly show, planned for rather than known.
 
 With `gaits` G, G of the noisy sequences lift one finger and place it again: the finger
 (drawn at random) opens its two flexion joints' targets at the full rate (action -1) for the
@@ -101,6 +104,7 @@ class PredictiveSamplingConfig:
     tracked_particles: int = 0  # tactile: rollouts from this many tracker particles (0: estimate)
     particle_cost: str = "mean"  # one of PARTICLE_COSTS: a sequence's cost over the particles
     friction_starts: int = 0  # rollouts with this many frictions over the env's range (0: one)
+    stiffness_starts: int = 0  # rollouts with this many stiffnesses over the env's range (0: one)
     elites: int = 1  # the cheapest sequences averaged into the action and the next nominal
     warm_start: bool = True  # the next step's nominal is this plan shifted (else: holding still)
     knots: int = 0  # the noise's knots over the horizon, linearly interpolated (0: every step)
@@ -111,8 +115,10 @@ class PredictiveSamplingConfig:
     @property
     def start_states(self) -> int:
         """The start states each sequence is rolled out from: a tracker particle (or the one
-        known state) for each of the `friction_starts` frictions (or the model's one)."""
-        return max(self.tracked_particles, 1) * max(self.friction_starts, 1)
+        known state) for each of the `friction_starts` frictions and `stiffness_starts`
+        stiffnesses (or the model's one of each)."""
+        starts = (self.tracked_particles, self.friction_starts, self.stiffness_starts)
+        return int(np.prod([max(n, 1) for n in starts]))
 
     def __post_init__(self) -> None:
         if not self.samples >= 3:
@@ -192,11 +198,21 @@ class PredictiveSamplingConfig:
                 f"PredictiveSamplingConfig.friction_starts={self.friction_starts} rolls out with "
                 f"frictions over the env's range; {contact[0]}=True fixes the friction"
             )
+        if self.stiffness_starts < 0 or self.stiffness_starts == 1:
+            raise ValueError(
+                f"PredictiveSamplingConfig.stiffness_starts={self.stiffness_starts} must be 0 or "
+                ">= 2 (stiffnesses spread over the env's range, its ends included)"
+            )
+        if self.stiffness_starts and self.exact_contact:
+            raise ValueError(
+                f"PredictiveSamplingConfig.stiffness_starts={self.stiffness_starts} rolls out "
+                "with stiffnesses over the env's range; exact_contact=True fixes the stiffness"
+            )
         if self.particle_cost != "mean" and self.start_states < 2:
             raise ValueError(
                 f"PredictiveSamplingConfig.particle_cost={self.particle_cost!r} needs "
-                f"tracked_particles >= 2 or friction_starts >= 2; got {self.tracked_particles} "
-                f"and {self.friction_starts}"
+                "tracked_particles >= 2, friction_starts >= 2 or stiffness_starts >= 2; got "
+                f"{self.tracked_particles}, {self.friction_starts} and {self.stiffness_starts}"
             )
         if not 0.0 <= self.friction_memory < 1.0:
             raise ValueError(
@@ -263,6 +279,9 @@ class PredictiveSampling:
             self._middle_physics |= {"mass": middle.mass, "gains": middle.gains}
         self.frictions = np.linspace(*r.friction, config.samples)  # what friction_estimate weighs
         self._start_frictions = np.linspace(*r.friction, config.friction_starts)  # (F,)
+        self._start_stiffnesses = env.config.contact_stiffness * np.exp(  # (S,) [N/m]
+            np.linspace(*np.log(r.contact_stiffness_scale), config.stiffness_starts)
+        )
         self._friction_error = np.zeros((env.num_envs, config.samples))
         self._friction_fitted = np.zeros(env.num_envs, bool)  # a step of this trial seen
         self._last_step: list = [None] * env.num_envs  # (state, action) of each copy
@@ -292,7 +311,8 @@ class PredictiveSampling:
         `friction_estimate`, the friction fitted so far); with `tactile_estimate`, the object
         at rest at its tactile estimate and the middle mass and gains too, or with
         `tracked_particles`, one a tracker particle; with `middle_physics`, the object at rest
-        at its true pose; with `friction_starts`, each of those with each friction."""
+        at its true pose; with `friction_starts` and `stiffness_starts`, each of those with
+        each friction and stiffness."""
         X_HO, _, _ = self._known_state()
         return self._start_states(k, self._observed_state(k, X_HO[k]))
 
@@ -313,7 +333,7 @@ class PredictiveSampling:
         particle: the object at the particle's pose and velocity, the heaviest first, the rest
         evenly spaced through the resampled set (a stratified draw by weight); with
         `friction_starts` F, each of those F times, with F frictions spread evenly over the
-        env's range, its ends included."""
+        env's range, its ends included; with `stiffness_starts`, so for the stiffness."""
         states = [state]
         if self._config.tracked_particles:
             X_HO, V_HO = self._env.tracked_particles(k)
@@ -324,6 +344,12 @@ class PredictiveSampling:
         if self._config.friction_starts:
             states = [
                 replace(s, friction=float(mu)) for s in states for mu in self._start_frictions
+            ]
+        if self._config.stiffness_starts:
+            states = [
+                replace(s, contact_stiffness=float(k))
+                for s in states
+                for k in self._start_stiffnesses
             ]
         return states
 

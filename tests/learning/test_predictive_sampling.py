@@ -1,9 +1,9 @@
 """The sampling planner and the env state it copies: a copied state goes on as the original
 does, a rollout's terminal cost is the distance where the same actions leave the object,
 the planner turns the object to a goal that holding still misses, a plan over the tracker's
-particles (or over the friction range's ends) costs a sequence its mean (or worst) over them,
-the steps whose cheapest sequence was a gait are counted and summed per trial, and bad
-settings are clear errors."""
+particles (or over the friction or stiffness range's ends) costs a sequence its mean (or
+worst) over them, the steps whose cheapest sequence was a gait are counted and summed per
+trial, and bad settings are clear errors."""
 
 from dataclasses import replace
 
@@ -149,8 +149,40 @@ def test_with_friction_starts_a_sequence_costs_its_worst_over_the_frictions_of_t
         PredictiveSamplingConfig(friction_starts=1)
     with pytest.raises(ValueError, match=r"friction_starts=2 rolls out .* exact_friction=True"):
         PredictiveSamplingConfig(friction_starts=2, exact_friction=True)
-    with pytest.raises(ValueError, match=r"needs tracked_particles >= 2 or friction_starts >= 2"):
+    with pytest.raises(
+        ValueError,
+        match=r"needs tracked_particles >= 2, friction_starts >= 2 or stiffness_starts >= 2",
+    ):
         PredictiveSamplingConfig(particle_cost="worst")
+
+
+def test_with_stiffness_starts_a_sequence_costs_its_worst_over_the_stiffness_range():
+    # The env's stiffness range is 2e4 N/m times [0.5, 2]: two starts roll out with 1e4 and
+    # 4e4 N/m, here with the trial's friction (`exact_friction`); with two friction starts as
+    # well, every pair of the two.
+    env = reset_env(1, middle_contact=False)
+    state = env.copy_state(0)
+    _, R_HG, p_HO_start = env.privileged_state()
+    config = replace(TERMINAL, exact_friction=True, stiffness_starts=2, particle_cost="worst")
+    planner = PredictiveSampling(env, config)
+    starts = planner.model_states(0)
+    assert [s.contact_stiffness for s in starts] == pytest.approx([1e4, 4e4])
+    assert all(s.friction == state.friction for s in starts)
+    sequences = np.random.default_rng(0).uniform(-1, 1, (3, 2, 12))
+    costs = planner._rollout_costs(starts, sequences, R_HG[0], p_HO_start[0])
+    single = PredictiveSampling(env, TERMINAL)
+    each = np.stack([single._rollout_costs([s], sequences, R_HG[0], p_HO_start[0]) for s in starts])
+    np.testing.assert_allclose(costs, each.max(axis=0), atol=0.01)
+    both = replace(TERMINAL, friction_starts=2, stiffness_starts=2)
+    assert both.start_states == 4
+    pairs = [
+        (s.friction, s.contact_stiffness) for s in PredictiveSampling(env, both).model_states(0)
+    ]
+    assert pairs == pytest.approx([(0.7, 1e4), (0.7, 4e4), (1.1, 1e4), (1.1, 4e4)])
+    with pytest.raises(ValueError, match=r"stiffness_starts=1 must be 0 or >= 2"):
+        PredictiveSamplingConfig(stiffness_starts=1)
+    with pytest.raises(ValueError, match=r"stiffness_starts=2 rolls out .* exact_contact=True"):
+        PredictiveSamplingConfig(stiffness_starts=2, exact_contact=True)
 
 
 def test_the_friction_fit_finds_the_episodes_friction_from_the_motion():
