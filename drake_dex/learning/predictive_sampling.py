@@ -70,6 +70,7 @@ What it answers: whether the hand, with the dynamics of the simulation and no ki
 plan, can turn the object where the reach follower cannot.
 """
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -278,10 +279,19 @@ class PredictiveSampling:
         if self._at_rest:
             self._middle_physics |= {"mass": middle.mass, "gains": middle.gains}
         self.frictions = np.linspace(*r.friction, config.samples)  # what friction_estimate weighs
-        self._start_frictions = np.linspace(*r.friction, config.friction_starts)  # (F,)
-        self._start_stiffnesses = env.config.contact_stiffness * np.exp(  # (S,) [N/m]
+        start_frictions = np.linspace(*r.friction, config.friction_starts)  # (F,)
+        start_stiffnesses = env.config.contact_stiffness * np.exp(  # (S,) [N/m]
             np.linspace(*np.log(r.contact_stiffness_scale), config.stiffness_starts)
         )
+        # Every (friction, stiffness) pair each start state is rolled out with (F * S, or
+        # F or S where one is not given); [{}] where neither: the model's own physics.
+        self._start_physics = [
+            friction | stiffness
+            for friction, stiffness in itertools.product(
+                [{"friction": float(mu)} for mu in start_frictions] or [{}],
+                [{"contact_stiffness": float(k)} for k in start_stiffnesses] or [{}],
+            )
+        ]
         self._friction_error = np.zeros((env.num_envs, config.samples))
         self._friction_fitted = np.zeros(env.num_envs, bool)  # a step of this trial seen
         self._last_step: list = [None] * env.num_envs  # (state, action) of each copy
@@ -341,17 +351,7 @@ class PredictiveSampling:
             chosen = chosen.astype(int)
             states = [replace(state, X_HO=X_HO[i], V_HO=V_HO[i]) for i in chosen]
         states = [self._with_model_physics(k, s) for s in states]
-        if self._config.friction_starts:
-            states = [
-                replace(s, friction=float(mu)) for s in states for mu in self._start_frictions
-            ]
-        if self._config.stiffness_starts:
-            states = [
-                replace(s, contact_stiffness=float(k))
-                for s in states
-                for k in self._start_stiffnesses
-            ]
-        return states
+        return [replace(s, **physics) for s in states for physics in self._start_physics]
 
     def _with_model_physics(self, k: int, state: CopyState) -> CopyState:
         if self._config.exact_contact:
