@@ -115,6 +115,61 @@ def bench_env(
     }
 
 
+def bench_model(
+    copies: int = 64,
+    copies_per_plant: tuple[int, ...] = (64, 16, 8, 4, 2),
+    horizon: int = 8,
+    repeats: int = 5,
+) -> dict:
+    """Model copies' rollout speed on one core against how many copies share a plant: the
+    sampling planner's work (`ModelCopies`: `copies` copies of the shipped training env's
+    cuboid at the middle physics, each put back in its grasp and rolled out `horizon` policy
+    steps of noisy targets, as a planner's sequences are), `repeats` times for each plant
+    size in turn; copy steps per second, the median and range of the repeats."""
+    import time
+
+    from drake_dex.assets import sims_dir
+    from drake_dex.learning.model_copies import COPIES_PER_PLANT, ModelCopies
+    from drake_dex.learning.model_tracking import model_env_config
+    from drake_dex.learning.train_inhand import load_train_config
+
+    config = model_env_config(
+        load_train_config(sims_dir() / "train_cuboid.yaml").env, copies, mass_and_gains=True
+    )
+    models = {c: ModelCopies(config, c) for c in copies_per_plant}
+    for model in models.values():
+        model.reset(seed=0)
+    starts = [models[copies_per_plant[0]].copy_state(j) for j in range(copies)]
+    noise = 0.3 * np.random.default_rng(0).standard_normal((repeats, horizon, copies, 12))
+    rates: dict[int, list[float]] = {c: [] for c in copies_per_plant}
+    for repeat in range(repeats):
+        for c, model in models.items():
+            start = time.perf_counter()
+            for j, state in enumerate(starts):
+                model.set_copy_state(j, state)
+            q_desired = model.joint_targets()
+            for h in range(horizon):
+                q_desired = q_desired + config.action_scale * noise[repeat, h]
+                model.simulate(q_desired, config.policy_period)
+                q_desired = model.joint_targets()
+            rates[c].append(copies * horizon / (time.perf_counter() - start))
+    medians = {c: float(np.median(r)) for c, r in rates.items()}
+    figures = {
+        "copy_steps_per_s": {str(c): medians[c] for c in copies_per_plant},
+        "copy_steps_per_s_range": {
+            str(c): [float(min(r)), float(max(r))] for c, r in rates.items()
+        },
+        "copies": copies,
+        "horizon": horizon,
+        "repeats": repeats,
+        "time_step": config.time_step,
+        "default_copies_per_plant": COPIES_PER_PLANT,
+    }
+    if copies in medians and COPIES_PER_PLANT in medians:
+        figures["speedup_default_over_one_plant"] = medians[COPIES_PER_PLANT] / medians[copies]
+    return figures
+
+
 def bench_scoring(num_grasps: int = 200, num_yaws: int = 90, repeats: int = 5) -> dict:
     """Critic scoring of `num_grasps` x `num_yaws` combinations (shape encoding included),
     factored against one forward pass per combination, with the committed cuboid agent's

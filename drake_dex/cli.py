@@ -17,6 +17,7 @@ Commands:
   experiment correlation v_s(0) against success rate, Pearson r
   perception eval      depth camera + FPFH/RANSAC/ICP pose estimates on resting objects
   bench env            policy steps per second over both cores, policy inference included
+  bench model          planner rollouts' copy steps per second against copies per plant
   grasps plan          plan, simulate and store a candidate grasp set (.npz, PNG, HTML)
   models generate      rewrite the generated model files under models/
 """
@@ -54,6 +55,8 @@ def _bench(args: argparse.Namespace) -> None:
         _emit(bench.bench_scoring(), args.json)
     elif args.what == "env":
         _emit(bench.bench_env(steps=args.steps), args.json)
+    elif args.what == "model":
+        _emit(bench.bench_model(), args.json)
     elif args.what == "grasps":
         _emit(bench.bench_grasps(args.object, num_stable=args.num, seed=args.seed), args.json)
 
@@ -496,7 +499,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_demo)
 
     bench = sub.add_parser("bench", help="benchmarks")
-    bench.add_argument("what", choices=["sim", "grasps", "env", "scoring"])
+    bench.add_argument("what", choices=["sim", "grasps", "env", "model", "scoring"])
     bench.add_argument("--steps", type=int, default=100, help="policy steps per env (env)")
     bench.add_argument("--duration", type=float, default=10.0, help="simulated seconds (sim)")
     bench.add_argument("--object", default="cuboid", help="object (grasps)")

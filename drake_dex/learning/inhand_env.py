@@ -408,8 +408,10 @@ class InHandEnv:
         self._estimator.eval()
         self._tracker = None
         if config.model_tracking:
+            from drake_dex.learning.model_copies import ModelCopies  # it builds InHandEnvs
+
             model_config = model_env_config(config, config.tracking.particles, mass_and_gains=True)
-            self._tracker = ModelTracker(InHandEnv(model_config), n, config.tracking)
+            self._tracker = ModelTracker(ModelCopies(model_config), n, config.tracking)
         self._rng = np.random.default_rng(config.seed)
         self._reset_seed = 0
         self._trials: list[tuple[int, np.ndarray]] = []

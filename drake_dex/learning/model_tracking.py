@@ -30,6 +30,7 @@ from drake_dex.observation import NUM_JOINTS
 
 if TYPE_CHECKING:  # inhand_env builds the tracker
     from drake_dex.learning.inhand_env import CopyState, InHandEnv, InHandEnvConfig
+    from drake_dex.learning.model_copies import ModelCopies
 
 __all__ = ["ModelTracker", "ModelTrackingConfig", "model_env_config"]
 
@@ -91,10 +92,13 @@ def model_env_config(
 
 class ModelTracker:
     """Tracks the object of each of `num_envs` copies of an env with the particles of
-    `model`, an env of the same task whose copies are the particles and whose physics is the
-    middle of the env's ranges (`model_env_config`); `InHandEnv` builds it."""
+    `model`, an env of the same task (or `ModelCopies` of one) whose copies are the
+    particles and whose physics is the middle of the env's ranges (`model_env_config`);
+    `InHandEnv` builds it."""
 
-    def __init__(self, model: "InHandEnv", num_envs: int, config: ModelTrackingConfig):
+    def __init__(
+        self, model: "InHandEnv | ModelCopies", num_envs: int, config: ModelTrackingConfig
+    ):
         if model.num_envs != config.particles:
             raise ValueError(
                 f"the model has {model.num_envs} copies; ModelTrackingConfig.particles is "

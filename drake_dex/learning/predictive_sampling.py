@@ -1,6 +1,7 @@
 """A scripted, privileged policy that plans with the simulator itself: predictive sampling
 (Howell et al., "Predictive Sampling: Real-time Behaviour Synthesis with MuJoCo", 2022) on
-a second `InHandEnv` whose copies are the samples.
+a second `InHandEnv`'s physics whose copies are the samples (`ModelCopies`: in plants of a
+few copies each, which step faster than one plant of all).
 
 Each policy step, for each copy of the env it acts in, it copies that copy's physical state
 (`InHandEnv.copy_state`: joints, object pose and velocity, targets, object mass, impedance
@@ -78,6 +79,7 @@ import numpy as np
 
 from drake_dex.geometry import rotation_distance
 from drake_dex.learning.inhand_env import NUM_JOINTS, CopyState, InHandEnv
+from drake_dex.learning.model_copies import ModelCopies
 from drake_dex.learning.model_tracking import model_env_config
 from drake_dex.modelgen.hand import FINGER_NAMES
 
@@ -265,7 +267,7 @@ class PredictiveSampling:
         self._at_rest = config.tactile_estimate or config.middle_physics
         # The middle of the env's ranges of friction and stiffness (at rest: and of mass and gains);
         # a copy for each sequence and start state.
-        self._model = InHandEnv(
+        self._model = ModelCopies(
             model_env_config(
                 env.config, config.samples * config.start_states, mass_and_gains=self._at_rest
             )
