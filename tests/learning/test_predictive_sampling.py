@@ -185,17 +185,22 @@ def test_with_stiffness_starts_a_sequence_costs_its_worst_over_the_stiffness_ran
         PredictiveSamplingConfig(stiffness_starts=2, exact_contact=True)
 
 
-def test_the_friction_fit_finds_the_episodes_friction_from_the_motion():
+@pytest.mark.parametrize("stiffness_starts", [0, 2])
+def test_the_friction_fit_finds_the_episodes_friction_from_the_motion(stiffness_starts):
     # The copy drew friction 0.770 (the model's middle: 0.9). Planning toward a goal 2.5 rad
     # away, the planner's replays of its own steps pick 0.78 of its 16 values over
     # [0.7, 1.1] (0.027 apart) after eight steps; before its first step it plans with 0.9.
+    # With stiffness starts the model has a copy per sequence and stiffness; the replays
+    # still fit the friction (at the middle stiffness).
     env = reset_env(1, middle_contact=False)
     X_HO, _, _ = env.privileged_state()
     env.set_trials([(0, Rotation.from_rotvec([0, 0, 2.5]).as_matrix() @ X_HO[0, :3, :3])])
     env.reset(seed=0)
     true_friction = env.contact_parameters()[0][0]
     assert true_friction == pytest.approx(0.770, abs=1e-3)
-    config = PredictiveSamplingConfig(horizon=2, terminal_cost=True, friction_estimate=True)
+    config = PredictiveSamplingConfig(
+        horizon=2, terminal_cost=True, friction_estimate=True, stiffness_starts=stiffness_starts
+    )
     planner = PredictiveSampling(env, config)
     middle = planner.model_states(0)[0]
     assert middle.friction == pytest.approx(0.9)
