@@ -64,22 +64,32 @@ class ModelCopies:
         plant.set_copy_state(i, state)
         self._blown[j] = False
 
-    def simulate(self, q_desired: np.ndarray, duration: float) -> np.ndarray:
-        """Every copy's targets set to `q_desired` (N, 12) and every plant advanced by
-        `duration` [s]; returns X_HO (N, 4, 4). A plant whose state became non-finite gives
-        NaN for its copies (`InHandEnv.simulate`), here and in `plant_state`, until each is
-        set again; the other plants' copies go on."""
+    def simulate(
+        self, q_desired: np.ndarray, duration: float, copies: int | None = None
+    ) -> np.ndarray:
+        """The first `copies` copies' targets (default: all) set to `q_desired` (copies, 12)
+        and the plants that hold them advanced by `duration` [s] (the others are not stepped:
+        plants are independent); returns their X_HO (copies, 4, 4). A plant whose state
+        became non-finite gives NaN for its copies (`InHandEnv.simulate`), here and in
+        `plant_state`, until each is set again; the other plants' copies go on."""
+        n = self.num_envs if copies is None else copies
+        if not 1 <= n <= self.num_envs:
+            raise ValueError(f"copies={copies} must be in 1..{self.num_envs} (the model copies)")
         q_desired = np.asarray(q_desired, float)
-        if q_desired.shape != (self.num_envs, NUM_JOINTS):
-            raise ValueError(
-                f"q_desired must have shape {(self.num_envs, NUM_JOINTS)}; got {q_desired.shape}"
-            )
-        X_HO = np.empty((self.num_envs, 4, 4))
-        for plant, copies in zip(self._plants, self._slices, strict=True):
-            X_HO[copies] = plant.simulate(q_desired[copies], duration)
-            if np.isnan(X_HO[copies]).all():
-                self._blown[copies] = True
-        X_HO[self._blown] = np.nan
+        if q_desired.shape != (n, NUM_JOINTS):
+            raise ValueError(f"q_desired must have shape {(n, NUM_JOINTS)}; got {q_desired.shape}")
+        X_HO = np.empty((n, 4, 4))
+        for plant, held in zip(self._plants, self._slices, strict=True):
+            if held.start >= n:
+                break
+            mine = slice(held.start, min(held.stop, n))
+            targets = plant.joint_targets()  # the plant's copies beyond n keep their targets
+            targets[: mine.stop - mine.start] = q_desired[mine]
+            X_HO_plant = plant.simulate(targets, duration)
+            if np.isnan(X_HO_plant).all():
+                self._blown[held] = True
+            X_HO[mine] = X_HO_plant[: mine.stop - mine.start]
+        X_HO[self._blown[:n]] = np.nan
         return X_HO
 
     def plant_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -470,11 +470,10 @@ class PredictiveSampling:
         previous, action = self._last_step[k]
         model, n = self._model, len(self.frictions)
         previous = replace(previous, **self._middle_physics)
-        for j in range(model.num_envs):  # the model's copies beyond n (start states) repeat
-            model.set_copy_state(j, replace(previous, friction=float(self.frictions[j % n])))
+        for j, friction in enumerate(self.frictions):
+            model.set_copy_state(j, replace(previous, friction=float(friction)))
         q_desired = previous.q_desired + model.config.action_scale * action
-        X_HO = model.simulate(np.tile(q_desired, (model.num_envs, 1)), model.config.policy_period)
-        X_HO = X_HO[:n]
+        X_HO = model.simulate(np.tile(q_desired, (n, 1)), model.config.policy_period, copies=n)
         error = rotation_distance(X_HO[:, :3, :3], np.broadcast_to(state.X_HO[:3, :3], (n, 3, 3)))
         error += np.linalg.norm(X_HO[:, :3, 3] - state.X_HO[:3, 3], axis=1) / POSE_ERROR_LENGTH
         self._friction_error[k] = self._config.friction_memory * self._friction_error[k] + error

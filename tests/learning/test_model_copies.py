@@ -83,11 +83,34 @@ def test_a_plant_that_blew_up_gives_nan_for_its_copies_until_they_are_set_again(
     assert np.isfinite(model.simulate(targets, 0.05)).all()
 
 
+def test_stepping_the_first_copies_steps_only_the_plants_that_hold_them(one_plant):
+    model = ModelCopies(CONFIG, copies_per_plant=2)  # plants: copies 0-1, 2-3, 4
+    states = [one_plant.copy_state(j) for j in range(5)]
+    for j, state in enumerate(states):
+        model.set_copy_state(j, state)
+    targets = one_plant.joint_targets() + np.linspace(-0.05, 0.05, 12)
+    X_HO = model.simulate(targets[:3], 0.05, copies=3)
+    assert X_HO.shape == (3, 4, 4)
+    _, X_HO_now, _ = model.plant_state()
+    assert np.allclose(X_HO_now[:3], X_HO)
+    # Copy 3 shares copy 2's plant: it moved, holding its own targets; copy 4's plant did not.
+    assert np.array_equal(model.joint_targets()[3], one_plant.joint_targets()[3])
+    assert not np.allclose(X_HO_now[3], states[3].X_HO, atol=1e-6)
+    assert np.allclose(X_HO_now[4], states[4].X_HO, atol=1e-9)
+    everything = ModelCopies(CONFIG, copies_per_plant=2)
+    for j, state in enumerate(states):
+        everything.set_copy_state(j, state)
+    all_targets = np.vstack([targets[:3], one_plant.joint_targets()[3:]])
+    assert np.array_equal(everything.simulate(all_targets, 0.05)[:3], X_HO)  # plants independent
+
+
 def test_bad_arguments_are_named(one_plant):
     with pytest.raises(ValueError, match="copies_per_plant=0"):
         ModelCopies(CONFIG, copies_per_plant=0)
     model = ModelCopies(replace(CONFIG, num_copies=2), copies_per_plant=2)
     with pytest.raises(ValueError, match=r"q_desired must have shape \(2, 12\)"):
         model.simulate(np.zeros((3, 12)), 0.05)
+    with pytest.raises(ValueError, match=r"copies=3 must be in 1..2"):
+        model.simulate(np.zeros((3, 12)), 0.05, copies=3)
     with pytest.raises(IndexError, match="copy 2 is not one of the 2 model copies"):
         model.copy_state(2)
