@@ -284,7 +284,8 @@ def _sampling_config(args: argparse.Namespace):
     `--sample-terminal-cost`, `--sample-exact-contact`, `--sample-exact-friction`,
     `--sample-friction-estimate`, `--sample-tactile-estimate`, `--sample-middle-physics`,
     `--sample-elites`, `--sample-no-warm-start`, `--sample-knots`, `--sample-gaits`,
-    `--sample-noise`, `--sample-position-cost`, `--sample-tracked-particles` (which needs
+    `--sample-noise`, `--sample-position-cost`, `--sample-offset-limit`,
+    `--sample-offset-limit-cost`, `--sample-tracked-particles` (which needs
     `--model-tracking`), `--sample-friction-starts`, `--sample-stiffness-starts` and
     `--sample-particle-cost`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
@@ -299,6 +300,8 @@ def _sampling_config(args: argparse.Namespace):
         "gaits": args.sample_gaits,
         "noise": args.sample_noise,
         "position_cost": args.sample_position_cost,
+        "offset_limit": args.sample_offset_limit,
+        "offset_limit_cost": args.sample_offset_limit_cost,
         "tracked_particles": args.sample_tracked_particles,
         "particle_cost": args.sample_particle_cost,
         "friction_starts": args.sample_friction_starts,
@@ -738,6 +741,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach --sample, trace --policy predictive-sampling: cost per metre of the object's "
         "largest offset from its start [1/m] (PredictiveSamplingConfig.position_cost, "
         "default 20)",
+    )
+    inhand.add_argument(
+        "--sample-offset-limit",
+        type=float,
+        default=None,
+        metavar="M",
+        help="reach --sample, trace --policy predictive-sampling: the object's offset from its "
+        "start [m] beyond which --sample-offset-limit-cost adds per metre "
+        "(PredictiveSamplingConfig.offset_limit, default 0: none)",
+    )
+    inhand.add_argument(
+        "--sample-offset-limit-cost",
+        type=float,
+        default=None,
+        metavar="C",
+        help="reach --sample, trace --policy predictive-sampling: cost per metre of the "
+        "offset's excess over --sample-offset-limit [1/m] "
+        "(PredictiveSamplingConfig.offset_limit_cost, default 200)",
     )
     inhand.add_argument(
         "--sample-tracked-particles",

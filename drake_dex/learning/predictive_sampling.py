@@ -18,7 +18,10 @@ for a student.
 
 Cost of a rollout: the mean distance to the goal over its steps (or, with `terminal_cost`,
 the distance at its end), plus `position_cost` times the object's largest offset from where
-it started the episode, plus `drop_cost` if that offset passes the env's drop distance.
+it started the episode, plus `offset_limit_cost` times that offset's excess over
+`offset_limit` (a steep wall a margin inside the drop distance, for a planner that knows the
+object's position only to a centimetre or two), plus `drop_cost` if that offset passes the
+env's drop distance.
 
 It reads the true state (privileged). Its model's friction and contact stiffness, which the
 env draws each episode, are the middle of the env's ranges, or, with `exact_contact`, the
@@ -97,6 +100,8 @@ class PredictiveSamplingConfig:
     noise: float = 0.3  # standard deviation of the samples about the nominal [action units]
     position_cost: float = 20.0  # [1/m] on the object's largest offset from its start
     drop_cost: float = 10.0  # on a rollout that drops the object
+    offset_limit: float = 0.0  # [m] the offset beyond which offset_limit_cost adds (0: none)
+    offset_limit_cost: float = 200.0  # [1/m] on the largest offset's excess over offset_limit
     terminal_cost: bool = False  # the distance to the goal at the rollout's end, not its mean
     exact_contact: bool = False  # the model takes the episode's friction and contact stiffness
     exact_friction: bool = False  # the model takes the episode's friction (stiffness: the middle)
@@ -131,6 +136,11 @@ class PredictiveSamplingConfig:
             )
         if not self.horizon >= 1:
             raise ValueError(f"PredictiveSamplingConfig.horizon={self.horizon} must be >= 1")
+        for name in ("offset_limit", "offset_limit_cost"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(
+                    f"PredictiveSamplingConfig.{name}={getattr(self, name)} must be >= 0"
+                )
         if not 1 <= self.elites <= self.samples:
             raise ValueError(
                 f"PredictiveSamplingConfig.elites={self.elites} must be in "
@@ -455,6 +465,8 @@ class PredictiveSampling:
         self.rollouts += copies
         dropped = offset > model.config.drop_distance
         costs = distance + c.position_cost * offset + c.drop_cost * dropped
+        if c.offset_limit:
+            costs += c.offset_limit_cost * np.maximum(offset - c.offset_limit, 0.0)
         costs = costs.reshape(c.samples, len(starts))
         return costs.max(axis=1) if c.particle_cost == "worst" else costs.mean(axis=1)
 

@@ -95,6 +95,27 @@ def test_the_terminal_cost_is_the_distance_where_the_actions_leave_the_object():
     assert np.allclose(costs, distances[:, -1], atol=1e-3)
 
 
+def test_the_offset_limit_costs_the_largest_offsets_excess_and_nothing_within_it():
+    env = reset_env(1, middle_contact=True)
+    state = env.copy_state(0)
+    _, R_HG, p_HO_start = env.privileged_state()
+    sequences = np.random.default_rng(0).uniform(-1, 1, (3, 2, 12))
+
+    def costs(**settings) -> np.ndarray:
+        planner = PredictiveSampling(env, replace(TERMINAL, **settings))
+        return planner._rollout_costs([state], sequences, R_HG[0], p_HO_start[0])
+
+    plain = costs()
+    offsets = costs(position_cost=1.0) - plain  # each rollout's largest offset [m]
+    assert offsets.min() > 1e-3
+    limit = float(np.median(offsets))  # one sequence within it, one beyond
+    limited = costs(offset_limit=limit, offset_limit_cost=100.0)
+    assert np.allclose(limited - plain, 100.0 * np.maximum(offsets - limit, 0.0), atol=1e-9)
+    assert np.sum(limited > plain + 1e-6) == 1
+    with pytest.raises(ValueError, match=r"offset_limit=-0.01 must be >= 0"):
+        replace(TERMINAL, offset_limit=-0.01)
+
+
 def test_with_exact_contact_the_model_follows_the_episodes_friction_and_stiffness():
     # This copy drew friction 0.77 and 1.65 times the middle stiffness: the middle model
     # ends its rollouts 0.06 rad from the env's replay, the exact one within 3e-3 (the
