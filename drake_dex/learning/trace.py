@@ -10,7 +10,9 @@ records at the start of every policy step what the policy does to the grasp:
   of the net contact force against the object's weight (about 1 while it is held still),
   the links in contact, the friction-cone use of the most loaded contact and the share of
   contacts at the cone's edge (sliding);
-- how far the object has slid in the hand from where the grasp put it [m].
+- how far the object has slid in the hand from where the grasp put it [m], and how far the
+  tactile estimate says it has (from the vision estimate of its start: the offset a tactile
+  planner's position cost reads), with the estimate's position error [m].
 
 Each trial ends as a success, kept (held, not at the goal) or dropped. `write_trace` saves
 the steps as CSV, medians and quartiles over the trials of each outcome as a PNG, and the
@@ -66,6 +68,8 @@ QUANTITIES = {
     "max_cone_use": "cone use, most loaded contact",
     "sliding_fraction": f"share of contacts at cone use > {SLIDING_CONE_USE}",
     "slip_m": "object slid in the hand [m]",
+    "estimator_position_error_m": "estimator position error [m]",
+    "estimated_slip_m": "slid, as estimated [m]",
 }
 """The per-step columns and their plot labels."""
 
@@ -122,7 +126,7 @@ def _contact_row(env: InHandEnv, constants: _EpisodeConstants) -> np.ndarray:
 def _step_values(env: InHandEnv, constants: _EpisodeConstants) -> dict:
     """Every copy's QUANTITIES at the end of the last policy step."""
     X_HO, R_HG, p_HO_start = env.privileged_state()
-    X_HO_hat, _, _ = env.estimated_state()
+    X_HO_hat, _, p_HO_hat_start = env.estimated_state()
     squeeze, _ = env.squeeze_state()
     contact = _contact_row(env, constants)
     return {
@@ -135,6 +139,8 @@ def _step_values(env: InHandEnv, constants: _EpisodeConstants) -> dict:
         "max_cone_use": contact[:, 3],
         "sliding_fraction": contact[:, 4],
         "slip_m": np.linalg.norm(X_HO[:, :3, 3] - p_HO_start, axis=1),
+        "estimator_position_error_m": np.linalg.norm(X_HO[:, :3, 3] - X_HO_hat[:, :3, 3], axis=1),
+        "estimated_slip_m": np.linalg.norm(X_HO_hat[:, :3, 3] - p_HO_hat_start, axis=1),
     }
 
 
@@ -249,7 +255,7 @@ def _plot(trace: GripTrace, path: Path, title: str) -> Path:
     names = list(QUANTITIES)
     columns = 3
     fig, axes = plt.subplots(
-        int(np.ceil(len(names) / columns)), columns, figsize=(13, 9), sharex=True
+        int(np.ceil(len(names) / columns)), columns, figsize=(13, 12), sharex=True
     )
     colors = {"success": "tab:green", "kept": "tab:blue", "dropped": "tab:red"}
     for ax, name in zip(axes.flat, names, strict=False):

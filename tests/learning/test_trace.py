@@ -45,6 +45,12 @@ def test_a_hand_holding_still_carries_the_weight_and_keeps_the_object(held_trace
     slip = steps["slip_m"][:, :-1]  # (the last step has no sample once the trial ended)
     assert np.nanmax(slip) < 0.015
     assert np.all(np.abs(slip[:, -1] - slip[:, -2]) < 3e-4)
+    # What the tactile estimate makes of the slip differs from it by at most the estimate's
+    # position error now and the vision estimate's at the start (millimetres on a resting cuboid).
+    estimated = steps["estimated_slip_m"][:, :-1]
+    error = steps["estimator_position_error_m"][:, :-1]
+    assert np.all(error >= 0) and np.all(np.isfinite(estimated))
+    assert np.all(np.abs(estimated - slip) <= error + 0.005)
     # Holding the targets: no wind-up, and the goal stays about where it was. The fingers settle
     # into the compliant contacts, closer to their targets than the planned grasp.
     squeeze = steps["squeeze_rad"][:, :-1]
