@@ -251,6 +251,17 @@ def trace_summary(trace: GripTrace) -> dict:
     return summary
 
 
+def step_quartiles(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For (trials, steps) values, NaN after a trial ended: the steps drawn (those with at
+    least two trials still running, or every recorded step of a lone trial) and the 25th,
+    50th and 75th percentiles over the trials there, (3, steps drawn)."""
+    running = np.sum(np.isfinite(values), axis=0)
+    alive = (running >= min(2, len(values))) & (running > 0)
+    if not alive.any():
+        return alive, np.zeros((3, 0))
+    return alive, np.nanpercentile(values[:, alive], [25, 50, 75], axis=0)
+
+
 def _plot(trace: GripTrace, path: Path, title: str) -> Path:
     names = list(QUANTITIES)
     columns = 3
@@ -261,13 +272,10 @@ def _plot(trace: GripTrace, path: Path, title: str) -> Path:
     for ax, name in zip(axes.flat, names, strict=False):
         for outcome in OUTCOMES:
             rows = trace.outcome == outcome
-            values = trace.steps[name][rows]
-            # Quantiles over the trials still running at each step (at least two).
-            alive = np.sum(np.isfinite(values), axis=0) >= 2
-            if not rows.any() or not alive.any():
+            alive, (low, median, high) = step_quartiles(trace.steps[name][rows])
+            if not alive.any():
                 continue
             t = trace.time_s[alive]
-            low, median, high = np.nanpercentile(values[:, alive], [25, 50, 75], axis=0)
             ax.plot(t, median, color=colors[outcome], label=f"{outcome} ({rows.sum()})")
             ax.fill_between(t, low, high, color=colors[outcome], alpha=0.2)
         ax.set_ylabel(QUANTITIES[name], fontsize=9)

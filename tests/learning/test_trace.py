@@ -12,7 +12,7 @@ from drake_dex.cli import main
 from drake_dex.geometry import rotation_distance
 from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
 from drake_dex.learning.replay import TrialReplay
-from drake_dex.learning.trace import MAX_TRACE_TRIALS, QUANTITIES, trace_trials
+from drake_dex.learning.trace import MAX_TRACE_TRIALS, QUANTITIES, step_quartiles, trace_trials
 
 
 @pytest.fixture(scope="module")
@@ -95,6 +95,20 @@ def test_a_copy_whose_trial_ended_stays_as_it_last_was():
     assert not np.array_equal(last.positions[0], first.positions[0])
     with pytest.raises(ValueError, match="one env"):
         replay.record(InHandEnv(InHandEnvConfig(num_copies=2, seed=0)), np.array([True, True]))
+
+
+def test_the_plot_draws_a_lone_trial_and_the_quartiles_of_the_running_ones():
+    nan = np.nan
+    lone_alive, (low, median, high) = step_quartiles(np.array([[1.0, 2.0, nan]]))
+    np.testing.assert_array_equal(lone_alive, [True, True, False])
+    np.testing.assert_array_equal(median, [1.0, 2.0])
+    np.testing.assert_array_equal(low, high)
+    values = np.array([[0.0, 1.0, 5.0], [2.0, 3.0, nan], [4.0, nan, nan]])
+    alive, (low, median, high) = step_quartiles(values)
+    np.testing.assert_array_equal(alive, [True, True, False])  # one trial left at the last
+    np.testing.assert_allclose(median, [2.0, 2.0])
+    np.testing.assert_allclose(low, [1.0, 1.5])
+    assert not step_quartiles(np.zeros((0, 3)))[0].any()
 
 
 def test_the_trace_command_writes_its_files(tiny_agent, tmp_path):
