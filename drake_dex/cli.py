@@ -285,8 +285,8 @@ def _sampling_config(args: argparse.Namespace):
     `--sample-friction-estimate`, `--sample-tactile-estimate`, `--sample-middle-physics`,
     `--sample-elites`, `--sample-no-warm-start`, `--sample-knots`, `--sample-gaits`,
     `--sample-noise`, `--sample-position-cost`, `--sample-offset-limit`,
-    `--sample-offset-limit-cost`, `--sample-tracked-particles` (which needs
-    `--model-tracking`), `--sample-friction-starts`, `--sample-stiffness-starts` and
+    `--sample-offset-limit-cost`, `--sample-offset-at-end`, `--sample-tracked-particles`
+    (which needs `--model-tracking`), `--sample-friction-starts`, `--sample-stiffness-starts` and
     `--sample-particle-cost`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
@@ -310,6 +310,7 @@ def _sampling_config(args: argparse.Namespace):
     return PredictiveSamplingConfig(
         **{name: value for name, value in given.items() if value is not None},
         terminal_cost=args.sample_terminal_cost,
+        offset_at_end=args.sample_offset_at_end,
         exact_contact=args.sample_exact_contact,
         exact_friction=args.sample_exact_friction,
         friction_estimate=args.sample_friction_estimate,
@@ -759,6 +760,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach --sample, trace --policy predictive-sampling: cost per metre of the "
         "offset's excess over --sample-offset-limit [1/m] "
         "(PredictiveSamplingConfig.offset_limit_cost, default 200)",
+    )
+    inhand.add_argument(
+        "--sample-offset-at-end",
+        action="store_true",
+        help="reach --sample, trace --policy predictive-sampling: the position cost and the "
+        "offset limit read the object's offset at the rollout's end, not its largest, so a "
+        "rollout that brings a slid object back costs less (PredictiveSamplingConfig."
+        "offset_at_end)",
     )
     inhand.add_argument(
         "--sample-tracked-particles",

@@ -21,7 +21,10 @@ the distance at its end), plus `position_cost` times the object's largest offset
 it started the episode, plus `offset_limit_cost` times that offset's excess over
 `offset_limit` (a steep wall a margin inside the drop distance, for a planner that knows the
 object's position only to a centimetre or two), plus `drop_cost` if that offset passes the
-env's drop distance.
+env's drop distance. With `offset_at_end` the position cost and the wall read the offset at
+the rollout's end instead of its largest: a rollout that brings a slid object back toward
+its start then costs less than one that holds it where it is (with the largest, both cost
+the offset it already has); the drop still reads the largest.
 
 It reads the true state (privileged). Its model's friction and contact stiffness, which the
 env draws each episode, are the middle of the env's ranges, or, with `exact_contact`, the
@@ -102,6 +105,7 @@ class PredictiveSamplingConfig:
     drop_cost: float = 10.0  # on a rollout that drops the object
     offset_limit: float = 0.0  # [m] the offset beyond which offset_limit_cost adds (0: none)
     offset_limit_cost: float = 200.0  # [1/m] on the largest offset's excess over offset_limit
+    offset_at_end: bool = False  # position cost and wall read the end's offset, not the largest
     terminal_cost: bool = False  # the distance to the goal at the rollout's end, not its mean
     exact_contact: bool = False  # the model takes the episode's friction and contact stiffness
     exact_friction: bool = False  # the model takes the episode's friction (stiffness: the middle)
@@ -453,7 +457,8 @@ class PredictiveSampling:
         q_desired = np.tile(starts[0].q_desired, (copies, 1))
         actions = np.repeat(sequences, len(starts), axis=0)
         distance = np.zeros(copies)
-        offset = np.zeros(copies)
+        offset = np.zeros(copies)  # the largest over the rollout's steps
+        end_offset = offset
         scale, period = model.config.action_scale, model.config.policy_period
         for h in range(c.horizon):
             q_desired = q_desired + scale * actions[:, h]
@@ -461,12 +466,14 @@ class PredictiveSampling:
             q_desired = model.joint_targets()  # as clipped to the joint limits
             step_distance = rotation_distance(X_HO[:, :3, :3], R_HG)
             distance = step_distance if c.terminal_cost else distance + step_distance / c.horizon
-            offset = np.maximum(offset, np.linalg.norm(X_HO[:, :3, 3] - p_HO_start, axis=1))
+            end_offset = np.linalg.norm(X_HO[:, :3, 3] - p_HO_start, axis=1)
+            offset = np.maximum(offset, end_offset)
         self.rollouts += copies
         dropped = offset > model.config.drop_distance
-        costs = distance + c.position_cost * offset + c.drop_cost * dropped
+        costed = end_offset if c.offset_at_end else offset
+        costs = distance + c.position_cost * costed + c.drop_cost * dropped
         if c.offset_limit:
-            costs += c.offset_limit_cost * np.maximum(offset - c.offset_limit, 0.0)
+            costs += c.offset_limit_cost * np.maximum(costed - c.offset_limit, 0.0)
         costs = costs.reshape(c.samples, len(starts))
         return costs.max(axis=1) if c.particle_cost == "worst" else costs.mean(axis=1)
 

@@ -116,6 +116,39 @@ def test_the_offset_limit_costs_the_largest_offsets_excess_and_nothing_within_it
         replace(TERMINAL, offset_limit=-0.01)
 
 
+def test_with_offset_at_end_the_costs_read_the_offset_where_the_rollout_ends(monkeypatch):
+    # The model's steps scripted: each sequence's object goes out along x, at the goal's
+    # orientation, and comes part of the way back.
+    env = reset_env(1, middle_contact=True)
+    state = env.copy_state(0)
+    _, R_HG, p_HO_start = env.privileged_state()
+    offsets = np.array([[0.01, 0.03, 0.02], [0.01, 0.02, 0.025], [0.04, 0.055, 0.01]])
+    sequences = np.zeros((3, 3, 12))
+
+    def costs(**settings) -> np.ndarray:
+        planner = PredictiveSampling(env, replace(TERMINAL, horizon=3, **settings))
+        steps = iter(offsets.T)
+
+        def simulate(q_desired: np.ndarray, duration: float) -> np.ndarray:
+            X_HO = np.tile(np.eye(4), (len(q_desired), 1, 1))
+            X_HO[:, :3, :3] = R_HG[0]
+            X_HO[:, :3, 3] = p_HO_start[0] + np.outer(next(steps), [1.0, 0.0, 0.0])
+            return X_HO
+
+        monkeypatch.setattr(planner._model, "simulate", simulate)
+        return planner._rollout_costs([state], sequences, R_HG[0], p_HO_start[0])
+
+    np.testing.assert_allclose(costs(position_cost=1.0), [0.03, 0.025, 0.055], atol=1e-12)
+    np.testing.assert_allclose(
+        costs(position_cost=1.0, offset_at_end=True), [0.02, 0.025, 0.01], atol=1e-12
+    )
+    walled = costs(offset_limit=0.015, offset_limit_cost=100.0, offset_at_end=True)
+    np.testing.assert_allclose(walled, [0.5, 1.0, 0.0], atol=1e-9)
+    # The drop reads the largest offset still: past the 5 cm drop distance mid-rollout.
+    dropped = costs(drop_cost=7.0, offset_at_end=True)
+    np.testing.assert_allclose(dropped, [0.0, 0.0, 7.0], atol=1e-9)
+
+
 def test_with_exact_contact_the_model_follows_the_episodes_friction_and_stiffness():
     # This copy drew friction 0.77 and 1.65 times the middle stiffness: the middle model
     # ends its rollouts 0.06 rad from the env's replay, the exact one within 3e-3 (the
