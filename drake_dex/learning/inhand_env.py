@@ -38,6 +38,7 @@ from drake_dex.geometry import (
 )
 from drake_dex.learning.batched_env import StepBatch
 from drake_dex.learning.estimator import EstimatorConfig, PoseEstimator
+from drake_dex.learning.log_range import log_uniform
 from drake_dex.learning.model_tracking import (
     ModelTracker,
     ModelTrackingConfig,
@@ -722,7 +723,7 @@ class InHandEnv:
         """Copy i's friction and object contact stiffness for an episode."""
         c, r = self.config, self.config.randomization
         mu = rng.uniform(*r.friction)
-        stiffness = c.contact_stiffness * np.exp(rng.uniform(*np.log(r.contact_stiffness_scale)))
+        stiffness = c.contact_stiffness * log_uniform(rng, r.contact_stiffness_scale)
         self._set_contact(i, mu, stiffness)
 
     def _set_contact(self, i: int, mu: float, stiffness: float) -> None:
@@ -752,7 +753,7 @@ class InHandEnv:
         actuators, and each env its own plant, so this is per copy.
         """
         gains = self.config.impedance
-        scale = np.exp(rng.uniform(*np.log(self.config.randomization.gain_scale)))
+        scale = log_uniform(rng, self.config.randomization.gain_scale)
         self._set_gains(i, PdControllerGains(p=gains.kp * scale, d=gains.kd * scale))
 
     def _set_gains(self, i: int, gains: PdControllerGains) -> None:

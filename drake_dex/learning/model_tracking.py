@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from drake_dex.learning.log_range import log_middle
 from drake_dex.observation import NUM_JOINTS
 
 if TYPE_CHECKING:  # inhand_env builds the tracker
@@ -77,13 +78,13 @@ def model_env_config(
     middle = replace(
         r,
         friction=[float(np.mean(r.friction))] * 2,
-        contact_stiffness_scale=[float(np.sqrt(np.prod(r.contact_stiffness_scale)))] * 2,
+        contact_stiffness_scale=[log_middle(r.contact_stiffness_scale)] * 2,
     )
     if mass_and_gains:
         middle = replace(
             middle,
             mass_scale=[float(np.mean(r.mass_scale))] * 2,
-            gain_scale=[float(np.sqrt(np.prod(r.gain_scale)))] * 2,
+            gain_scale=[log_middle(r.gain_scale)] * 2,
         )
     return replace(
         config, num_copies=num_copies, max_goals=1, model_tracking=False, randomization=middle

@@ -85,6 +85,7 @@ import numpy as np
 
 from drake_dex.geometry import rotation_distance
 from drake_dex.learning.inhand_env import NUM_JOINTS, CopyState, InHandEnv
+from drake_dex.learning.log_range import log_spaced
 from drake_dex.learning.model_copies import ModelCopies
 from drake_dex.learning.model_tracking import model_env_config
 from drake_dex.modelgen.hand import FINGER_NAMES
@@ -296,8 +297,8 @@ class PredictiveSampling:
             self._middle_physics |= {"mass": middle.mass, "gains": middle.gains}
         self.frictions = np.linspace(*r.friction, config.samples)  # what friction_estimate weighs
         start_frictions = np.linspace(*r.friction, config.friction_starts)  # (F,)
-        start_stiffnesses = env.config.contact_stiffness * np.exp(  # (S,) [N/m]
-            np.linspace(*np.log(r.contact_stiffness_scale), config.stiffness_starts)
+        start_stiffnesses = env.config.contact_stiffness * log_spaced(  # (S,) [N/m]
+            r.contact_stiffness_scale, config.stiffness_starts
         )
         # Every (friction, stiffness) pair each start state is rolled out with (F * S, or
         # F or S where one is not given); [{}] where neither: the model's own physics.
