@@ -343,13 +343,19 @@ def _trial_options(args: argparse.Namespace):
 
 
 # The ModelTrackingConfig fields with a `--tracking-<field>` flag (argparse dest tracking_<field>).
-_TRACKING_FIELDS = ("particles", "estimate", "rotation_noise", "position_noise")
+_TRACKING_FIELDS = (
+    "particles",
+    "estimate",
+    "rotation_noise",
+    "position_noise",
+    "friction_particles",
+    "friction_noise",
+)
 
 
 def _model_tracking(args: argparse.Namespace):
-    """The model tracker's settings from `--model-tracking`, `--tracking-particles`,
-    `--tracking-estimate`, `--tracking-rotation-noise` and `--tracking-position-noise`, or
-    None (the learned estimator)."""
+    """The model tracker's settings from `--model-tracking` and its `--tracking-*` flags
+    (`_TRACKING_FIELDS`), or None (the learned estimator)."""
     from drake_dex.learning.model_tracking import ModelTrackingConfig
 
     given = {name: getattr(args, f"tracking_{name}") for name in _TRACKING_FIELDS}
@@ -417,6 +423,21 @@ def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="M",
         help="with --model-tracking: a particle's jitter a step along each coordinate "
         "(ModelTrackingConfig.position_noise, default 0.001)",
+    )
+    parser.add_argument(
+        "--tracking-friction-particles",
+        action="store_true",
+        default=None,
+        help="with --model-tracking: each particle carries a friction coefficient over the "
+        "env's range, resampled with its pose (ModelTrackingConfig.friction_particles); "
+        "--sample-tracked-particles rollouts then take each particle's own",
+    )
+    parser.add_argument(
+        "--tracking-friction-noise",
+        type=float,
+        default=None,
+        help="with --tracking-friction-particles: a particle's friction jitter a step "
+        "(ModelTrackingConfig.friction_noise, default 0.01)",
     )
 
 

@@ -412,7 +412,12 @@ class InHandEnv:
             from drake_dex.learning.model_copies import ModelCopies  # it builds InHandEnvs
 
             model_config = model_env_config(config, config.tracking.particles, mass_and_gains=True)
-            self._tracker = ModelTracker(ModelCopies(model_config), n, config.tracking)
+            self._tracker = ModelTracker(
+                ModelCopies(model_config),
+                n,
+                config.tracking,
+                friction_range=config.randomization.friction,
+            )
         self._rng = np.random.default_rng(config.seed)
         self._reset_seed = 0
         self._trials: list[tuple[int, np.ndarray]] = []
@@ -610,6 +615,14 @@ class InHandEnv:
         if self._tracker is None:
             raise ValueError("tracked_particles needs an env with InHandEnvConfig.model_tracking")
         return self._tracker.particles(k)
+
+    def tracked_frictions(self, k: int) -> np.ndarray:
+        """Copy k's model-tracker particles' friction coefficients (P,), in the order of
+        `tracked_particles` (`ModelTrackingConfig.friction_particles`: each its own; else the
+        middle of the env's range); an error without `model_tracking`."""
+        if self._tracker is None:
+            raise ValueError("tracked_frictions needs an env with InHandEnvConfig.model_tracking")
+        return self._tracker.frictions(k)
 
     def joint_targets(self) -> np.ndarray:
         """(N, 12) the joint targets q_desired the policy's actions move."""

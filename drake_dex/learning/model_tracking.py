@@ -16,10 +16,18 @@ of the particles after the step (or, with `estimate: heaviest`, the heaviest); t
 resampled by weight (systematic resampling) and jittered by `rotation_noise` and
 `position_noise`, except the heaviest, which is kept as it is.
 
+With `friction_particles` each particle also carries a friction coefficient, spread evenly
+over the env's range at a trial's start (in random order) and simulated with it; resampling
+carries it with the pose, jittered by `friction_noise` within the range, so the filter is
+over pose and friction together, and the particles left are those whose friction made the
+fingers stop where they were measured. Their mean is the tracker's friction estimate
+(`friction_estimate`); a planner that rolls out from the particles can take each one's own.
+
 It reads what a tactile policy knows: the joints' state, the targets, the measured joint
 angles and the vision estimate of the start. The simulator is its model.
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
@@ -49,12 +57,14 @@ class ModelTrackingConfig:
     rotation_noise: float = 0.02  # [rad] a particle's jitter a step, each axis
     position_noise: float = 0.001  # [m] and per coordinate
     estimate: str = "mean"  # one of ESTIMATES: the particles' weighted mean, or the heaviest
+    friction_particles: bool = False  # each particle carries a friction over the env's range
+    friction_noise: float = 0.01  # a particle's friction jitter a step (friction_particles)
     seed: int = 0
 
     def __post_init__(self) -> None:
         if not self.particles >= 2:
             raise ValueError(f"ModelTrackingConfig.particles={self.particles} must be >= 2")
-        for name in ("joint_sigma", "rotation_noise", "position_noise"):
+        for name in ("joint_sigma", "rotation_noise", "position_noise", "friction_noise"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"ModelTrackingConfig.{name}={value} must be >= 0")
@@ -98,12 +108,25 @@ class ModelTracker:
     `InHandEnv` builds it."""
 
     def __init__(
-        self, model: "InHandEnv | ModelCopies", num_envs: int, config: ModelTrackingConfig
+        self,
+        model: "InHandEnv | ModelCopies",
+        num_envs: int,
+        config: ModelTrackingConfig,
+        friction_range: Sequence[float] | None = None,
     ):
+        """`friction_range` [low, high]: the env's range of friction, which
+        `friction_particles` spreads the particles' frictions over (needed only then)."""
         if model.num_envs != config.particles:
             raise ValueError(
                 f"the model has {model.num_envs} copies; ModelTrackingConfig.particles is "
                 f"{config.particles}"
+            )
+        if config.friction_particles and (
+            friction_range is None or not 0 < friction_range[0] <= friction_range[1]
+        ):
+            raise ValueError(
+                "ModelTrackingConfig.friction_particles=True needs the env's friction range "
+                f"[low, high] with 0 < low <= high; got friction_range={friction_range}"
             )
         self.config = config
         self._model = model
@@ -124,10 +147,21 @@ class ModelTracker:
         self._V_HO = np.zeros((num_envs, n, 6))
         self._estimate = np.tile(np.eye(4), (num_envs, 1, 1))  # each copy's last estimate
         self._p_HO_start = np.zeros((num_envs, 3))  # where each copy's trial started
+        self._friction_range = None if friction_range is None else tuple(friction_range)
+        self._friction = np.full((num_envs, n), self._physics["friction"])  # each particle's
 
     def particles(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """Copy k's particles: poses X_HO (P, 4, 4) and velocities V_HO (P, 6)."""
         return self._X_HO[k].copy(), self._V_HO[k].copy()
+
+    def frictions(self, k: int) -> np.ndarray:
+        """Copy k's particles' friction coefficients (P,), in the order of `particles`: each
+        its own with `friction_particles`, else all the model's middle."""
+        return self._friction[k].copy()
+
+    def friction_estimate(self, k: int) -> float:
+        """Copy k's friction as its particles have it (their mean, after resampling)."""
+        return float(np.mean(self._friction[k]))
 
     def reset(self, k: int, X_HO: np.ndarray, position_std: float, rotation_std: float) -> None:
         """Starts copy k's particles about the estimate `X_HO` (4, 4) (the vision estimate of
@@ -136,6 +170,9 @@ class ModelTracker:
         drop distance of this position until the trial ends."""
         self._p_HO_start[k] = X_HO[:3, 3]
         self._scatter(k, X_HO, position_std, rotation_std)
+        if self.config.friction_particles:
+            spread = np.linspace(*self._friction_range, self.config.particles)
+            self._friction[k] = self._rng.permutation(spread)
 
     def _scatter(self, k: int, X_HO: np.ndarray, position_std: float, rotation_std: float) -> None:
         self._X_HO[k] = _jittered(
@@ -168,8 +205,9 @@ class ModelTracker:
             )
         model, n = self._model, self.config.particles
         for j in range(n):
+            physics = self._physics | {"friction": float(self._friction[k, j])}
             model.set_copy_state(
-                j, replace(start, X_HO=self._X_HO[k, j], V_HO=self._V_HO[k, j], **self._physics)
+                j, replace(start, X_HO=self._X_HO[k, j], V_HO=self._V_HO[k, j], **physics)
             )
         targets = np.tile(q_desired, (n, 1))
         squared_error = np.zeros(n)
@@ -226,6 +264,10 @@ class ModelTracker:
         )
         jittered[0] = X_HO[chosen[0]]
         self._X_HO[k], self._V_HO[k] = jittered, V_HO[chosen]
+        if c.friction_particles:
+            friction = self._friction[k, chosen]
+            friction[1:] += self._rng.normal(0.0, c.friction_noise, n - 1)
+            self._friction[k] = np.clip(friction, *self._friction_range)
 
 
 def _jittered(

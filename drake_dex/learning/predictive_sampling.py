@@ -46,7 +46,9 @@ The simulator is still its model. With `tracked_particles` P and the env's model
 each sequence is instead rolled out from P of the tracker's particles, with their velocities
 (states the model's contact made, not an average of such), and costs its mean over them, or
 with `particle_cost: worst` its largest: the heaviest particle alone with P = 1; with more,
-a plan that does well wherever the tracker thinks the object may be. `middle_physics` is the
+a plan that does well wherever the tracker thinks the object may be; with the tracker's
+`friction_particles`, each particle's rollouts take its own friction (the filter's, over
+pose and friction together) instead of the middle one. `middle_physics` is the
 same on the true pose: the object at rest where it is, with the middle mass and gains (what
 separates the estimate's error from the rest of what a tactile policy does not know).
 
@@ -277,6 +279,15 @@ class PredictiveSampling:
                     f"PredictiveSamplingConfig.tracked_particles={config.tracked_particles} is "
                     f"more than the tracker's {env.config.tracking.particles} particles"
                 )
+            if env.config.tracking.friction_particles and config.friction_starts:
+                raise ValueError(
+                    f"PredictiveSamplingConfig.friction_starts={config.friction_starts} with "
+                    "the tracker's friction_particles: each particle's rollouts take its own "
+                    "friction; set one of the two"
+                )
+        self._tracked_frictions = bool(
+            config.tracked_particles and env.config.tracking.friction_particles
+        )
         self._env, self._config = env, config
         r = env.config.randomization
         self._at_rest = config.tactile_estimate or config.middle_physics
@@ -358,16 +369,21 @@ class PredictiveSampling:
     def _start_states(self, k: int, state: CopyState) -> list[CopyState]:
         """`state` with the model's physics; with `tracked_particles`, one such state a
         particle: the object at the particle's pose and velocity, the heaviest first, the rest
-        evenly spaced through the resampled set (a stratified draw by weight); with
-        `friction_starts` F, each of those F times, with F frictions spread evenly over the
-        env's range, its ends included; with `stiffness_starts`, so for the stiffness."""
-        states = [state]
+        evenly spaced through the resampled set (a stratified draw by weight), and with the
+        tracker's `friction_particles` the particle's own friction; with `friction_starts` F,
+        each of those F times, with F frictions spread evenly over the env's range, its ends
+        included; with `stiffness_starts`, so for the stiffness."""
+        states = [self._with_model_physics(k, state)]
         if self._config.tracked_particles:
             X_HO, V_HO = self._env.tracked_particles(k)
             chosen = np.round(np.linspace(0, len(X_HO) - 1, self._config.tracked_particles))
             chosen = chosen.astype(int)
-            states = [replace(state, X_HO=X_HO[i], V_HO=V_HO[i]) for i in chosen]
-        states = [self._with_model_physics(k, s) for s in states]
+            states = [replace(states[0], X_HO=X_HO[i], V_HO=V_HO[i]) for i in chosen]
+            if self._tracked_frictions:
+                frictions = self._env.tracked_frictions(k)[chosen]
+                states = [
+                    replace(s, friction=float(mu)) for s, mu in zip(states, frictions, strict=True)
+                ]
         return [replace(s, **physics) for s in states for physics in self._start_physics]
 
     def _with_model_physics(self, k: int, state: CopyState) -> CopyState:

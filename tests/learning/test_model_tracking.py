@@ -190,3 +190,39 @@ def test_the_particles_cannot_fall_out_of_the_hand_while_the_trial_goes_on():
     particles, _ = tracker.particles(0)
     assert np.isfinite(particles).all()
     assert max(offsets) < config.drop_distance
+
+
+def test_friction_particles_spread_over_the_range_and_follow_the_measured_joints():
+    # The env's friction is 0.7, the low end of the tracker's range [0.7, 1.1] (its middle
+    # 0.9 is what a tracker without friction particles simulates). Eight particles start at
+    # the true pose with frictions 0.7 ... 1.1; after 15 steps of random targets the joints
+    # measured have kept those whose friction is near 0.7.
+    config = replace(env_config(1), randomization=replace(NO_RANDOMIZATION, friction=[0.7, 0.7]))
+    env = InHandEnv(config)
+    env.set_coupling(0.0)
+    env.reset(seed=0)
+    tracking = ModelTrackingConfig(
+        particles=8, rotation_noise=0.0, position_noise=0.0, friction_particles=True
+    )
+    model = InHandEnv(replace(config, num_copies=8))
+    tracker = ModelTracker(model, 1, tracking, friction_range=[0.7, 1.1])
+    _, X_HO, _ = env.plant_state()
+    tracker.reset(0, X_HO[0], position_std=0.0, rotation_std=0.0)
+    np.testing.assert_allclose(np.sort(tracker.frictions(0)), np.linspace(0.7, 1.1, 8))
+    assert tracker.friction_estimate(0) == pytest.approx(0.9)
+    rng = np.random.default_rng(0)
+    for _ in range(15):
+        start = env.copy_state(0)
+        env.step(rng.uniform(-0.6, 0.6, (1, 12)))
+        tracker.update(0, start, env.joint_targets()[0], env.measured_joint_angles()[0])
+    frictions = tracker.frictions(0)
+    assert np.all((0.7 <= frictions) & (frictions <= 1.1))
+    assert tracker.friction_estimate(0) < 0.8  # nearer the true 0.7 than the middle 0.9
+    without = ModelTracker(
+        InHandEnv(replace(config, num_copies=8)), 1, replace(tracking, friction_particles=False)
+    )
+    np.testing.assert_array_equal(without.frictions(0), np.full(8, 0.7))  # the model's own
+    with pytest.raises(ValueError, match=r"friction_particles=True needs the env's friction"):
+        ModelTracker(InHandEnv(replace(config, num_copies=8)), 1, tracking)
+    with pytest.raises(ValueError, match=r"friction_noise=-0.01"):
+        ModelTrackingConfig(friction_noise=-0.01)

@@ -363,6 +363,31 @@ def test_planning_over_tracked_particles_costs_a_sequence_its_mean_over_them():
         PredictiveSamplingConfig(tracked_particles=-1, tactile_estimate=True)
 
 
+def test_with_friction_particles_each_tracked_particles_rollouts_take_its_friction():
+    # The tracker's 4 particles carry frictions spread over the env's range; the planner's
+    # start states from 3 of them (0, 2 and 3) take each one's own, not the middle 0.9.
+    config = InHandEnvConfig(
+        object="cuboid",
+        grasps=GRASPS,
+        num_copies=1,
+        max_goals=1,
+        model_tracking=True,
+        tracking=ModelTrackingConfig(particles=4, friction_particles=True),
+    )
+    env = InHandEnv(config)
+    env.reset(seed=0)
+    env.step(np.zeros((1, 12)))
+    frictions = env.tracked_frictions(0)
+    assert np.ptp(frictions) > 0.1  # spread over [0.7, 1.1], jittered once
+    tactile = PredictiveSamplingConfig(samples=3, horizon=2, tactile_estimate=True)
+    planner = PredictiveSampling(env, replace(tactile, tracked_particles=3))
+    starts = planner.model_states(0)
+    assert [s.friction for s in starts] == pytest.approx(frictions[[0, 2, 3]])
+    assert np.isfinite(planner(None)).all()
+    with pytest.raises(ValueError, match=r"friction_starts=2 with the tracker's friction_part"):
+        PredictiveSampling(env, replace(tactile, tracked_particles=1, friction_starts=2))
+
+
 def test_averaging_the_elite_sequences_makes_the_action_vary_less_between_noise_draws():
     # Four planners with their own noise act in the same state; the spread of their actions
     # (summed over the joints) is 1.03 with the cheapest sequence alone, 0.14 with the mean
