@@ -132,10 +132,12 @@ def run_scripted(
     Returns:
         Per-trial arrays "success", "drop", "time_to_goal" [s] (when the object first came
         within the success angle, also under `success_at_timeout`; nan where not a success),
-        "estimator_rotation_error" [rad], the true and estimated orientations "R_HO" and
-        "R_HO_estimate" (n, 3, 3), all at the end of the trial, and the discounted returns
-        "return_dense" and "return_sparse" from its start: what v_dense and v_sparse at t = 0
-        estimate for this one-goal trial; "steps", its policy steps; and `step_counts`' sums.
+        "estimator_rotation_error" [rad], "friction_error" (|the tactile friction estimate -
+        the episode's|, `InHandEnv.friction_estimate`), the true and estimated orientations
+        "R_HO" and "R_HO_estimate" (n, 3, 3), all at the end of the trial, and the discounted
+        returns "return_dense" and "return_sparse" from its start: what v_dense and v_sparse
+        at t = 0 estimate for this one-goal trial; "steps", its policy steps; and
+        `step_counts`' sums.
     """
     env.set_coupling(0.0)
     env.set_trials(scripted)
@@ -143,6 +145,7 @@ def run_scripted(
     n = len(scripted)
     success, drop, done = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool)
     time_to_goal, error = np.full(n, np.nan), np.full(n, np.nan)
+    friction_error = np.full(n, np.nan)
     R_HO, R_HO_estimate = np.zeros((n, 3, 3)), np.zeros((n, 3, 3))
     return_dense, return_sparse = np.zeros(n), np.zeros(n)
     running_dense, running_sparse = np.zeros(env.num_envs), np.zeros(env.num_envs)
@@ -179,6 +182,7 @@ def run_scripted(
                 success[t] = bool(batch.info["success"][i])
                 drop[t] = bool(batch.info["drop"][i])
                 error[t] = batch.info["info/estimator_rotation_error"][i]
+                friction_error[t] = batch.info["info/friction_error"][i]
                 R_HO[t] = from_6d(batch.info["estimator/true_pose"][i, 3:])
                 R_HO_estimate[t] = from_6d(batch.info["estimator/pose_after"][i, 3:])
                 if success[t]:
@@ -190,6 +194,7 @@ def run_scripted(
         "drop": drop,
         "time_to_goal": time_to_goal,
         "estimator_rotation_error": error,
+        "friction_error": friction_error,
         "R_HO": R_HO,
         "R_HO_estimate": R_HO_estimate,
         "return_dense": return_dense,

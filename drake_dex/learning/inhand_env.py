@@ -624,6 +624,14 @@ class InHandEnv:
             raise ValueError("tracked_frictions needs an env with InHandEnvConfig.model_tracking")
         return self._tracker.frictions(k)
 
+    def friction_estimate(self) -> np.ndarray:
+        """(N,) the friction the tactile side has for each copy: the model tracker's
+        particles' mean (their own with `ModelTrackingConfig.friction_particles`), or without
+        a tracker the middle of the env's range, which a tactile planner's model takes."""
+        if self._tracker is None:
+            return np.full(self.num_envs, np.mean(self.config.randomization.friction))
+        return np.array([self._tracker.friction_estimate(k) for k in range(self.num_envs)])
+
     def joint_targets(self) -> np.ndarray:
         """(N, 12) the joint targets q_desired the policy's actions move."""
         return self._q_d.copy()
@@ -885,6 +893,7 @@ class InHandEnv:
                 "info/goal_angle",
                 "info/goal_time",
                 "info/estimator_rotation_error",
+                "info/friction_error",
                 "info/trial",
                 "info/goal_distance",
             )
@@ -973,6 +982,7 @@ class InHandEnv:
         info["info/estimator_rotation_error"] = rotation_distance(
             from_6d(self._pose_hat[:, 3:]), X_HO[:, :3, :3]
         )
+        info["info/friction_error"] = np.abs(self.friction_estimate() - self._contact[:, 0])
         self._update_curriculum(success[info["success_evaluated"]])
 
         # New goals after success; episode ends on a drop, a timeout or the last goal.

@@ -145,6 +145,7 @@ def reach_trials(
         for t, (row, success, drop, estimator_error) in enumerate(columns):
             row[f"{prefix}_success"], row[f"{prefix}_drop"] = int(success), int(drop)
             row[f"{prefix}_estimator_rotation_error_rad"] = float(estimator_error)
+            row[f"{prefix}_friction_error"] = float(outcomes["friction_error"][t])
             row[f"{prefix}_steps"] = int(outcomes["steps"][t])
             if "gait_steps" in outcomes:  # the planner's steps whose cheapest sequence was a gait
                 row[f"{prefix}_gait_steps"] = int(outcomes["gait_steps"][t])
@@ -152,6 +153,7 @@ def reach_trials(
         figures = ("success_rate", "success_rate_ci95", "drop_rate", "drop_rate_ci95")
         for figure in (*figures, "estimator_rot_err_median_rad"):
             summary[f"{prefix}_{figure}"] = rates[figure]
+        summary[f"{prefix}_friction_error_median"] = float(np.median(outcomes["friction_error"]))
         summary[f"{prefix}_by_goal_angle"] = by_goal_angle(
             {"success": outcomes["success"], "drop": outcomes["drop"]}, angles
         )

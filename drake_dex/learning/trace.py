@@ -70,6 +70,7 @@ QUANTITIES = {
     "slip_m": "object slid in the hand [m]",
     "estimator_position_error_m": "estimator position error [m]",
     "estimated_slip_m": "slid, as estimated [m]",
+    "friction_error": "|friction estimate - episode's|",
 }
 """The per-step columns and their plot labels."""
 
@@ -141,6 +142,7 @@ def _step_values(env: InHandEnv, constants: _EpisodeConstants) -> dict:
         "slip_m": np.linalg.norm(X_HO[:, :3, 3] - p_HO_start, axis=1),
         "estimator_position_error_m": np.linalg.norm(X_HO[:, :3, 3] - X_HO_hat[:, :3, 3], axis=1),
         "estimated_slip_m": np.linalg.norm(X_HO_hat[:, :3, 3] - p_HO_hat_start, axis=1),
+        "friction_error": np.abs(env.friction_estimate() - constants.friction),
     }
 
 

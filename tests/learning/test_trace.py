@@ -51,6 +51,10 @@ def test_a_hand_holding_still_carries_the_weight_and_keeps_the_object(held_trace
     error = steps["estimator_position_error_m"][:, :-1]
     assert np.all(error >= 0) and np.all(np.isfinite(estimated))
     assert np.all(np.abs(estimated - slip) <= error + 0.005)
+    # No tracker: the friction taken is the middle of the range [0.7, 1.1], 0.2 at most off.
+    friction_error = steps["friction_error"][:, :-1]
+    assert np.all((0 <= friction_error) & (friction_error <= 0.2))
+    assert np.ptp(friction_error, axis=1) == pytest.approx(0.0)  # the episode's, all along
     # Holding the targets: no wind-up, and the goal stays about where it was. The fingers settle
     # into the compliant contacts, closer to their targets than the planned grasp.
     squeeze = steps["squeeze_rad"][:, :-1]
