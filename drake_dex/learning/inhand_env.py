@@ -630,7 +630,7 @@ class InHandEnv:
         a tracker the middle of the env's range, which a tactile planner's model takes."""
         if self._tracker is None:
             return np.full(self.num_envs, np.mean(self.config.randomization.friction))
-        return np.array([self._tracker.friction_estimate(k) for k in range(self.num_envs)])
+        return self._tracker.friction_estimates()
 
     def joint_targets(self) -> np.ndarray:
         """(N, 12) the joint targets q_desired the policy's actions move."""

@@ -21,7 +21,7 @@ over the env's range at a trial's start (in random order) and simulated with it;
 carries it with the pose, jittered by `friction_noise` within the range, so the filter is
 over pose and friction together, and the particles left are those whose friction made the
 fingers stop where they were measured. Their mean is the tracker's friction estimate
-(`friction_estimate`); a planner that rolls out from the particles can take each one's own.
+(`friction_estimates`); a planner that rolls out from the particles can take each one's own.
 
 It reads what a tactile policy knows: the joints' state, the targets, the measured joint
 angles and the vision estimate of the start. The simulator is its model.
@@ -159,9 +159,10 @@ class ModelTracker:
         its own with `friction_particles`, else all the model's middle."""
         return self._friction[k].copy()
 
-    def friction_estimate(self, k: int) -> float:
-        """Copy k's friction as its particles have it (their mean, after resampling)."""
-        return float(np.mean(self._friction[k]))
+    def friction_estimates(self) -> np.ndarray:
+        """(num_envs,) each copy's friction as its particles have it (their mean, after
+        resampling)."""
+        return self._friction.mean(axis=1)
 
     def reset(self, k: int, X_HO: np.ndarray, position_std: float, rotation_std: float) -> None:
         """Starts copy k's particles about the estimate `X_HO` (4, 4) (the vision estimate of

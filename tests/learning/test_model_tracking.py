@@ -209,7 +209,7 @@ def test_friction_particles_spread_over_the_range_and_follow_the_measured_joints
     _, X_HO, _ = env.plant_state()
     tracker.reset(0, X_HO[0], position_std=0.0, rotation_std=0.0)
     np.testing.assert_allclose(np.sort(tracker.frictions(0)), np.linspace(0.7, 1.1, 8))
-    assert tracker.friction_estimate(0) == pytest.approx(0.9)
+    assert tracker.friction_estimates()[0] == pytest.approx(0.9)
     rng = np.random.default_rng(0)
     for _ in range(15):
         start = env.copy_state(0)
@@ -217,7 +217,7 @@ def test_friction_particles_spread_over_the_range_and_follow_the_measured_joints
         tracker.update(0, start, env.joint_targets()[0], env.measured_joint_angles()[0])
     frictions = tracker.frictions(0)
     assert np.all((0.7 <= frictions) & (frictions <= 1.1))
-    assert tracker.friction_estimate(0) < 0.8  # nearer the true 0.7 than the middle 0.9
+    assert tracker.friction_estimates()[0] < 0.8  # nearer the true 0.7 than the middle 0.9
     without = ModelTracker(
         InHandEnv(replace(config, num_copies=8)), 1, replace(tracking, friction_particles=False)
     )

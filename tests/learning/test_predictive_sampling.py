@@ -310,22 +310,28 @@ def test_the_tactile_planner_starts_its_rollouts_from_what_a_tactile_policy_know
         PredictiveSamplingConfig(middle_physics=True, tactile_estimate=True)
 
 
-def test_planning_over_tracked_particles_costs_a_sequence_its_mean_over_them():
-    # A tracker of 4 widely jittered particles; the planner rolls each sequence out from 3 of
-    # them (the heaviest, then evenly through the rest: 0, 2 and 3) with their velocities and
-    # the middle mass and gains. A sequence's cost is its mean over the particles: 4e-3 from
-    # the mean of one-particle plans (plants of 9 and 3 copies solve to their own tolerances)
-    # where the particles' own costs spread 0.06-0.16; with `worst`, the largest.
+def tracked_env(tracking: ModelTrackingConfig) -> InHandEnv:
+    """A one-copy, one-goal cuboid env whose tactile estimate is `tracking`'s tracker, reset."""
     config = InHandEnvConfig(
         object="cuboid",
         grasps=GRASPS,
         num_copies=1,
         max_goals=1,
         model_tracking=True,
-        tracking=ModelTrackingConfig(particles=4, rotation_noise=0.1, position_noise=0.003),
+        tracking=tracking,
     )
     env = InHandEnv(config)
     env.reset(seed=0)
+    return env
+
+
+def test_planning_over_tracked_particles_costs_a_sequence_its_mean_over_them():
+    # A tracker of 4 widely jittered particles; the planner rolls each sequence out from 3 of
+    # them (the heaviest, then evenly through the rest: 0, 2 and 3) with their velocities and
+    # the middle mass and gains. A sequence's cost is its mean over the particles: 4e-3 from
+    # the mean of one-particle plans (plants of 9 and 3 copies solve to their own tolerances)
+    # where the particles' own costs spread 0.06-0.16; with `worst`, the largest.
+    env = tracked_env(ModelTrackingConfig(particles=4, rotation_noise=0.1, position_noise=0.003))
     rng = np.random.default_rng(0)
     for _ in range(3):
         env.step(rng.uniform(-1, 1, (1, 12)))
@@ -366,16 +372,7 @@ def test_planning_over_tracked_particles_costs_a_sequence_its_mean_over_them():
 def test_with_friction_particles_each_tracked_particles_rollouts_take_its_friction():
     # The tracker's 4 particles carry frictions spread over the env's range; the planner's
     # start states from 3 of them (0, 2 and 3) take each one's own, not the middle 0.9.
-    config = InHandEnvConfig(
-        object="cuboid",
-        grasps=GRASPS,
-        num_copies=1,
-        max_goals=1,
-        model_tracking=True,
-        tracking=ModelTrackingConfig(particles=4, friction_particles=True),
-    )
-    env = InHandEnv(config)
-    env.reset(seed=0)
+    env = tracked_env(ModelTrackingConfig(particles=4, friction_particles=True))
     env.step(np.zeros((1, 12)))
     frictions = env.tracked_frictions(0)
     assert np.ptp(frictions) > 0.1  # spread over [0.7, 1.1], jittered once
