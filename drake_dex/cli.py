@@ -286,8 +286,8 @@ def _sampling_config(args: argparse.Namespace):
     `--sample-elites`, `--sample-no-warm-start`, `--sample-knots`, `--sample-gaits`,
     `--sample-noise`, `--sample-position-cost`, `--sample-offset-limit`,
     `--sample-offset-limit-cost`, `--sample-offset-at-end`, `--sample-tracked-particles`
-    (which needs `--model-tracking`), `--sample-friction-starts`, `--sample-stiffness-starts` and
-    `--sample-particle-cost`."""
+    (which needs `--model-tracking`), `--sample-friction-starts`, `--sample-stiffness-starts`,
+    `--sample-particle-cost` and `--sample-model-time-step`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
     if args.sample_tracked_particles is not None and not args.model_tracking:
@@ -306,6 +306,7 @@ def _sampling_config(args: argparse.Namespace):
         "particle_cost": args.sample_particle_cost,
         "friction_starts": args.sample_friction_starts,
         "stiffness_starts": args.sample_stiffness_starts,
+        "model_time_step": args.sample_model_time_step,
     }
     return PredictiveSamplingConfig(
         **{name: value for name, value in given.items() if value is not None},
@@ -823,6 +824,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach --sample, trace --policy predictive-sampling: each sequence is rolled out "
         "with this many contact stiffnesses spread log-evenly over the env's range, its ends "
         "included, not the middle one (PredictiveSamplingConfig.stiffness_starts, default 0)",
+    )
+    inhand.add_argument(
+        "--sample-model-time-step",
+        type=float,
+        default=None,
+        help="reach --sample, trace --policy predictive-sampling: the planner's model steps at "
+        "this period [s] (a divisor of the policy step, e.g. 0.025), not the env's "
+        "(PredictiveSamplingConfig.model_time_step, default 0: the env's)",
     )
     inhand.add_argument(
         "--follow-squeeze-gain",

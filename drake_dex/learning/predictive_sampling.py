@@ -75,6 +75,13 @@ session 30). The contact is what they need: with the trial's state, mass and gai
 middle friction and stiffness they drop as often as with the middle physics (session 31).
 `step_counts` reports the steps whose cheapest sequence was a gait.
 
+With `model_time_step` the model steps its SAP solver at that period instead of the env's
+(a divisor of the policy step): 25 ms against 10 ms solves 2 steps a policy step instead
+of 5, rollouts 2-3x faster (2.1x and 3.0x in two runs), and on 64 rollouts of 0.4 s from four settled states the
+object's rotation differed from the 10 ms model's by a median 0.010 rad (90th percentile
+0.04), less than the friction range's ends differ by (0.020, 0.085), with the sequences'
+costs ranked alike (Spearman 0.6-0.99; `docs/results/in_grasp_reach/model_time_step/`).
+
 What it answers: whether the hand, with the dynamics of the simulation and no kinematic
 plan, can turn the object where the reach follower cannot.
 """
@@ -125,6 +132,7 @@ class PredictiveSamplingConfig:
     knots: int = 0  # the noise's knots over the horizon, linearly interpolated (0: every step)
     follow_student: bool = False  # the nominal is the student's action, held (not the plan)
     gaits: int = 0  # noisy sequences that lift one finger and place it again
+    model_time_step: float = 0.0  # [s] the model's SAP step (0: the env's); divides a policy step
     seed: int = 0
 
     @property
@@ -238,7 +246,7 @@ class PredictiveSamplingConfig:
             raise ValueError(
                 f"PredictiveSamplingConfig.friction_memory={self.friction_memory} must be in [0, 1)"
             )
-        for name in ("noise", "position_cost", "drop_cost"):
+        for name in ("noise", "position_cost", "drop_cost", "model_time_step"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"PredictiveSamplingConfig.{name}={value} must be >= 0")
@@ -293,11 +301,19 @@ class PredictiveSampling:
         self._at_rest = config.tactile_estimate or config.middle_physics
         # The middle of the env's ranges of friction and stiffness (at rest: and of mass and gains);
         # a copy for each sequence and start state.
-        self._model = ModelCopies(
-            model_env_config(
-                env.config, config.samples * config.start_states, mass_and_gains=self._at_rest
-            )
+        model_config = model_env_config(
+            env.config, config.samples * config.start_states, mass_and_gains=self._at_rest
         )
+        if config.model_time_step:
+            steps = env.config.policy_period / config.model_time_step
+            if not np.isclose(steps, round(steps)):
+                raise ValueError(
+                    f"PredictiveSamplingConfig.model_time_step={config.model_time_step} must "
+                    f"divide the env's policy_period={env.config.policy_period} (the rollouts "
+                    "step by policy steps)"
+                )
+            model_config = replace(model_config, time_step=config.model_time_step)
+        self._model = ModelCopies(model_config)
         self._model.reset(seed=config.seed)
         middle = self._model.copy_state(0)
         self._middle_physics = {  # what the model plans with, as the model drew it

@@ -68,6 +68,8 @@ SAMPLE_FLAGS = [
     "0.5",
     "--sample-position-cost",
     "5",
+    "--sample-model-time-step",
+    "0.025",
 ]
 
 
@@ -97,6 +99,7 @@ def test_the_reach_command_runs_a_privileged_policy_in_simulation(
         assert summary["sampling_config"]["gaits"] == 2
         assert summary["sampling_config"]["noise"] == 0.5
         assert summary["sampling_config"]["position_cost"] == 5.0
+        assert summary["sampling_config"]["model_time_step"] == 0.025
 
 
 def test_the_reach_command_runs_the_eval_trials(tiny_agent, tmp_path, capsys):

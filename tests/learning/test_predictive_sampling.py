@@ -499,6 +499,22 @@ def test_the_planner_turns_the_object_to_a_goal_that_holding_still_misses(policy
     assert succeeds_within_a_second(env, planner) == (policy == "predictive-sampling")
 
 
+def test_a_planner_whose_model_steps_at_25_ms_still_turns_the_object():
+    # The same goal with the model's SAP step 2.5x the env's (2 solves a policy step, not 5).
+    env = make_env([0.0, 0.0, -0.9])
+    assert succeeds_within_a_second(
+        env, PredictiveSampling(env, PredictiveSamplingConfig(model_time_step=0.025))
+    )
+
+
+def test_a_model_time_step_that_does_not_divide_the_policy_step_is_refused():
+    env = make_env([0.0, 0.0, -0.9])
+    with pytest.raises(
+        ValueError, match=r"model_time_step=0.02 must divide the env's policy_period"
+    ):
+        PredictiveSampling(env, PredictiveSamplingConfig(model_time_step=0.02))
+
+
 def test_bad_planner_settings_are_named():
     with pytest.raises(ValueError, match=r"PredictiveSamplingConfig.samples=2"):
         PredictiveSamplingConfig(samples=2)
@@ -512,6 +528,8 @@ def test_bad_planner_settings_are_named():
         PredictiveSamplingConfig(elites=17)
     with pytest.raises(ValueError, match=r"PredictiveSamplingConfig.elites=0"):
         PredictiveSamplingConfig(elites=0)
+    with pytest.raises(ValueError, match=r"PredictiveSamplingConfig.model_time_step=-0.01"):
+        PredictiveSamplingConfig(model_time_step=-0.01)
 
 
 def test_following_the_student_labels_a_correction_to_the_students_action():
