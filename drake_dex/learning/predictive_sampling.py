@@ -76,11 +76,12 @@ middle friction and stiffness they drop as often as with the middle physics (ses
 `step_counts` reports the steps whose cheapest sequence was a gait.
 
 With `model_time_step` the model steps its SAP solver at that period instead of the env's
-(a divisor of the policy step): 25 ms against 10 ms solves 2 steps a policy step instead
-of 5, rollouts 2-3x faster (2.1x and 3.0x in two runs), and on 64 rollouts of 0.4 s from four settled states the
-object's rotation differed from the 10 ms model's by a median 0.010 rad (90th percentile
-0.04), less than the friction range's ends differ by (0.020, 0.085), with the sequences'
-costs ranked alike (Spearman 0.6-0.99; `docs/results/in_grasp_reach/model_time_step/`).
+(a divisor of the policy step): 25 ms against the training env's 1/60 s solves 2 steps a
+policy step instead of 3, and the tactile planner's step cost 1.48x less; on 64 rollouts of
+0.4 s from four settled states the object's rotation differed from the 1/60 s model's by a
+median 0.003 rad (90th percentile 0.012), a tenth of what the friction range's ends differ
+by (0.011, 0.107), with the sequences' costs ranked alike (Spearman 0.93-0.99;
+`docs/results/in_grasp_reach/model_time_step/`).
 
 What it answers: whether the hand, with the dynamics of the simulation and no kinematic
 plan, can turn the object where the reach follower cannot.

@@ -1,8 +1,9 @@
-"""Can the sampling planner's model step at 25 ms instead of the env's 10 ms? Four cuboid
-copies with the default randomisation, moved by 4 random policy steps; from each one's state,
-16 random action sequences of 8 policy steps (0.4 s, the planner's horizon; normal noise 0.3,
-clipped) rolled out in model copies stepping at 10, 12.5 and 25 ms, and at 10 ms with the
-friction range's two ends (0.7, 1.1) in place of the episode's. Against the 10 ms rollouts:
+"""Can the sampling planner's model step at 25 ms instead of the env's 1/60 s (the training
+and evaluation env's step, `sims/train_cuboid.yaml`)? Four cuboid copies at 1/60 s with the
+default randomisation, moved by 4 random policy steps; from each one's state, 16 random
+action sequences of 8 policy steps (0.4 s, the planner's horizon; normal noise 0.3, clipped)
+rolled out in model copies stepping at 1/60 s, 10 ms and 25 ms, and at 1/60 s with the
+friction range's two ends (0.7, 1.1) in place of the episode's. Against the 1/60 s rollouts:
 the object's rotation and position differences at the end, the wall time, and how alike the
 16 sequences rank by their distance to a random goal (Spearman, per start state) and whether
 the cheapest is the same: what the planner acts on.
@@ -25,10 +26,12 @@ from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig
 from drake_dex.learning.model_copies import ModelCopies
 
 STARTS, SEQUENCES, HORIZON, SEED = 4, 16, 8, 0
-TIME_STEPS = (0.01, 0.0125, 0.025)
+TIME_STEPS = (1.0 / 60.0, 0.01, 0.025)
 FRICTION_ENDS = (0.7, 1.1)
 
-env = InHandEnv(InHandEnvConfig(object="cuboid", num_copies=STARTS, max_goals=1))
+env = InHandEnv(
+    InHandEnvConfig(object="cuboid", num_copies=STARTS, max_goals=1, time_step=TIME_STEPS[0])
+)
 env.reset(seed=3)
 rng = np.random.default_rng(SEED)
 for _ in range(4):
@@ -103,7 +106,7 @@ result = {
 }
 for time_step in TIME_STEPS[1:]:
     X_HO, seconds = rollouts(time_step)
-    result["time_steps"][str(time_step)] = compare(X_HO, X_HO_ref) | {"wall_s": seconds}
+    result["time_steps"][f"{time_step:.4f}"] = compare(X_HO, X_HO_ref) | {"wall_s": seconds}
 low, high = (rollouts(TIME_STEPS[0], friction)[0] for friction in FRICTION_ENDS)
 result["friction_ends_against_each_other"] = compare(low, high) | {"frictions": FRICTION_ENDS}
 print(json.dumps(result, indent=2))
