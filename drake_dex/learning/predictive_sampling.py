@@ -77,7 +77,7 @@ middle friction and stiffness they drop as often as with the middle physics (ses
 
 With `model_time_step` the model steps its SAP solver at that period instead of the env's
 (a divisor of the policy step): 25 ms against the training env's 1/60 s solves 2 steps a
-policy step instead of 3, and the tactile planner's step cost 1.48x less; on 64 rollouts of
+policy step instead of 3, and the tactile planner's call ran 1.48x faster; on 64 rollouts of
 0.4 s from four settled states the object's rotation differed from the 1/60 s model's by a
 median 0.003 rad (90th percentile 0.012), a tenth of what the friction range's ends differ
 by (0.011, 0.107), with the sequences' costs ranked alike (Spearman 0.93-0.99;

@@ -1,7 +1,7 @@
-"""What a tactile planner step costs with its model at 10 ms and at 25 ms: the session-36
-planner (`--sample-tactile-estimate`, 32 tracker particles, the heaviest one's rollouts with
-the worse of two frictions, 4 gaits, horizon 8 with the terminal cost, position cost 5, the
-3 cm wall on the end offset) acting in 8 copies of the evaluation env of
+"""What a tactile planner step costs with its model at the env's step (1/60 s) and at
+25 ms: the session-36 planner (`--sample-tactile-estimate`, 32 tracker particles, the
+heaviest one's rollouts with the worse of two frictions, 4 gaits, horizon 8 with the
+terminal cost, position cost 5, the 3 cm wall on the end offset) acting in 8 copies of the evaluation env of
 cuboid_dagger_tau_uniform for `STEPS` policy steps after one warm-up step: the wall time of
 the planner's calls and of the env's steps (the tracker's update is in the env's step).
 
@@ -61,9 +61,9 @@ for model_time_step in (0.0, 0.025):
         "env_s_per_copy_step": stepping / (STEPS * COPIES),
     }
     print(name, result["model_time_steps"][name])
-ten, coarse = (result["model_time_steps"][name] for name in (str(config.time_step), "0.025"))
-result["planner_speedup"] = ten["planner_s_per_copy_step"] / coarse["planner_s_per_copy_step"]
-result["step_speedup"] = sum(ten.values()) / sum(coarse.values())
+env_step, coarse = (result["model_time_steps"][name] for name in (str(config.time_step), "0.025"))
+result["planner_speedup"] = env_step["planner_s_per_copy_step"] / coarse["planner_s_per_copy_step"]
+result["step_speedup"] = sum(env_step.values()) / sum(coarse.values())
 print({k: v for k, v in result.items() if "speedup" in k})
 atomic_write(
     Path(__file__).with_name("planner_step_time.json"),
