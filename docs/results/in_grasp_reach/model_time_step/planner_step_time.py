@@ -1,9 +1,10 @@
 """What a tactile planner step costs with its model at the env's step (1/60 s) and at
 25 ms: the session-36 planner (`--sample-tactile-estimate`, 32 tracker particles, the
 heaviest one's rollouts with the worse of two frictions, 4 gaits, horizon 8 with the
-terminal cost, position cost 5, the 3 cm wall on the end offset) acting in 8 copies of the evaluation env of
-cuboid_dagger_tau_uniform for `STEPS` policy steps after one warm-up step: the wall time of
-the planner's calls and of the env's steps (the tracker's update is in the env's step).
+terminal cost, position cost 5, the 3 cm wall on the end offset) acting in 8 copies of the
+evaluation env of cuboid_dagger_tau_uniform for `STEPS` policy steps after one warm-up step:
+the wall time of the planner's calls and of the env's steps (the tracker's update is in the
+env's step).
 
     python docs/results/in_grasp_reach/model_time_step/planner_step_time.py
 """
