@@ -81,7 +81,9 @@ policy step instead of 3, and the tactile planner's call ran 1.48x faster; on 64
 0.4 s from four settled states the object's rotation differed from the 1/60 s model's by a
 median 0.003 rad (90th percentile 0.012), a tenth of what the friction range's ends differ
 by (0.011, 0.107), with the sequences' costs ranked alike (Spearman 0.93-0.99;
-`docs/results/in_grasp_reach/model_time_step/`).
+`docs/results/in_grasp_reach/model_time_step/`). On 64 uniform trials the tactile planner at
+25 ms reached 14 goals against 19 at 1/60 s (paired p = 0.18, none of the three beyond
+2.4 rad): an option for exploring, not shown to plan as well.
 
 What it answers: whether the hand, with the dynamics of the simulation and no kinematic
 plan, can turn the object where the reach follower cannot.
