@@ -339,6 +339,7 @@ def _trial_options(args: argparse.Namespace):
         ray_address=args.ray_address,
         chunk_cache=args.chunk_cache,
         model_tracking=_model_tracking(args),
+        vision_noise=tuple(args.vision_noise) if args.vision_noise else None,
         **({"chunk_size": args.chunk_size} if args.chunk_size is not None else {}),
     )
 
@@ -390,6 +391,15 @@ def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="keep each finished chunk of trials in DIR and reuse it: a killed run given the "
         "same DIR resumes where it stopped (a chunk run by other code is not reused)",
+    )
+    parser.add_argument(
+        "--vision-noise",
+        type=float,
+        nargs=2,
+        default=None,
+        metavar=("M", "RAD"),
+        help="the vision error of each trial's start (position std per coordinate, rotation "
+        "std; TrialRunOptions.vision_noise, default the env's 0.003 0.03; 0 0: the true pose)",
     )
     parser.add_argument(
         "--model-tracking",

@@ -230,6 +230,7 @@ class TrialChunk:
     stop_angle: float = 0.0  # [rad] the agent stops while the estimate is this near (0: off)
     estimator_state: dict | None = None  # weights the env's estimator runs (None: the agent's)
     model_tracking: ModelTrackingConfig | None = None  # the estimate's tracker (None: learned)
+    vision_noise: tuple[float, float] | None = None  # [m], [rad] the start's (None: the env's)
 
     def digest(self, files_digest: str) -> str:
         """A hex digest of everything that fixes this chunk's outcomes: its fields, its
@@ -309,6 +310,7 @@ def chunk_environment(chunk: TrialChunk) -> tuple[InHandAgent, InHandEnv]:
         chunk.num_copies,
         chunk.success_at_timeout,
         repr(chunk.model_tracking),
+        chunk.vision_noise,
     )
     if key not in _CHUNK_ENVIRONMENTS:
         agent = InHandAgent.load(chunk.agent)
@@ -316,6 +318,10 @@ def chunk_environment(chunk: TrialChunk) -> tuple[InHandAgent, InHandEnv]:
         env_config.object = chunk.object_name
         if chunk.model_tracking is not None:
             env_config.model_tracking, env_config.tracking = True, chunk.model_tracking
+        if chunk.vision_noise is not None:
+            env_config.randomization = replace(
+                env_config.randomization, initial_pose_noise=list(chunk.vision_noise)
+            )
         env_config.grasps = str(agent.grasp_file(chunk.object_name))
         _CHUNK_ENVIRONMENTS[key] = (agent, InHandEnv(env_config))
     agent, env = _CHUNK_ENVIRONMENTS[key]
@@ -365,6 +371,11 @@ class TrialRunOptions:
     """With settings, the trials' tactile estimate is the model tracker's, a particle filter
     with the simulator as its model (`InHandEnvConfig.model_tracking`); None: the agent's
     learned estimator's."""
+    vision_noise: tuple[float, float] | None = None
+    """[m], [rad] the vision error of each trial's start, the estimate the tactile side
+    starts from (`RandomizationConfig.initial_pose_noise`: position std per coordinate,
+    rotation angle std); None: the env's (0.003 m, 0.03 rad); (0, 0) starts from the true
+    pose. The trials draw the same grasps, goals and physics whatever it is."""
     chunk_cache: str | None = None
     """Folder that keeps each finished chunk's outcomes (one .npz, written atomically, named
     by `TrialChunk.digest`) and gives them back instead of running the chunk again: a killed
@@ -375,6 +386,14 @@ class TrialRunOptions:
         for name in ("num_copies", "chunk_size", "workers"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1; got {getattr(self, name)}")
+        if self.vision_noise is not None and not (
+            len(self.vision_noise) == 2
+            and all(np.isfinite(value) and value >= 0 for value in self.vision_noise)
+        ):
+            raise ValueError(
+                "vision_noise must be (position [m], rotation [rad]), each finite and >= 0; "
+                f"got {self.vision_noise}"
+            )
 
     def map(
         self, function: Callable, chunks: list, description: str, keys: list[str] | None = None
@@ -453,6 +472,7 @@ def trial_chunks(
             seed=int(np.random.SeedSequence([seed, index]).generate_state(1)[0]),
             trials=tuple(scripted[start : start + size]),
             model_tracking=options.model_tracking,
+            vision_noise=options.vision_noise,
             **fields,
         )
         for index, start in enumerate(range(0, len(scripted), size))
@@ -734,6 +754,7 @@ def evaluate_agent(
     summary["agent"] = agent.name
     tracking = options.model_tracking
     summary["model_tracking"] = None if tracking is None else asdict(tracking)
+    summary["vision_noise"] = options.vision_noise
     summary["stop_angle"] = stop_angle
     summary["object"] = name
     summary["seed"] = seed

@@ -163,4 +163,5 @@ def reach_trials(
         summary[f"{name}_config"] = asdict(settings)
         tracking = options.model_tracking
         summary[f"{prefix}_model_tracking"] = None if tracking is None else asdict(tracking)
+        summary[f"{prefix}_vision_noise"] = options.vision_noise
     return summary, rows

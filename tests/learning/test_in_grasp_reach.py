@@ -70,6 +70,9 @@ SAMPLE_FLAGS = [
     "5",
     "--sample-model-time-step",
     "0.025",
+    "--vision-noise",
+    "0.001",
+    "0.01",
 ]
 
 
@@ -100,6 +103,7 @@ def test_the_reach_command_runs_a_privileged_policy_in_simulation(
         assert summary["sampling_config"]["noise"] == 0.5
         assert summary["sampling_config"]["position_cost"] == 5.0
         assert summary["sampling_config"]["model_time_step"] == 0.025
+        assert summary["sampled_vision_noise"] == [0.001, 0.01]
 
 
 def test_the_reach_command_runs_the_eval_trials(tiny_agent, tmp_path, capsys):

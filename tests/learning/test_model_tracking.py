@@ -12,7 +12,13 @@ import pytest
 
 from drake_dex.geometry import rotation_distance
 from drake_dex.learning.agent import InHandAgent
-from drake_dex.learning.evaluation import TrialRunOptions, draw_trials, run_trials_parallel
+from drake_dex.learning.evaluation import (
+    TrialChunk,
+    TrialRunOptions,
+    chunk_environment,
+    draw_trials,
+    run_trials_parallel,
+)
 from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig, RandomizationConfig
 from drake_dex.learning.model_tracking import ModelTracker, ModelTrackingConfig
 from drake_dex.planning.grasp import load_grasps
@@ -124,6 +130,32 @@ def test_trials_run_with_model_tracking_report_the_trackers_estimate(tiny_agent)
         errors[tracking] = outcomes["estimator_rotation_error"]
     assert np.all(errors[True] < 0.1)
     assert np.all(errors[True] < errors[False])
+
+
+def test_trials_without_vision_noise_start_from_the_true_pose_on_the_same_trials(tiny_agent):
+    # vision_noise (0, 0): the tactile estimate (and the tracker's particles) start at the
+    # true pose; the trials draw the same grasps, goals and physics as with the env's error.
+    agent = InHandAgent.load(tiny_agent)
+    grasps = load_grasps(agent.grasp_file(agent.object_name), stable_only=True)
+    scripted = tuple(draw_trials(grasps, 2, np.random.default_rng(0), None))
+    starts = {}
+    for noise in (None, (0.0, 0.0)):
+        chunk = TrialChunk(str(tiny_agent), "cuboid", 2, 0, scripted, vision_noise=noise)
+        _, env = chunk_environment(chunk)
+        env.set_trials(list(scripted))
+        env.reset(seed=0)
+        physics = [(s.friction, s.mass) for s in map(env.copy_state, range(2))]
+        starts[noise] = env.privileged_state()[0], env.estimated_state()[0], physics
+    (X_HO, X_HO_hat, physics), (X_HO_noisy, X_HO_hat_noisy, physics_noisy) = (
+        starts[(0.0, 0.0)],
+        starts[None],
+    )
+    np.testing.assert_allclose(X_HO_hat, X_HO, atol=1e-6)
+    assert np.linalg.norm(X_HO_hat_noisy[:, :3, 3] - X_HO_noisy[:, :3, 3], axis=1).min() > 1e-4
+    np.testing.assert_array_equal(X_HO, X_HO_noisy)
+    assert physics == physics_noisy
+    with pytest.raises(ValueError, match=r"vision_noise must be .* got \(0.003, -0.1\)"):
+        TrialRunOptions(vision_noise=(0.003, -0.1))
 
 
 def test_a_particle_whose_simulation_blew_up_weighs_nothing():
