@@ -590,12 +590,23 @@ class InHandEnv:
         self._q_d = np.clip(q_desired, self._q_lower, self._q_upper)
         self._apply_targets()
         try:
-            self._simulator.AdvanceTo(self._root.get_time() + duration)
+            self._advance_to(self._root.get_time() + duration)
         except SystemExit as error:  # how pydrake raises Drake's finite-state assertion
             if "AllFinite" not in str(error):
                 raise
             return np.full((self.num_envs, 4, 4), np.nan)
         return self._read()[1]
+
+    def _advance_to(self, t: float) -> None:
+        """Advances the simulator to `t` [s]. A `t` that is one of the plant's update times
+        up to rounding stops just before that update, as an exact one does: without it,
+        t = 0.15000000000000002 takes the update at 0.15 and t = 0.15 does not, and a model
+        env on its own clock (a tracker's particles, a planner's rollouts) would step once
+        more or once less than the env it models over the same interval."""
+        h = self.config.time_step
+        tie = _TIME_TIE * h
+        update_time = round(t / h) * h
+        self._simulator.AdvanceTo(update_time - tie if abs(t - update_time) < tie else t)
 
     def plant_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Every copy's true joint angles q (N, 12), object pose X_HO (N, 4, 4) and velocity
@@ -924,7 +935,7 @@ class InHandEnv:
         starts = [] if self._tracker is None else [self.copy_state(k) for k in all_k]
         t0 = self._root.get_time()
         for s in range(1, int(round(c.policy_period / c.sensor_period)) + 1):
-            self._simulator.AdvanceTo(t0 + s * c.sensor_period)
+            self._advance_to(t0 + s * c.sensor_period)
             self._sample(all_k, self._read_q())
         q, X_HO, V_HO = self._read()
         info = self._info_template()
@@ -1016,6 +1027,11 @@ class InHandEnv:
 
     def close(self) -> None:
         pass
+
+
+_TIME_TIE = 1e-6
+"""Times within this fraction of the plant's step of one of its update times are taken as
+that update time (`InHandEnv._advance_to`)."""
 
 
 def _zero_velocity():

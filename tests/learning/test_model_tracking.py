@@ -71,6 +71,25 @@ def test_with_the_envs_physics_the_tracked_estimate_follows_the_object():
     assert np.all(rotation < moved_rotation / 3)
 
 
+def test_a_model_on_its_own_clock_takes_the_envs_plant_updates():
+    # The env's clock and a model's, advanced by other sums of the same periods, differ by
+    # rounding (after two policy steps 0.1 against 0.09999999999999999); a policy step set
+    # from the env's state must still take the env's plant updates, not one more or less.
+    config = env_config(1, time_step=1.0 / 60.0)
+    env, model = InHandEnv(config), InHandEnv(config)
+    env.set_coupling(0.0)
+    env.reset(seed=0)
+    model.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        start = env.copy_state(0)
+        env.step(rng.uniform(-0.6, 0.6, (1, 12)))
+        model.set_copy_state(0, start)
+        for q_measured in env.measured_joint_angles()[0]:
+            model.simulate(env.joint_targets(), config.sensor_period)
+            np.testing.assert_allclose(model.plant_state()[0][0], q_measured, atol=1e-5)
+
+
 @pytest.mark.parametrize("estimate", ["mean", "heaviest"])
 def test_the_measured_joints_pick_the_particle_that_started_at_the_true_pose(estimate):
     config = env_config(1)
