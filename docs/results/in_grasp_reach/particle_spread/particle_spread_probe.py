@@ -13,16 +13,23 @@ given (`tracked_particles`: the heaviest first, the rest resampled by weight and
   truth at a uniform rank (median 0.5); one that is too sure puts it at 1 (outside them all).
 
 Each setting (SETTINGS) runs from the same seed and writes `particle_spread_<name>.json`:
-the tracker's default jitter and the jitter doubled; and, to tell where the particles' bias
+the tracker's default jitter, the jitter doubled and halved, the joint angles' likelihood
+twice as wide; and, to tell where the particles' bias
 comes from, the env's episode physics collapsed to the middle the tracker simulates (mass,
 friction, gains, contact stiffness: no model mismatch), the gains alone collapsed, the vision
-error of the start removed, and both of the physics and the vision error.
+error of the start removed, both of the physics and the vision error, and those two with no
+joint-angle noise either (the model simulates what the env does).
 
-    python docs/results/in_grasp_reach/particle_spread/particle_spread_probe.py [NAME ...]
+    python docs/results/in_grasp_reach/particle_spread/particle_spread_probe.py \
+        --out-dir docs/results/in_grasp_reach/particle_spread/after_clock_fix [NAME ...]
+
+`before_clock_fix/` holds the same settings run at commit 3b1a795, before the env's plant
+updates were made independent of its clock's rounding (`InHandEnv._advance_to`): there a
+model on its own clock could step once more or less than the env in a policy step.
 """
 
+import argparse
 import json
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -46,12 +53,18 @@ MIDDLE_PHYSICS = replace(  # what the tracker's model simulates (`model_env_conf
 SETTINGS = {  # name: (the tracker, the env's randomisation)
     "default_jitter": (TRACKING, DEFAULT),
     "doubled_jitter": (replace(TRACKING, rotation_noise=0.04, position_noise=0.002), DEFAULT),
+    "halved_jitter": (replace(TRACKING, rotation_noise=0.01, position_noise=0.0005), DEFAULT),
+    "doubled_joint_sigma": (replace(TRACKING, joint_sigma=0.02), DEFAULT),
     "middle_physics": (TRACKING, MIDDLE_PHYSICS),
     "middle_gains": (TRACKING, replace(DEFAULT, gain_scale=[1.0, 1.0])),
     "no_vision_error": (TRACKING, replace(DEFAULT, initial_pose_noise=[0.0, 0.0])),
     "middle_physics_no_vision_error": (
         TRACKING,
         replace(MIDDLE_PHYSICS, initial_pose_noise=[0.0, 0.0]),
+    ),
+    "matched_model": (  # and no joint-angle noise: the model is the episode's env
+        TRACKING,
+        replace(MIDDLE_PHYSICS, initial_pose_noise=[0.0, 0.0], q_noise_std=0.0),
     ),
 }
 
@@ -128,12 +141,16 @@ def probe(tracking: ModelTrackingConfig, randomization: RandomizationConfig) -> 
     }
 
 
-for name in sys.argv[1:] or SETTINGS:
-    if name not in SETTINGS:
-        raise SystemExit(f"unknown setting {name!r}; one of {list(SETTINGS)}")
+parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+parser.add_argument("--out-dir", type=Path, required=True)
+parser.add_argument("names", nargs="*", help=f"of {list(SETTINGS)} (default: all)")
+args = parser.parse_args()
+for name in set(args.names) - set(SETTINGS):
+    parser.error(f"unknown setting {name!r}; one of {list(SETTINGS)}")
+for name in args.names or SETTINGS:
     result = probe(*SETTINGS[name])
     print(name, {key: round(value, 4) for key, value in result["median"].items()}, flush=True)
     atomic_write(
-        Path(__file__).with_name(f"particle_spread_{name}.json"),
+        args.out_dir / f"particle_spread_{name}.json",
         lambda file, result=result: json.dump(result, file, indent=2),
     )
