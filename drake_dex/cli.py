@@ -352,7 +352,6 @@ _TRACKING_FIELDS = (
     "position_noise",
     "friction_particles",
     "friction_noise",
-    "resample_below",
 )
 
 
@@ -450,14 +449,6 @@ def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="with --tracking-friction-particles: a particle's friction jitter a step "
         "(ModelTrackingConfig.friction_noise, default 0.01)",
-    )
-    parser.add_argument(
-        "--tracking-resample-below",
-        type=float,
-        default=None,
-        metavar="FRACTION",
-        help="with --model-tracking: resample only when the particles' effective number falls "
-        "to this fraction of them (ModelTrackingConfig.resample_below, default 1: every step)",
     )
 
 

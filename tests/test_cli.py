@@ -73,9 +73,6 @@ def test_tracking_settings_without_model_tracking_are_reported(capsys):
     jitter = ["--model-tracking", "--tracking-rotation-noise", "-0.1"]
     assert main([*command, *jitter]) == 2
     assert "ModelTrackingConfig.rotation_noise=-0.1 must be >= 0" in capsys.readouterr().err
-    resample = ["--model-tracking", "--tracking-resample-below", "1.5"]
-    assert main([*command, *resample]) == 2
-    assert "ModelTrackingConfig.resample_below=1.5 must be in (0, 1]" in capsys.readouterr().err
     assert main([*command, "--tracking-friction-particles"]) == 2
     assert "--tracking-friction-particles set without --model-tracking" in capsys.readouterr().err
     planner = ["--policy", "predictive-sampling", "--sample-tactile-estimate"]

@@ -14,11 +14,7 @@ fingers feel) weighs nothing, so the particles cannot fall out of the hand toget
 none is left, they start again about the last estimate. The estimate is the weighted mean
 of the particles after the step (or, with `estimate: heaviest`, the heaviest); they are then
 resampled by weight (systematic resampling) and jittered by `rotation_noise` and
-`position_noise`, except the heaviest, which is kept as it is. With `resample_below` under 1
-they are resampled only when their effective number (1 / sum of squared weights) has fallen
-to that fraction of them; until then each keeps its simulated pose, unjittered, and its
-weight, which the next steps' likelihoods multiply: the evidence of several steps picks the
-particles, not one step's noise.
+`position_noise`, except the heaviest, which is kept as it is.
 
 With `friction_particles` each particle also carries a friction coefficient, spread evenly
 over the env's range at a trial's start (in random order) and simulated with it; resampling
@@ -63,9 +59,6 @@ class ModelTrackingConfig:
     estimate: str = "mean"  # one of ESTIMATES: the particles' weighted mean, or the heaviest
     friction_particles: bool = False  # each particle carries a friction over the env's range
     friction_noise: float = 0.01  # a particle's friction jitter a step (friction_particles)
-    resample_below: float = 1.0
-    """Resample when the particles' effective number falls to this fraction of them or below,
-    in (0, 1]; 1: after every step."""
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -77,10 +70,6 @@ class ModelTrackingConfig:
                 raise ValueError(f"ModelTrackingConfig.{name}={value} must be >= 0")
         if self.joint_sigma == 0:
             raise ValueError("ModelTrackingConfig.joint_sigma must be positive")
-        if not 0 < self.resample_below <= 1:
-            raise ValueError(
-                f"ModelTrackingConfig.resample_below={self.resample_below} must be in (0, 1]"
-            )
         if self.estimate not in ESTIMATES:
             raise ValueError(
                 f"ModelTrackingConfig.estimate={self.estimate!r} must be one of {ESTIMATES}"
@@ -156,36 +145,24 @@ class ModelTracker:
         n = config.particles
         self._X_HO = np.tile(np.eye(4), (num_envs, n, 1, 1))  # each copy's particles
         self._V_HO = np.zeros((num_envs, n, 6))
-        self._weights = np.full((num_envs, n), 1.0 / n)  # each copy's particles' weights
         self._estimate = np.tile(np.eye(4), (num_envs, 1, 1))  # each copy's last estimate
         self._p_HO_start = np.zeros((num_envs, 3))  # where each copy's trial started
         self._friction_range = None if friction_range is None else tuple(friction_range)
         self._friction = np.full((num_envs, n), self._physics["friction"])  # each particle's
 
     def particles(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """Copy k's particles as an equally weighted set: poses X_HO (P, 4, 4) and velocities
-        V_HO (P, 6), the heaviest first, the rest drawn by weight (as resampled; between
-        resamplings a systematic draw by the weights they carry)."""
-        drawn = self._drawn(k)
-        return self._X_HO[k, drawn], self._V_HO[k, drawn]
+        """Copy k's particles: poses X_HO (P, 4, 4) and velocities V_HO (P, 6)."""
+        return self._X_HO[k].copy(), self._V_HO[k].copy()
 
     def frictions(self, k: int) -> np.ndarray:
         """Copy k's particles' friction coefficients (P,), in the order of `particles`: each
         its own with `friction_particles`, else all the model's middle."""
-        return self._friction[k, self._drawn(k)]
+        return self._friction[k].copy()
 
     def friction_estimates(self) -> np.ndarray:
-        """(num_envs,) each copy's friction as its particles have it (their weighted mean)."""
-        weighted = np.sum(self._weights * self._friction, axis=1)
-        equal = np.array([_equal(weights) for weights in self._weights])
-        return np.where(equal, self._friction.mean(axis=1), weighted)
-
-    def _drawn(self, k: int) -> np.ndarray:
-        """Copy k's particle indices as `particles` gives them: in order just after
-        resampling (equal weights, the heaviest first); else drawn by weight."""
-        if _equal(self._weights[k]):
-            return np.arange(self.config.particles)
-        return _systematic_draw(self._weights[k], 0.5)
+        """(num_envs,) each copy's friction as its particles have it (their mean, after
+        resampling)."""
+        return self._friction.mean(axis=1)
 
     def reset(self, k: int, X_HO: np.ndarray, position_std: float, rotation_std: float) -> None:
         """Starts copy k's particles about the estimate `X_HO` (4, 4) (the vision estimate of
@@ -204,7 +181,6 @@ class ModelTracker:
         )
         self._X_HO[k, 0] = X_HO
         self._V_HO[k] = 0.0
-        self._weights[k] = 1.0 / self.config.particles
         self._estimate[k] = X_HO
 
     def update(
@@ -252,16 +228,8 @@ class ModelTracker:
         )
         if not valid.any():
             return self._restart(k)
-        prior = 0.0  # just resampled: equal weights
-        if not _equal(self._weights[k]):
-            with np.errstate(divide="ignore"):  # a particle of weight 0 stays at 0
-                prior = np.log(self._weights[k])
-        log_weight = np.where(
-            valid, prior - squared_error / (2.0 * self.config.joint_sigma**2), -np.inf
-        )
-        if not np.isfinite(log_weight).any():
-            return self._restart(k)
-        weights = np.exp(log_weight - log_weight.max())
+        log_weight = np.where(valid, -squared_error / (2.0 * self.config.joint_sigma**2), -np.inf)
+        weights = np.exp(log_weight - log_weight[valid].max())
         weights /= weights.sum()
         if self.config.estimate == "heaviest":
             estimate = X_HO[np.argmax(weights)].copy()
@@ -271,10 +239,7 @@ class ModelTracker:
             estimate[:3, :3] = rotations.mean(weights[valid]).as_matrix()
             estimate[:3, 3] = weights[valid] @ X_HO[valid, :3, 3]
         self._estimate[k] = estimate
-        if 1.0 / np.sum(weights**2) <= self.config.resample_below * n:
-            self._resample(k, X_HO, V_HO, weights)
-        else:  # they go on as simulated, weighted
-            self._X_HO[k], self._V_HO[k], self._weights[k] = X_HO, V_HO, weights
+        self._resample(k, X_HO, V_HO, weights)
         return estimate.copy()
 
     def _restart(self, k: int) -> np.ndarray:
@@ -287,7 +252,11 @@ class ModelTracker:
         """Systematic resampling by `weights` (a particle of weight 0 is never drawn), then
         jitter; the heaviest particle is kept unjittered as the first."""
         c, n = self.config, self.config.particles
-        chosen = _systematic_draw(weights, self._rng.uniform())
+        positions = (self._rng.uniform() + np.arange(n)) / n  # in [0, 1)
+        cumulative = np.cumsum(weights)
+        cumulative /= cumulative[-1]  # exactly 1 at the end: every position finds a particle
+        chosen = np.searchsorted(cumulative, positions, side="right")  # weight > 0 each
+        chosen[0] = np.argmax(weights)
         jittered = np.stack(
             [
                 _jittered(self._rng, X_HO[i], 1, c.position_noise, c.rotation_noise)[0]
@@ -296,28 +265,10 @@ class ModelTracker:
         )
         jittered[0] = X_HO[chosen[0]]
         self._X_HO[k], self._V_HO[k] = jittered, V_HO[chosen]
-        self._weights[k] = 1.0 / n
         if c.friction_particles:
             friction = self._friction[k, chosen]
             friction[1:] += self._rng.normal(0.0, c.friction_noise, n - 1)
             self._friction[k] = np.clip(friction, *self._friction_range)
-
-
-def _equal(weights: np.ndarray) -> bool:
-    """Whether the particles' `weights` are all alike (as just after resampling)."""
-    return bool(np.all(weights == weights[0]))
-
-
-def _systematic_draw(weights: np.ndarray, offset: float) -> np.ndarray:
-    """Indices of len(weights) particles drawn by `weights` (systematic resampling from
-    `offset` in [0, 1); a particle of weight 0 is never drawn), the heaviest first."""
-    n = len(weights)
-    positions = (offset + np.arange(n)) / n  # in [0, 1)
-    cumulative = np.cumsum(weights)
-    cumulative /= cumulative[-1]  # exactly 1 at the end: every position finds a particle
-    chosen = np.searchsorted(cumulative, positions, side="right")  # weight > 0 each
-    chosen[0] = np.argmax(weights)
-    return chosen
 
 
 def _jittered(

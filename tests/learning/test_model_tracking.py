@@ -177,38 +177,6 @@ def test_trials_without_vision_noise_start_from_the_true_pose_on_the_same_trials
         TrialRunOptions(vision_noise=(0.003, -0.1))
 
 
-@pytest.mark.parametrize("resample_below", [1.0, 0.1])
-def test_particles_not_resampled_keep_their_weights_and_the_true_one_stays_heaviest(
-    resample_below,
-):
-    # resample_below under 1 / particles: never resampled; the particles go on as simulated,
-    # unjittered, and three steps' likelihoods weigh them, so the set drawn by weight holds
-    # the true one more than once. Resampled every step (1), the set is jittered copies.
-    config = env_config(1)
-    env = InHandEnv(config)
-    env.set_coupling(0.0)
-    env.reset(seed=0)
-    tracking = ModelTrackingConfig(particles=8, resample_below=resample_below)
-    tracker = ModelTracker(InHandEnv(replace(config, num_copies=8)), 1, tracking)
-    _, X_HO, _ = env.plant_state()
-    tracker.reset(0, X_HO[0], position_std=0.004, rotation_std=0.05)  # first: the true pose
-    for _ in range(3):
-        start = env.copy_state(0)
-        env.step(np.full((1, 12), 0.3))
-        tracker.update(0, start, env.joint_targets()[0], env.measured_joint_angles()[0])
-    _, X_after, _ = env.plant_state()
-    particles, _ = tracker.particles(0)
-    rotation, position = pose_errors(particles[0], X_after[0])
-    assert rotation < 1e-3 and position < 1e-4
-    copies_of_heaviest = np.all(particles == particles[0], axis=(1, 2)).sum()
-    if resample_below == 1.0:
-        assert copies_of_heaviest == 1
-    else:
-        assert copies_of_heaviest >= 2
-    with pytest.raises(ValueError, match=r"resample_below=0 must be in \(0, 1\]"):
-        ModelTrackingConfig(resample_below=0)
-
-
 def test_a_particle_whose_simulation_blew_up_weighs_nothing():
     config = env_config(1)
     env = InHandEnv(config)

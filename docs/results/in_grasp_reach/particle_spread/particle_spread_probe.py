@@ -14,12 +14,13 @@ given (`tracked_particles`: the heaviest first, the rest resampled by weight and
 
 Each setting (SETTINGS) runs from the same seed and writes `particle_spread_<name>.json`:
 the tracker's default jitter, the jitter doubled and halved, the joint angles' likelihood
-twice and half as wide, resampling only when the particles' effective number falls to a half
-or a quarter of them; and, to tell where the particles' bias comes from, the env's episode
+twice and half as wide; and, to tell where the particles' bias comes from, the env's episode
 physics collapsed to the middle the tracker simulates (mass, friction, gains, contact
 stiffness: no model mismatch), the gains alone collapsed, the vision error of the start
-removed, both of the physics and the vision error, and those two with no
-joint-angle noise either (the model simulates what the env does).
+removed, both of the physics and the vision error, and those two with no joint-angle noise
+either (the model simulates what the env does). `after_clock_fix/*_resample_below_*.json`
+were made at commit a8bd968 with a tracker option not kept (resampling only when the
+particles' effective number fell to a half or a quarter of them: no better).
 
     python docs/results/in_grasp_reach/particle_spread/particle_spread_probe.py \
         --out-dir docs/results/in_grasp_reach/particle_spread/after_clock_fix [NAME ...]
@@ -57,8 +58,6 @@ SETTINGS = {  # name: (the tracker, the env's randomisation)
     "halved_jitter": (replace(TRACKING, rotation_noise=0.01, position_noise=0.0005), DEFAULT),
     "doubled_joint_sigma": (replace(TRACKING, joint_sigma=0.02), DEFAULT),
     "halved_joint_sigma": (replace(TRACKING, joint_sigma=0.005), DEFAULT),
-    "resample_below_half": (replace(TRACKING, resample_below=0.5), DEFAULT),
-    "resample_below_quarter": (replace(TRACKING, resample_below=0.25), DEFAULT),
     "middle_physics": (TRACKING, MIDDLE_PHYSICS),
     "middle_gains": (TRACKING, replace(DEFAULT, gain_scale=[1.0, 1.0])),
     "no_vision_error": (TRACKING, replace(DEFAULT, initial_pose_noise=[0.0, 0.0])),
@@ -156,5 +155,5 @@ for name in args.names or SETTINGS:
     print(name, {key: round(value, 4) for key, value in result["median"].items()}, flush=True)
     atomic_write(
         args.out_dir / f"particle_spread_{name}.json",
-        lambda file, result=result: json.dump(result, file, indent=2),
+        lambda file, result=result: json.dump(result, file),
     )
