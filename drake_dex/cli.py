@@ -106,6 +106,11 @@ def _inhand(args: argparse.Namespace) -> None:
     from drake_dex.learning.train_inhand import load_train_config, train_inhand
 
     if args.action == "train":
+        if args.vision_noise:
+            raise ValueError(
+                "--vision-noise is for trials; training takes "
+                "env.randomization.initial_pose_noise from its config"
+            )
         config = load_train_config(Path(args.config) if args.config else None, args.overrides)
         if args.ray:
             config.backend = "ray"
@@ -256,6 +261,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         reach_following=ReachFollowingConfig(squeeze_gain=args.follow_squeeze_gain),
         predictive_sampling=sampling,
         model_tracking=tracking,
+        vision_noise=tuple(args.vision_noise) if args.vision_noise else None,
     )
     goals = "uniform goals" if goal_angles is None else f"goals {goal_angles} rad away"
     judged = "judged at tau" if args.success_at_tau else "judged at the first entry"
@@ -269,6 +275,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "follow_squeeze_gain": args.follow_squeeze_gain,
         "sampling_config": asdict(sampling),
         "model_tracking": None if tracking is None else asdict(tracking),
+        "vision_noise": args.vision_noise,
         "seed": args.seed,
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "protocol": protocol_name(args.success_at_tau),

@@ -75,6 +75,8 @@ def test_tracking_settings_without_model_tracking_are_reported(capsys):
     assert "ModelTrackingConfig.rotation_noise=-0.1 must be >= 0" in capsys.readouterr().err
     assert main([*command, "--tracking-friction-particles"]) == 2
     assert "--tracking-friction-particles set without --model-tracking" in capsys.readouterr().err
+    assert main(["inhand", "train", "--vision-noise", "0", "0"]) == 2
+    assert "--vision-noise is for trials" in capsys.readouterr().err
     planner = ["--policy", "predictive-sampling", "--sample-tactile-estimate"]
     tracked = [*planner, "--sample-tracked-particles", "1"]
     assert main(["inhand", "trace", "--agent", "cuboid_dagger_tau_uniform", *tracked]) == 2

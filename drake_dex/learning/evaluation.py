@@ -298,6 +298,28 @@ def make_trial_policy(
     return None
 
 
+def check_vision_noise(vision_noise: tuple[float, float] | None) -> None:
+    """A clear error unless `vision_noise` is None or (position [m], rotation [rad]), each
+    finite and >= 0."""
+    if vision_noise is not None and not (
+        len(vision_noise) == 2 and all(np.isfinite(value) and value >= 0 for value in vision_noise)
+    ):
+        raise ValueError(
+            "vision_noise must be (position [m], rotation [rad]), each finite and >= 0; "
+            f"got {vision_noise}"
+        )
+
+
+def set_vision_noise(env_config: InHandEnvConfig, vision_noise: tuple[float, float] | None) -> None:
+    """Sets the vision error of each trial's start in `env_config`
+    (`RandomizationConfig.initial_pose_noise`; None keeps the config's)."""
+    check_vision_noise(vision_noise)
+    if vision_noise is not None:
+        env_config.randomization = replace(
+            env_config.randomization, initial_pose_noise=list(vision_noise)
+        )
+
+
 _CHUNK_ENVIRONMENTS: dict[tuple[str, str, int, bool, str], tuple[InHandAgent, InHandEnv]] = {}
 
 
@@ -318,10 +340,7 @@ def chunk_environment(chunk: TrialChunk) -> tuple[InHandAgent, InHandEnv]:
         env_config.object = chunk.object_name
         if chunk.model_tracking is not None:
             env_config.model_tracking, env_config.tracking = True, chunk.model_tracking
-        if chunk.vision_noise is not None:
-            env_config.randomization = replace(
-                env_config.randomization, initial_pose_noise=list(chunk.vision_noise)
-            )
+        set_vision_noise(env_config, chunk.vision_noise)
         env_config.grasps = str(agent.grasp_file(chunk.object_name))
         _CHUNK_ENVIRONMENTS[key] = (agent, InHandEnv(env_config))
     agent, env = _CHUNK_ENVIRONMENTS[key]
@@ -386,14 +405,7 @@ class TrialRunOptions:
         for name in ("num_copies", "chunk_size", "workers"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1; got {getattr(self, name)}")
-        if self.vision_noise is not None and not (
-            len(self.vision_noise) == 2
-            and all(np.isfinite(value) and value >= 0 for value in self.vision_noise)
-        ):
-            raise ValueError(
-                "vision_noise must be (position [m], rotation [rad]), each finite and >= 0; "
-                f"got {self.vision_noise}"
-            )
+        check_vision_noise(self.vision_noise)
 
     def map(
         self, function: Callable, chunks: list, description: str, keys: list[str] | None = None

@@ -37,6 +37,7 @@ from drake_dex.learning.evaluation import (  # noqa: E402
     evaluation_env_config,
     evaluation_trials,
     make_trial_policy,
+    set_vision_noise,
 )
 from drake_dex.learning.in_grasp import DEFAULT_IN_GRASP, InGraspConfig  # noqa: E402
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv  # noqa: E402
@@ -160,6 +161,7 @@ def trace_trials(
     reach_following: ReachFollowingConfig = DEFAULT_REACH_FOLLOWING,
     predictive_sampling: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING,
     model_tracking: ModelTrackingConfig | None = None,
+    vision_noise: tuple[float, float] | None = None,
 ) -> GripTrace:
     """Traces `trials` one-goal trials of the agent's object (see the module docstring).
 
@@ -170,7 +172,8 @@ def trace_trials(
     its estimate is this near the goal (0: never); `replay`: also records the trials there
     (after the reset and every step) for a Meshcat replay; `model_tracking`: the estimate is
     the model tracker's with these settings (`InHandEnvConfig.model_tracking`), not the
-    learned estimator's.
+    learned estimator's; `vision_noise` [m], [rad]: the vision error of each trial's start
+    (`TrialRunOptions.vision_noise`; None: the env's).
     """
     if not 1 <= trials <= MAX_TRACE_TRIALS:
         raise ValueError(f"trials={trials} must be in 1..{MAX_TRACE_TRIALS} (one env copy each)")
@@ -183,6 +186,7 @@ def trace_trials(
     env_config = evaluation_env_config(agent, trials, seed, success_at_timeout)
     if model_tracking is not None:
         env_config.model_tracking, env_config.tracking = True, model_tracking
+    set_vision_noise(env_config, vision_noise)
     env = InHandEnv(env_config)
     env.set_estimator_state(agent.estimator.state_dict())
     act = make_trial_policy(

@@ -119,12 +119,17 @@ def test_the_trace_command_writes_its_files(tiny_agent, tmp_path):
     out = tmp_path / "trace"
     argv = ["inhand", "trace", "--agent", str(tiny_agent), "--trials", "2", "--seed", "1"]
     argv += ["--policy", "hold-still", "--out-dir", str(out), "--json", str(tmp_path / "t.json")]
-    assert main([*argv, "--replay"]) == 0
+    tracked = ["--model-tracking", "--tracking-particles", "4", "--vision-noise", "0", "0"]
+    assert main([*argv, "--replay", *tracked]) == 0
     summary = json.loads((tmp_path / "t.json").read_text())
     assert summary["policy"] == "hold-still" and summary["protocol"] == "first_entry"
+    assert summary["vision_noise"] == [0.0, 0.0]
     assert sum(summary[k]["trials"] for k in ("success", "kept", "dropped")) == 2
     header = (out / "trace.csv").read_text().splitlines()[0].split(",")
     assert header == ["trial", "outcome", "time_s", *QUANTITIES]
+    table = np.genfromtxt(out / "trace.csv", delimiter=",", names=True, dtype=None)
+    first = table[table["time_s"] == table["time_s"].min()]  # tracked from the true pose
+    assert np.all(first["estimator_position_error_m"] < 1e-3)  # the model's physics: middle
     assert (out / "trace.png").stat().st_size > 0
     assert "<html" in (out / "replay.html").read_text()[:200].lower()
 
