@@ -320,7 +320,7 @@ def set_vision_noise(env_config: InHandEnvConfig, vision_noise: tuple[float, flo
         )
 
 
-_CHUNK_ENVIRONMENTS: dict[tuple[str, str, int, bool, str], tuple[InHandAgent, InHandEnv]] = {}
+_CHUNK_ENVIRONMENTS: dict[tuple, tuple[InHandAgent, InHandEnv]] = {}  # by `chunk_environment`'s key
 
 
 def chunk_environment(chunk: TrialChunk) -> tuple[InHandAgent, InHandEnv]:
