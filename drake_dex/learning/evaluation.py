@@ -88,10 +88,19 @@ def mean_interval(values: np.ndarray, resamples: int = 9999) -> tuple[float, flo
 
 
 def evaluation_env_config(
-    agent: InHandAgent, num_copies: int, seed: int, success_at_timeout: bool = False
+    agent: InHandAgent,
+    num_copies: int,
+    seed: int,
+    success_at_timeout: bool = False,
+    model_tracking: ModelTrackingConfig | None = None,
+    vision_noise: tuple[float, float] | None = None,
 ) -> InHandEnvConfig:
     """The agent's env with one goal a trial and the curriculum frozen; `success_at_timeout`:
-    the goal is judged after its 10 s (the paper's protocol), not at the first entry."""
+    the goal is judged after its 10 s (the paper's protocol), not at the first entry;
+    `model_tracking`: the estimate is the model tracker's with these settings, not the
+    learned estimator's; `vision_noise` [m], [rad]: the vision error of each trial's start
+    (`RandomizationConfig.initial_pose_noise`; None: the agent's env's)."""
+    check_vision_noise(vision_noise)
     config = yaml_load_typed(
         schema=InHandEnvConfig, data=yaml_dump_typed(agent.config.env), defaults=InHandEnvConfig()
     )
@@ -100,6 +109,10 @@ def evaluation_env_config(
     config.max_goals = 1
     config.curriculum.step = 0.0
     config.success_at_timeout = success_at_timeout
+    if model_tracking is not None:
+        config.model_tracking, config.tracking = True, model_tracking
+    if vision_noise is not None:
+        config.randomization.initial_pose_noise = list(vision_noise)
     return config
 
 
@@ -310,16 +323,6 @@ def check_vision_noise(vision_noise: tuple[float, float] | None) -> None:
         )
 
 
-def set_vision_noise(env_config: InHandEnvConfig, vision_noise: tuple[float, float] | None) -> None:
-    """Sets the vision error of each trial's start in `env_config`
-    (`RandomizationConfig.initial_pose_noise`; None keeps the config's)."""
-    check_vision_noise(vision_noise)
-    if vision_noise is not None:
-        env_config.randomization = replace(
-            env_config.randomization, initial_pose_noise=list(vision_noise)
-        )
-
-
 _CHUNK_ENVIRONMENTS: dict[tuple, tuple[InHandAgent, InHandEnv]] = {}  # by `chunk_environment`'s key
 
 
@@ -336,11 +339,15 @@ def chunk_environment(chunk: TrialChunk) -> tuple[InHandAgent, InHandEnv]:
     )
     if key not in _CHUNK_ENVIRONMENTS:
         agent = InHandAgent.load(chunk.agent)
-        env_config = evaluation_env_config(agent, chunk.num_copies, 0, chunk.success_at_timeout)
+        env_config = evaluation_env_config(
+            agent,
+            chunk.num_copies,
+            0,
+            chunk.success_at_timeout,
+            chunk.model_tracking,
+            chunk.vision_noise,
+        )
         env_config.object = chunk.object_name
-        if chunk.model_tracking is not None:
-            env_config.model_tracking, env_config.tracking = True, chunk.model_tracking
-        set_vision_noise(env_config, chunk.vision_noise)
         env_config.grasps = str(agent.grasp_file(chunk.object_name))
         _CHUNK_ENVIRONMENTS[key] = (agent, InHandEnv(env_config))
     agent, env = _CHUNK_ENVIRONMENTS[key]

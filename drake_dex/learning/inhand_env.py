@@ -74,6 +74,9 @@ torch.set_num_threads(1)  # the small networks run ~15x slower with 2 threads he
 COPY_SPACING = 1.0  # [m] between copies along world x
 SHAPES = "shapes"  # the `object` of the shape-conditioned agent: the random-primitive pool
 MAX_GOAL_ANGLE = np.pi + 1e-4  # [rad] pi, allowing for configs that write it 3.1416
+_TIME_TIE = 1e-6
+"""Times within this fraction of the plant's step of one of its update times are taken as
+that update time (`InHandEnv._advance_to`)."""
 
 
 @dataclass
@@ -1027,11 +1030,6 @@ class InHandEnv:
 
     def close(self) -> None:
         pass
-
-
-_TIME_TIE = 1e-6
-"""Times within this fraction of the plant's step of one of its update times are taken as
-that update time (`InHandEnv._advance_to`)."""
 
 
 def _zero_velocity():

@@ -37,7 +37,6 @@ from drake_dex.learning.evaluation import (  # noqa: E402
     evaluation_env_config,
     evaluation_trials,
     make_trial_policy,
-    set_vision_noise,
 )
 from drake_dex.learning.in_grasp import DEFAULT_IN_GRASP, InGraspConfig  # noqa: E402
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv  # noqa: E402
@@ -183,10 +182,9 @@ def trace_trials(
     if agent.object_name == SHAPES:
         raise ValueError(f"trace follows one object; {agent.name} is the shape agent")
     _, scripted = evaluation_trials(agent, agent.object_name, trials, seed, goal_angles)
-    env_config = evaluation_env_config(agent, trials, seed, success_at_timeout)
-    if model_tracking is not None:
-        env_config.model_tracking, env_config.tracking = True, model_tracking
-    set_vision_noise(env_config, vision_noise)
+    env_config = evaluation_env_config(
+        agent, trials, seed, success_at_timeout, model_tracking, vision_noise
+    )
     env = InHandEnv(env_config)
     env.set_estimator_state(agent.estimator.state_dict())
     act = make_trial_policy(

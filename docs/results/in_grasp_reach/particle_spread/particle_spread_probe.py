@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from drake_dex.geometry import rotation_distance
 from drake_dex.io import atomic_write
 from drake_dex.learning.inhand_env import InHandEnv, InHandEnvConfig, RandomizationConfig
 from drake_dex.learning.model_tracking import ModelTrackingConfig
@@ -72,27 +73,21 @@ SETTINGS = {  # name: (the tracker, the env's randomisation)
 }
 
 
-def angle_between(R_a: np.ndarray, R_b: np.ndarray) -> np.ndarray:
-    """Rotation angles [rad] between (..., 3, 3) rotations."""
-    cos = (np.trace(np.swapaxes(R_a, -1, -2) @ R_b, axis1=-2, axis2=-1) - 1.0) / 2.0
-    return np.arccos(np.clip(cos, -1.0, 1.0))
-
-
 def one_step(X_HO_true: np.ndarray, X_HO_hat: np.ndarray, particles: np.ndarray) -> dict:
     """The step's measures for one copy (see the module docstring)."""
     p, p_true = particles[:, :3, 3], X_HO_true[:3, 3]
     position = np.linalg.norm(p - p_true, axis=1)
-    rotation = angle_between(particles[:, :3, :3], X_HO_true[:3, :3])
+    rotation = rotation_distance(particles[:, :3, :3], X_HO_true[:3, :3])
     p_mean = p.mean(axis=0)
     R_mean = Rotation.from_matrix(particles[:, :3, :3]).mean().as_matrix()
     from_mean = np.linalg.norm(p - p_mean, axis=1)
-    angle_from_mean = angle_between(particles[:, :3, :3], R_mean)
+    angle_from_mean = rotation_distance(particles[:, :3, :3], R_mean)
     truth_from_mean = np.linalg.norm(p_true - p_mean)
-    truth_angle_from_mean = angle_between(X_HO_true[:3, :3], R_mean)
+    truth_angle_from_mean = rotation_distance(X_HO_true[:3, :3], R_mean)
     two = [0, len(particles) - 1]
     return {
         "estimate_position_error": float(np.linalg.norm(X_HO_hat[:3, 3] - p_true)),
-        "estimate_rotation_error": float(angle_between(X_HO_hat[:3, :3], X_HO_true[:3, :3])),
+        "estimate_rotation_error": float(rotation_distance(X_HO_hat[:3, :3], X_HO_true[:3, :3])),
         "nearest_position_error": float(position.min()),
         "nearest_rotation_error": float(rotation.min()),
         "nearer_of_two_position_error": float(position[two].min()),
