@@ -106,11 +106,7 @@ def _inhand(args: argparse.Namespace) -> None:
     from drake_dex.learning.train_inhand import load_train_config, train_inhand
 
     if args.action == "train":
-        if args.vision_noise:
-            raise ValueError(
-                "--vision-noise is for trials; training takes "
-                "env.randomization.initial_pose_noise from its config"
-            )
+        _refuse_trial_flags(args)
         config = load_train_config(Path(args.config) if args.config else None, args.overrides)
         if args.ray:
             config.backend = "ray"
@@ -261,7 +257,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         reach_following=ReachFollowingConfig(squeeze_gain=args.follow_squeeze_gain),
         predictive_sampling=sampling,
         model_tracking=tracking,
-        vision_noise=tuple(args.vision_noise) if args.vision_noise else None,
+        vision_noise=_vision_noise(args),
     )
     goals = "uniform goals" if goal_angles is None else f"goals {goal_angles} rad away"
     judged = "judged at tau" if args.success_at_tau else "judged at the first entry"
@@ -284,6 +280,28 @@ def _inhand_trace(args: argparse.Namespace) -> None:
     if replay is not None:
         files["replay"] = write_text(out_dir / "replay.html", replay.html())
     _emit(summary | {"files": {k: str(v) for k, v in files.items()}}, args.json)
+
+
+# The `inhand` flags that `train` reads; it takes everything else from --config and --overrides.
+_TRAIN_DESTS = frozenset(
+    {"action", "config", "overrides", "run_dir", "ray", "ray_address", "func", "inhand_parser"}
+)
+
+
+def _refuse_trial_flags(args: argparse.Namespace) -> None:
+    """An error naming every `inhand` flag set away from its default that `train` does not read
+    (the trial, planner and tracker flags the actions share one parser with)."""
+    defaults = vars(args.inhand_parser.parse_args(["train"]))
+    unread = [
+        "--" + dest.replace("_", "-")
+        for dest, default in defaults.items()
+        if dest not in _TRAIN_DESTS and getattr(args, dest) != default
+    ]
+    if unread:
+        raise ValueError(
+            f"train does not read {', '.join(unread)}: it takes its settings from --config "
+            "and --overrides (e.g. env.randomization.initial_pose_noise, env.model_tracking)"
+        )
 
 
 def _sampling_config(args: argparse.Namespace):
@@ -346,9 +364,14 @@ def _trial_options(args: argparse.Namespace):
         ray_address=args.ray_address,
         chunk_cache=args.chunk_cache,
         model_tracking=_model_tracking(args),
-        vision_noise=tuple(args.vision_noise) if args.vision_noise else None,
+        vision_noise=_vision_noise(args),
         **({"chunk_size": args.chunk_size} if args.chunk_size is not None else {}),
     )
+
+
+def _vision_noise(args: argparse.Namespace) -> tuple[float, float] | None:
+    """`--vision-noise M RAD` as TrialRunOptions.vision_noise, or None (the env's)."""
+    return tuple(args.vision_noise) if args.vision_noise else None
 
 
 # The ModelTrackingConfig fields with a `--tracking-<field>` flag (argparse dest tracking_<field>).
@@ -933,7 +956,7 @@ def build_parser() -> argparse.ArgumentParser:
     inhand.add_argument("--run-dir", default="runs/cuboid", help="checkpoints, logs, curves")
     inhand.add_argument("--out", default="training_runs.png", help="PNG path (compare)")
     _add_parallel_arguments(inhand)  # eval: trial workers; train: --ray rollout actors
-    inhand.set_defaults(func=_inhand)
+    inhand.set_defaults(func=_inhand, inhand_parser=inhand)
 
     experiment = sub.add_parser("experiment", help="the paper's simulation experiments")
     experiment.add_argument("kind", choices=["strategies", "correlation"])

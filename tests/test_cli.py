@@ -76,7 +76,9 @@ def test_tracking_settings_without_model_tracking_are_reported(capsys):
     assert main([*command, "--tracking-friction-particles"]) == 2
     assert "--tracking-friction-particles set without --model-tracking" in capsys.readouterr().err
     assert main(["inhand", "train", "--vision-noise", "0", "0"]) == 2
-    assert "--vision-noise is for trials" in capsys.readouterr().err
+    assert "train does not read --vision-noise:" in capsys.readouterr().err
+    assert main(["inhand", "train", "--model-tracking", "--trials", "8", "--seed", "1"]) == 2
+    assert "train does not read --trials, --seed, --model-tracking:" in capsys.readouterr().err
     planner = ["--policy", "predictive-sampling", "--sample-tactile-estimate"]
     tracked = [*planner, "--sample-tracked-particles", "1"]
     assert main(["inhand", "trace", "--agent", "cuboid_dagger_tau_uniform", *tracked]) == 2
