@@ -30,7 +30,10 @@ def tiny_agent(tmp_path_factory):
     actor = Actor(POLICY_OBS_DIM, 12, [16], init_log_std=-3.0, generator=generator)
     critic = TwoHeadCritic(CRITIC_OBS_DIM, [16, 8], generator=generator)
     save_agent_export(folder / "agent.pt", actor=actor, critic=critic, config=config.ppo)
-    torch.save(PoseEstimator(config.env.estimator).state_dict(), folder / "estimator.pt")
+    with torch.random.fork_rng():  # the same weights whichever tests ran before
+        torch.manual_seed(0)
+        estimator = PoseEstimator(config.env.estimator)
+    torch.save(estimator.state_dict(), folder / "estimator.pt")
     write_text(folder / "config.yaml", yaml_dump_typed(config))
     return folder
 

@@ -77,6 +77,8 @@ MAX_GOAL_ANGLE = np.pi + 1e-4  # [rad] pi, allowing for configs that write it 3.
 _TIME_TIE = 1e-6
 """Times within this fraction of the plant's step of one of its update times are taken as
 that update time (`InHandEnv._advance_to`)."""
+_SCRIPTED_TRIALS = 2**32 - 1
+"""The seed word that marks a scripted trial's generator (copy indices never reach it)."""
 
 
 @dataclass
@@ -697,16 +699,20 @@ class InHandEnv:
         """New grasp, randomisation, goal and estimator state for copies `k`.
 
         Copy i's j-th episode draws from a generator seeded by (seed, reset seed, i, j), so
-        two policies evaluated from the same reset see the same grasps and goals.
+        two policies evaluated from the same reset see the same grasps and goals. A scripted
+        trial t draws from one seeded by (seed, reset seed, t) instead: its physics and vision
+        error are the trial's, whichever copy takes it (which the order episodes end in, so
+        the policy, decides).
         """
         c, r = self.config, self.config.randomization
         plant, context = self._plant, self._plant_context
         for i in k:
-            rng = np.random.default_rng([c.seed, self._reset_seed, int(i), int(self._episodes[i])])
+            scripted = self._next_trial < len(self._trials)
+            stream = (_SCRIPTED_TRIALS, self._next_trial) if scripted else (i, self._episodes[i])
+            rng = np.random.default_rng([c.seed, self._reset_seed, *map(int, stream)])
             self._episodes[i] += 1
             grasps = self._copies[i]
             g = int(rng.integers(len(grasps.q)))
-            scripted = self._next_trial < len(self._trials)
             if scripted:
                 g = int(self._trials[self._next_trial][0])
             X_HO = grasps.X_HO[g]

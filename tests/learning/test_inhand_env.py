@@ -356,3 +356,21 @@ def test_goal_distance_modulo_symmetry_over_a_mixed_pool_matches_each_copy_alone
         for j, i in enumerate(k)
     ]
     np.testing.assert_allclose(env._goal_distance(R_HO, k), expected, atol=1e-9)
+
+
+def test_a_scripted_trial_draws_the_same_physics_whichever_copy_takes_it():
+    """Trial 1 starts on copy 1 at the reset of a two-copy env and on copy 0, after trial 0
+    ends, in a one-copy env: its mass, friction, stiffness, gains and vision error match."""
+    config = dict(seed=0, max_goals=1, goal_timeout=0.1)
+    one, two = (InHandEnv(InHandEnvConfig(num_copies=n, **config)) for n in (1, 2))
+    trials = [(0, np.eye(3)), (3, np.eye(3))]
+    for env in (one, two):
+        env.set_trials(trials)
+        env.reset(5)
+    for _ in range(2):  # trial 0's 0.1 s; the copy then starts trial 1
+        one.step(np.zeros((1, 12)))
+    assert one._trial_of_copy[0] == 1 and two._trial_of_copy[1] == 1
+    a, b = one.copy_state(0), two.copy_state(1)
+    assert (a.mass, a.friction, a.contact_stiffness) == (b.mass, b.friction, b.contact_stiffness)
+    np.testing.assert_array_equal(np.asarray(a.gains), np.asarray(b.gains))
+    np.testing.assert_array_equal(one._p_HO_hat_start[0], two._p_HO_hat_start[1])

@@ -241,9 +241,10 @@ def test_with_stiffness_starts_a_sequence_costs_its_worst_over_the_stiffness_ran
 
 @pytest.mark.parametrize("stiffness_starts", [0, 2])
 def test_the_friction_fit_finds_the_episodes_friction_from_the_motion(stiffness_starts):
-    # The copy drew friction 0.770 (the model's middle: 0.9). Planning toward a goal 2.5 rad
-    # away, the planner's replays of its own steps pick 0.78 of its 16 values over
-    # [0.7, 1.1] (0.027 apart) after eight steps; before its first step it plans with 0.9.
+    # The trial drew friction 0.745 (the model's middle: 0.9). Planning toward a goal 2.5 rad
+    # away, the planner's replays of its own steps pick 0.753 of its 16 values over
+    # [0.7, 1.1] (0.027 apart) after eight steps (0.727 with stiffness starts); before its
+    # first step it plans with 0.9.
     # With stiffness starts the model has a copy per sequence and stiffness; the replays
     # still fit the friction (at the middle stiffness).
     env = reset_env(1, middle_contact=False)
@@ -251,7 +252,7 @@ def test_the_friction_fit_finds_the_episodes_friction_from_the_motion(stiffness_
     env.set_trials([(0, Rotation.from_rotvec([0, 0, 2.5]).as_matrix() @ X_HO[0, :3, :3])])
     env.reset(seed=0)
     true_friction = env.contact_parameters()[0][0]
-    assert true_friction == pytest.approx(0.770, abs=1e-3)
+    assert true_friction == pytest.approx(0.745, abs=1e-3)
     config = PredictiveSamplingConfig(
         horizon=2, terminal_cost=True, friction_estimate=True, stiffness_starts=stiffness_starts
     )
