@@ -51,6 +51,10 @@ def shape_grid_H() -> np.ndarray:
     return np.stack(np.meshgrid(x, y, z, indexing="ij"), axis=-1).reshape(-1, 3)
 
 
+# Queries from this many points on run on every core.
+_PARALLEL_QUERY_POINTS = 4096
+
+
 class ShapeEncoder:
     """Vector basis-point-set encoding of one object: grid points to the closest surface point.
 
@@ -72,11 +76,14 @@ class ShapeEncoder:
         """(N, 4, 4) object poses in H -> (N, 192) vectors (grid point -> surface), in H."""
         X_HO = np.asarray(X_HO, float)
         R_HO, p_HO = X_HO[:, :3, :3], X_HO[:, :3, 3]
-        # Grid points in O: p_O = R_HO^T (g_H - p_HO).
-        g_O = np.einsum("nji,nkj->nki", R_HO, self._grid_H[None] - p_HO[:, None])
-        _, index = self._tree.query(g_O.reshape(-1, 3))
+        # Grid points in O, as rows: p_O^T = (g_H - p_HO)^T R_HO.
+        g_O = (self._grid_H[None] - p_HO[:, None]) @ R_HO
+        points = g_O.reshape(-1, 3)
+        # Threads pay off only for a large batch (scoring); the env's batches are small.
+        workers = -1 if len(points) >= _PARALLEL_QUERY_POINTS else 1
+        _, index = self._tree.query(points, workers=workers)
         s_O = self._surface_O[index].reshape(g_O.shape)
-        v_H = np.einsum("nij,nkj->nki", R_HO, s_O - g_O)
+        v_H = (s_O - g_O) @ np.swapaxes(R_HO, 1, 2)
         return v_H.reshape(len(X_HO), SHAPE_DIM)
 
 
