@@ -79,6 +79,8 @@ _TIME_TIE = 1e-6
 that update time (`InHandEnv._advance_to`)."""
 _SCRIPTED_TRIALS = 2**32 - 1
 """The seed word that marks a scripted trial's generator (copy indices never reach it)."""
+_JOINT_NOISE, _TRACKER_DRAWS = 1, 2
+"""Last seed words of an episode's joint-noise and tracker generators (its physics: none)."""
 
 
 @dataclass
@@ -423,7 +425,6 @@ class InHandEnv:
                 config.tracking,
                 friction_range=config.randomization.friction,
             )
-        self._rng = np.random.default_rng(config.seed)
         self._reset_seed = 0
         self._trials: list[tuple[int, np.ndarray]] = []
         self._next_trial = 0
@@ -452,6 +453,18 @@ class InHandEnv:
         self._use_true_pose = np.zeros(n, bool)
         self._episodes = np.zeros(n, int)
         self._trial_of_copy = np.full(n, -1)
+        # Each copy's episode draws its new goals and its joint noise from its own generators.
+        self._episode_rngs = [np.random.default_rng([self.config.seed, i]) for i in range(n)]
+        self._noise_rngs = [
+            np.random.default_rng([self.config.seed, i, _JOINT_NOISE]) for i in range(n)
+        ]
+        self._episode_words = [(self.config.seed, i) for i in range(n)]
+
+    def episode_key(self, k: int) -> tuple[int, ...]:
+        """Copy k's current episode and goal as seed words, for what draws along with it (a
+        planner's samples): (seed, reset seed, trial) for a scripted trial, whichever copy
+        runs it, else (seed, reset seed, copy, episode); then the goals reached so far."""
+        return (*self._episode_words[k], int(self._goals_done[k]))
 
     def set_estimator_state(self, state_dict: dict) -> None:
         """Loads new estimator weights (the trainer sends them after each fit)."""
@@ -689,8 +702,8 @@ class InHandEnv:
             port.FixValue(self._root, self._q_d[k])
 
     def _sample(self, k: np.ndarray, q: np.ndarray) -> None:
-        noise = self.config.randomization.q_noise_std * self._rng.standard_normal(
-            (len(k), NUM_JOINTS)
+        noise = self.config.randomization.q_noise_std * np.stack(
+            [self._noise_rngs[i].standard_normal(NUM_JOINTS) for i in k]
         )
         self._z[k] = np.roll(self._z[k], -1, axis=1)
         self._z[k, -1] = np.concatenate([q[k] + noise, self._q_d[k]], axis=1)
@@ -698,18 +711,24 @@ class InHandEnv:
     def _reset_copies(self, k: np.ndarray) -> None:
         """New grasp, randomisation, goal and estimator state for copies `k`.
 
-        Copy i's j-th episode draws from a generator seeded by (seed, reset seed, i, j), so
+        Copy i's j-th episode draws from generators seeded by (seed, reset seed, i, j), so
         two policies evaluated from the same reset see the same grasps and goals. A scripted
-        trial t draws from one seeded by (seed, reset seed, t) instead: its physics and vision
-        error are the trial's, whichever copy takes it (which the order episodes end in, so
-        the policy, decides).
+        trial t draws from ones seeded by (seed, reset seed, t) instead: its physics, vision
+        error, joint noise and tracker draws are the trial's, whichever copy takes it (which
+        the order episodes end in, so the policy, decides). The physics, start and later
+        goals come from one generator; the joint noise and the tracker's draws from one each,
+        so that one does not shift the other's.
         """
         c, r = self.config, self.config.randomization
         plant, context = self._plant, self._plant_context
         for i in k:
             scripted = self._next_trial < len(self._trials)
             stream = (_SCRIPTED_TRIALS, self._next_trial) if scripted else (i, self._episodes[i])
-            rng = np.random.default_rng([c.seed, self._reset_seed, *map(int, stream)])
+            words = [c.seed, self._reset_seed, *map(int, stream)]
+            rng = np.random.default_rng(words)
+            self._episode_words[i] = tuple(words)
+            self._episode_rngs[i] = rng
+            self._noise_rngs[i] = np.random.default_rng([*words, _JOINT_NOISE])
             self._episodes[i] += 1
             grasps = self._copies[i]
             g = int(rng.integers(len(grasps.q)))
@@ -751,7 +770,11 @@ class InHandEnv:
             self._pose_hat[i] = pose_features(noisy[None])[0]
             if self._tracker is not None:
                 self._tracker.reset(
-                    i, noisy, r.initial_pose_noise[0], r.initial_pose_noise[1] / np.sqrt(3.0)
+                    i,
+                    noisy,
+                    r.initial_pose_noise[0],
+                    r.initial_pose_noise[1] / np.sqrt(3.0),
+                    rng=np.random.default_rng([*words, _TRACKER_DRAWS]),
                 )
             self._p_HO_hat_start[i] = noisy[:3, 3]
             self._sigma[i] = 0.0
@@ -846,7 +869,8 @@ class InHandEnv:
         return rotations_within(rng, R_HO, max_angle, cc.min_angle)
 
     def _new_goal(self, k: np.ndarray, R_HO: np.ndarray) -> None:
-        self._R_HG[k] = self._draw_goals(self._rng, R_HO)
+        for row, i in enumerate(k):
+            self._R_HG[i] = self._draw_goals(self._episode_rngs[i], R_HO[row : row + 1])[0]
         self._goal_time[k] = 0.0
         self._first_entry_time[k] = np.nan
         self._prev_angle[k] = self._goal_distance(R_HO, k)
@@ -877,7 +901,6 @@ class InHandEnv:
 
     # --- BatchedEnv -----------------------------------------------------------------
     def reset(self, seed: int) -> StepBatch:
-        self._rng = np.random.default_rng([self.config.seed, seed])
         self._reset_seed = int(seed)
         self._root.SetTime(0.0)  # the same seed replays exactly: same time grid
         self._allocate()

@@ -141,7 +141,8 @@ class ModelTracker:
         model_config = model.config
         self._steps = int(round(model_config.policy_period / model_config.sensor_period))
         self._sensor_period = model_config.sensor_period
-        self._rng = np.random.default_rng(config.seed)
+        # Each copy's draws (start, resampling, jitter) from its own generator.
+        self._rngs = [np.random.default_rng([config.seed, k]) for k in range(num_envs)]
         n = config.particles
         self._X_HO = np.tile(np.eye(4), (num_envs, n, 1, 1))  # each copy's particles
         self._V_HO = np.zeros((num_envs, n, 6))
@@ -164,20 +165,30 @@ class ModelTracker:
         resampling)."""
         return self._friction.mean(axis=1)
 
-    def reset(self, k: int, X_HO: np.ndarray, position_std: float, rotation_std: float) -> None:
+    def reset(
+        self,
+        k: int,
+        X_HO: np.ndarray,
+        position_std: float,
+        rotation_std: float,
+        rng: np.random.Generator | None = None,
+    ) -> None:
         """Starts copy k's particles about the estimate `X_HO` (4, 4) (the vision estimate of
         a new trial's start), at rest, spread by `position_std` [m] and `rotation_std` [rad]
         per axis; the first particle is `X_HO` itself. The object is held within the env's
-        drop distance of this position until the trial ends."""
+        drop distance of this position until the trial ends. With `rng`, copy k draws from it
+        from now on (the env gives each trial its own), else from the one it has."""
+        if rng is not None:
+            self._rngs[k] = rng
         self._p_HO_start[k] = X_HO[:3, 3]
         self._scatter(k, X_HO, position_std, rotation_std)
         if self.config.friction_particles:
             spread = np.linspace(*self._friction_range, self.config.particles)
-            self._friction[k] = self._rng.permutation(spread)
+            self._friction[k] = self._rngs[k].permutation(spread)
 
     def _scatter(self, k: int, X_HO: np.ndarray, position_std: float, rotation_std: float) -> None:
         self._X_HO[k] = _jittered(
-            self._rng, X_HO, self.config.particles, position_std, rotation_std
+            self._rngs[k], X_HO, self.config.particles, position_std, rotation_std
         )
         self._X_HO[k, 0] = X_HO
         self._V_HO[k] = 0.0
@@ -252,22 +263,20 @@ class ModelTracker:
         """Systematic resampling by `weights` (a particle of weight 0 is never drawn), then
         jitter; the heaviest particle is kept unjittered as the first."""
         c, n = self.config, self.config.particles
-        positions = (self._rng.uniform() + np.arange(n)) / n  # in [0, 1)
+        rng = self._rngs[k]
+        positions = (rng.uniform() + np.arange(n)) / n  # in [0, 1)
         cumulative = np.cumsum(weights)
         cumulative /= cumulative[-1]  # exactly 1 at the end: every position finds a particle
         chosen = np.searchsorted(cumulative, positions, side="right")  # weight > 0 each
         chosen[0] = np.argmax(weights)
         jittered = np.stack(
-            [
-                _jittered(self._rng, X_HO[i], 1, c.position_noise, c.rotation_noise)[0]
-                for i in chosen
-            ]
+            [_jittered(rng, X_HO[i], 1, c.position_noise, c.rotation_noise)[0] for i in chosen]
         )
         jittered[0] = X_HO[chosen[0]]
         self._X_HO[k], self._V_HO[k] = jittered, V_HO[chosen]
         if c.friction_particles:
             friction = self._friction[k, chosen]
-            friction[1:] += self._rng.normal(0.0, c.friction_noise, n - 1)
+            friction[1:] += rng.normal(0.0, c.friction_noise, n - 1)
             self._friction[k] = np.clip(friction, *self._friction_range)
 
 

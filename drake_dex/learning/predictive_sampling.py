@@ -258,6 +258,9 @@ class PredictiveSamplingConfig:
 POSE_ERROR_LENGTH = 0.02  # [m] a replay's position error over this counts as 1 rad
 
 PREDICTIVE_SAMPLING = "predictive-sampling"  # its name as a trial policy
+_PLANNER_DRAWS = 3
+"""The seed word after an episode's key that names the planner's generator (the env's own
+joint-noise and tracker ones end in 1 and 2)."""
 DEFAULT_PREDICTIVE_SAMPLING = PredictiveSamplingConfig()
 
 
@@ -342,11 +345,13 @@ class PredictiveSampling:
         self._friction_error = np.zeros((env.num_envs, config.samples))
         self._friction_fitted = np.zeros(env.num_envs, bool)  # a step of this trial seen
         self._last_step: list = [None] * env.num_envs  # (state, action) of each copy
-        self._rng = np.random.default_rng(config.seed)
+        # Each copy's episode and goal (env.episode_key), and its samples' generator, that
+        # key's own: a scripted trial's plans draw the same whichever copy runs it.
+        self._episode_keys: list[tuple[int, ...] | None] = [None] * env.num_envs
+        self._rngs: list[np.random.Generator | None] = [None] * env.num_envs
         self._noise_weights = _knot_weights(config.horizon, config.knots)  # (horizon, knots)
         self._gait_profile = _gait_profile(config.horizon)  # (horizon,) a lifted finger's flexion
         self._nominal = np.zeros((env.num_envs, config.horizon, NUM_JOINTS))
-        self._goals = np.zeros((env.num_envs, 3, 3))  # each copy's trial's (a new one resets)
         self.rollouts = 0  # rollouts simulated (a sequence from one start state each)
         self._chose_gait = np.zeros(env.num_envs)  # the last step's cheapest sequence a gait
 
@@ -437,14 +442,17 @@ class PredictiveSampling:
         self._chose_gait[:] = 0.0
         first_gait = self._config.samples - self._config.gaits  # the gaits are the last
         for k in self._copies:
-            new_trial = not np.array_equal(R_HG[k], self._goals[k])
-            self._goals[k] = R_HG[k]
-            if new_trial and not follow:
-                self._nominal[k] = 0.0  # plan afresh
+            key = env.episode_key(k)  # a new episode or goal: plan afresh
+            new_trial = key != self._episode_keys[k]
+            if new_trial:
+                self._episode_keys[k] = key
+                self._rngs[k] = np.random.default_rng([*key, _PLANNER_DRAWS, self._config.seed])
+                if not follow:
+                    self._nominal[k] = 0.0
             state = self._observed_state(k, X_HO[k])
             if self._config.friction_estimate:
                 self._fit_friction(k, state, new_trial)
-            sequences = self._candidates(self._nominal[k])
+            sequences = self._candidates(self._nominal[k], self._rngs[k])
             costs = self._rollout_costs(
                 self._start_states(k, state), sequences, R_HG[k], p_HO_start[k]
             )
@@ -458,20 +466,20 @@ class PredictiveSampling:
                 self._nominal[k] = np.concatenate([best[1:], np.zeros((1, NUM_JOINTS))])
         return actions
 
-    def _candidates(self, nominal: np.ndarray) -> np.ndarray:
+    def _candidates(self, nominal: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """(samples, horizon, 12): the nominal, holding still, then noisy nominals, the last
         `gaits` of them with one finger lifted and placed again; without warm start the
         nominal is holding still, which is not sampled twice."""
         c = self._config
         still = np.zeros_like(nominal)[None]
         fixed = np.concatenate([nominal[None], still]) if c.warm_start else still
-        knot_noise = self._rng.standard_normal(
+        knot_noise = rng.standard_normal(
             (c.samples - len(fixed), self._noise_weights.shape[1], NUM_JOINTS)
         )
         noise = c.noise * np.einsum("hk,skj->shj", self._noise_weights, knot_noise)
         noisy = np.clip(nominal + noise, -1.0, 1.0)
         if c.gaits:
-            lifted = self._rng.integers(0, len(FINGER_NAMES), c.gaits)
+            lifted = rng.integers(0, len(FINGER_NAMES), c.gaits)
             for sequence, finger in zip(noisy[len(noisy) - c.gaits :], lifted, strict=True):
                 flexion = slice(3 * finger + 1, 3 * finger + 3)  # knuckle and middle
                 sequence[:, flexion] = self._gait_profile[:, None]

@@ -374,3 +374,26 @@ def test_a_scripted_trial_draws_the_same_physics_whichever_copy_takes_it():
     assert (a.mass, a.friction, a.contact_stiffness) == (b.mass, b.friction, b.contact_stiffness)
     np.testing.assert_array_equal(np.asarray(a.gains), np.asarray(b.gains))
     np.testing.assert_array_equal(one._p_HO_hat_start[0], two._p_HO_hat_start[1])
+
+
+def test_a_scripted_trial_measures_the_same_joint_noise_whichever_copy_takes_it():
+    """As above, trial 1 on copy 0 of a one-copy env after trial 0 and on copy 1 of a
+    two-copy env from the reset: its steps' joint measurements carry the same noise (the
+    measured angles less the true ones at the step's last sample)."""
+    config = dict(seed=0, max_goals=1, goal_timeout=0.2)
+    one, two = (InHandEnv(InHandEnvConfig(num_copies=n, **config)) for n in (1, 2))
+    for env in (one, two):
+        env.set_trials([(0, np.eye(3)), (3, np.eye(3))])
+        env.reset(5)
+    while one._trial_of_copy[0] != 1:  # trial 0 on the one copy
+        one.step(np.zeros((1, 12)))
+    noise = {"one": [], "two": []}
+    for name, env, copy in (("one", one, 0), ("two", two, 1)):
+        while True:
+            env.step(np.zeros((env.num_envs, 12)))
+            if env._trial_of_copy[copy] != 1:  # it ended and the copy was reset
+                break
+            noise[name].append(env._z[copy, -1, :12] - env._read_q()[copy])
+    assert len(noise["one"]) == len(noise["two"]) >= 2
+    assert np.abs(noise["one"]).max() > 1e-3  # there is noise to compare
+    np.testing.assert_allclose(noise["one"], noise["two"], atol=1e-12)

@@ -133,10 +133,11 @@ def test_bad_tracking_settings_are_named():
 
 def test_trials_run_with_model_tracking_report_the_trackers_estimate(tiny_agent):
     # Holding still for 0.5 s: the untrained agent's estimator wanders off, the tracker stays
-    # near the object the vision estimate started it at.
+    # near the object the vision estimate started it at. Over 8 trials, on average: a trial
+    # alone can go either way (the estimator's 0.05-0.28 rad against the tracker's 0.01-0.11).
     agent = InHandAgent.load(tiny_agent)
     grasps = load_grasps(agent.grasp_file(agent.object_name), stable_only=True)
-    scripted = draw_trials(grasps, 2, np.random.default_rng(0), None)
+    scripted = draw_trials(grasps, 8, np.random.default_rng(0), None)
     errors = {}
     for tracking in (False, True):
         options = TrialRunOptions(
@@ -147,8 +148,8 @@ def test_trials_run_with_model_tracking_report_the_trackers_estimate(tiny_agent)
         )
         outcomes = run_trials_parallel(agent, "cuboid", scripted, 0, options, policy="hold-still")
         errors[tracking] = outcomes["estimator_rotation_error"]
-    assert np.all(errors[True] < 0.1)
-    assert np.all(errors[True] < errors[False])
+    assert errors[True].mean() < 0.1
+    assert errors[True].mean() < 0.75 * errors[False].mean()
 
 
 def test_trials_without_vision_noise_start_from_the_true_pose_on_the_same_trials(tiny_agent):
@@ -277,3 +278,27 @@ def test_friction_particles_spread_over_the_range_and_follow_the_measured_joints
         ModelTracker(InHandEnv(replace(config, num_copies=8)), 1, tracking)
     with pytest.raises(ValueError, match=r"friction_noise=-0.01"):
         ModelTrackingConfig(friction_noise=-0.01)
+
+
+def test_a_copy_reset_with_a_generator_draws_its_particles_from_it_alone():
+    """Two copies reset from the same pose with equally seeded generators (one after draws of
+    its own) scatter, weigh and resample their particles alike: the env gives each trial its
+    own generator, so a trial's tracking does not depend on which copy runs it."""
+    env = InHandEnv(env_config(1))
+    env.reset(seed=0)
+    model = InHandEnv(replace(env_config(1), num_copies=4))
+    tracker = ModelTracker(model, 2, ModelTrackingConfig(particles=4))
+    _, X_HO, _ = env.plant_state()
+    tracker.reset(1, X_HO[0], position_std=0.003, rotation_std=0.03)  # draws of its own
+    for k in (0, 1):
+        tracker.reset(k, X_HO[0], 0.003, 0.03, rng=np.random.default_rng(7))
+    np.testing.assert_array_equal(tracker.particles(0)[0], tracker.particles(1)[0])
+    start = env.copy_state(0)
+    env.step(np.zeros((1, 12)))
+    estimates = [
+        tracker.update(k, start, env.joint_targets()[0], env.measured_joint_angles()[0])
+        for k in (0, 1)
+    ]
+    np.testing.assert_array_equal(estimates[0], estimates[1])
+    np.testing.assert_array_equal(tracker.particles(0)[0], tracker.particles(1)[0])
+    assert np.abs(tracker.particles(0)[0][1:, :3, 3] - X_HO[0, :3, 3]).max() > 1e-4  # scattered

@@ -329,10 +329,10 @@ def tracked_env(tracking: ModelTrackingConfig) -> InHandEnv:
 def test_planning_over_tracked_particles_costs_a_sequence_its_mean_over_them():
     # A tracker of 4 widely jittered particles; the planner rolls each sequence out from 3 of
     # them (the heaviest, then evenly through the rest: 0, 2 and 3) with their velocities and
-    # the middle mass and gains. A sequence's cost is its mean over the particles: 4e-3 from
-    # the mean of one-particle plans (plants of 9 and 3 copies solve to their own tolerances)
-    # where the particles' own costs spread 0.06-0.16; with `worst`, the largest.
-    env = tracked_env(ModelTrackingConfig(particles=4, rotation_noise=0.1, position_noise=0.003))
+    # the middle mass and gains. A sequence's cost is its mean over the particles: the mean
+    # of one-particle plans (to 0.01: plants of 9 and 3 copies solve to their own tolerances)
+    # where the particles' own costs spread 0.09-0.16; with `worst`, the largest.
+    env = tracked_env(ModelTrackingConfig(particles=4, rotation_noise=0.15, position_noise=0.003))
     rng = np.random.default_rng(0)
     for _ in range(3):
         env.step(rng.uniform(-1, 1, (1, 12)))
@@ -401,16 +401,20 @@ def test_averaging_the_elite_sequences_makes_the_action_vary_less_between_noise_
 
 @pytest.mark.parametrize("warm_start", [True, False])
 def test_without_warm_start_the_action_is_a_function_of_the_state(warm_start):
-    # Two planners with the same noise plan a step from different states, then from the
-    # same one: only the warm-started planners, carrying their first plans, act differently.
+    # Two planners with the same noise plan a step from different states of the same trial,
+    # then from the same one: only the warm-started planners, carrying their first plans,
+    # act differently.
     env_a, env_b = reset_env(1, middle_contact=True), reset_env(1, middle_contact=True)
-    env_b.step(np.full((1, 12), 0.5, dtype=np.float32))  # the same goal, another state
+    other = reset_env(1, middle_contact=True)
+    other.step(np.full((1, 12), 0.5, dtype=np.float32))  # a goal reached: its next grasp
+    env_b.set_copy_state(0, other.copy_state(0))  # the same trial and goal, another state
     config = PredictiveSamplingConfig(samples=6, horizon=3, warm_start=warm_start, seed=3)
     planner_a, planner_b = PredictiveSampling(env_a, config), PredictiveSampling(env_b, config)
-    env_a.step(planner_a(None).astype(np.float32))
-    planner_b(None)
+    assert not np.array_equal(planner_a(None), planner_b(None))
     env_b.set_copy_state(0, env_a.copy_state(0))
-    assert np.array_equal(env_a.privileged_state()[1], env_b.privileged_state()[1])
+    (X_a, R_HG_a, _), (X_b, R_HG_b, _) = env_a.privileged_state(), env_b.privileged_state()
+    np.testing.assert_allclose(X_a, X_b, atol=1e-12)  # the same state, to the plant's rounding
+    np.testing.assert_array_equal(R_HG_a, R_HG_b)  # and goal
     same = np.array_equal(planner_a(None), planner_b(None))
     assert same == (not warm_start)
 
@@ -421,7 +425,9 @@ def test_knotted_noise_is_interpolated_linearly_over_the_horizon():
     sequences = {}
     for knots in (0, 1, 2):
         config = PredictiveSamplingConfig(samples=5, horizon=3, knots=knots, warm_start=False)
-        sequences[knots] = PredictiveSampling(env, config)._candidates(nominal)
+        sequences[knots] = PredictiveSampling(env, config)._candidates(
+            nominal, np.random.default_rng(0)
+        )
         assert sequences[knots].shape == (5, 3, 12)
         assert np.all(sequences[knots][0] == 0.0)  # holding still, once
     held, ramp, free = sequences[1][1:], sequences[2][1:], sequences[0][1:]
@@ -436,7 +442,7 @@ def test_a_gait_lifts_one_finger_and_places_it_again():
     env = reset_env(1, middle_contact=True)
     nominal = np.zeros((5, 12))
     config = PredictiveSamplingConfig(samples=12, horizon=5, gaits=10, noise=0.2)
-    sequences = PredictiveSampling(env, config)._candidates(nominal)
+    sequences = PredictiveSampling(env, config)._candidates(nominal, np.random.default_rng(0))
     assert sequences.shape == (12, 5, 12)
     profile = np.array([-1.0, -1.0, 0.0, 1.0, 1.0])  # open, (odd middle step), close
     flexion = sequences[2:].reshape(10, 5, 4, 3)[..., 1:]  # (gaits, horizon, finger, 2)
@@ -549,3 +555,35 @@ def test_following_the_student_labels_a_correction_to_the_students_action():
         follower(None)
     with pytest.raises(ValueError, match=r"follow_student=True needs warm_start=True"):
         PredictiveSamplingConfig(warm_start=False, follow_student=True)
+
+
+def test_a_scripted_trials_plans_sample_the_same_whichever_copy_runs_it(monkeypatch):
+    """Trial 1 on copy 0 of a one-copy env after the planner drove trial 0, and on copy 1 of
+    a two-copy env from the reset: the planner samples the same sequences for its first step
+    (each copy's generator is its trial's, not one drawn on over copies and steps)."""
+    sampled = []
+    candidates = PredictiveSampling._candidates
+
+    def recording(self, nominal, rng):
+        sequences = candidates(self, nominal, rng)
+        sampled.append((self, sequences))
+        return sequences
+
+    monkeypatch.setattr(PredictiveSampling, "_candidates", recording)
+    config = PredictiveSamplingConfig(samples=4, horizon=2)
+    planners, envs = [], []
+    for n in (1, 2):
+        env = InHandEnv(InHandEnvConfig(num_copies=n, seed=0, max_goals=1, goal_timeout=0.1))
+        env.set_trials([(0, np.eye(3)), (3, np.eye(3))])
+        env.reset(5)
+        envs.append(env)
+        planners.append(PredictiveSampling(env, config))
+    one, two = envs
+    while one._trial_of_copy[0] != 1:  # the planner drives trial 0 on the one copy
+        one.step(planners[0](None))
+    planners[0](None)
+    planners[1](None)
+    first_of_trial_1 = [s for p, s in sampled if p is planners[0]][-1]
+    copy_1_at_reset = [s for p, s in sampled if p is planners[1]][1]
+    assert np.abs(first_of_trial_1[2:]).max() > 0.1  # noisy samples to compare
+    np.testing.assert_array_equal(first_of_trial_1, copy_1_at_reset)

@@ -71,7 +71,8 @@ def test_resumed_training_repeats_the_uninterrupted_run(tmp_path: Path) -> None:
 def test_resumed_training_keeps_the_curriculum(tmp_path: Path) -> None:
     def growing(num_iterations: int) -> InHandTrainConfig:
         config = tiny_config(num_iterations)
-        config.ppo.rollout_steps = 40  # 2 s a rollout: some goals are judged (drops count)
+        config.ppo.rollout_steps = 40  # 2 s a rollout
+        config.env.goal_timeout = 1.0  # every copy's goal is judged in each rollout
         # Any judged goal grows the band: a run that restarted the curriculum would log less.
         config.env.curriculum.window = 1
         config.env.curriculum.threshold = -1.0
