@@ -79,8 +79,9 @@ _TIME_TIE = 1e-6
 that update time (`InHandEnv._advance_to`)."""
 _SCRIPTED_TRIALS = 2**32 - 1
 """The seed word that marks a scripted trial's generator (copy indices never reach it)."""
-_JOINT_NOISE, _TRACKER_DRAWS = 1, 2
-"""Last seed words of an episode's joint-noise and tracker generators (its physics: none)."""
+_JOINT_NOISE, _TRACKER_DRAWS, PLANNER_DRAWS = 1, 2, 3
+"""Last seed words of an episode's joint-noise, tracker and (after `InHandEnv.episode_key`)
+planner generators; its physics generator has none."""
 
 
 @dataclass

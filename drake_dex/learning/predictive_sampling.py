@@ -96,7 +96,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from drake_dex.geometry import rotation_distance
-from drake_dex.learning.inhand_env import NUM_JOINTS, CopyState, InHandEnv
+from drake_dex.learning.inhand_env import NUM_JOINTS, PLANNER_DRAWS, CopyState, InHandEnv
 from drake_dex.learning.log_range import log_spaced
 from drake_dex.learning.model_copies import ModelCopies
 from drake_dex.learning.model_tracking import model_env_config
@@ -258,9 +258,6 @@ class PredictiveSamplingConfig:
 POSE_ERROR_LENGTH = 0.02  # [m] a replay's position error over this counts as 1 rad
 
 PREDICTIVE_SAMPLING = "predictive-sampling"  # its name as a trial policy
-_PLANNER_DRAWS = 3
-"""The seed word after an episode's key that names the planner's generator (the env's own
-joint-noise and tracker ones end in 1 and 2)."""
 DEFAULT_PREDICTIVE_SAMPLING = PredictiveSamplingConfig()
 
 
@@ -446,7 +443,7 @@ class PredictiveSampling:
             new_trial = key != self._episode_keys[k]
             if new_trial:
                 self._episode_keys[k] = key
-                self._rngs[k] = np.random.default_rng([*key, _PLANNER_DRAWS, self._config.seed])
+                self._rngs[k] = np.random.default_rng([*key, PLANNER_DRAWS, self._config.seed])
                 if not follow:
                     self._nominal[k] = 0.0
             state = self._observed_state(k, X_HO[k])

@@ -358,15 +358,24 @@ def test_goal_distance_modulo_symmetry_over_a_mixed_pool_matches_each_copy_alone
     np.testing.assert_allclose(env._goal_distance(R_HO, k), expected, atol=1e-9)
 
 
+def two_layouts(goal_timeout: float) -> tuple[InHandEnv, InHandEnv]:
+    """A one-copy and a two-copy env, reset, with the same two scripted trials: trial 1 runs
+    on copy 0 of the first after trial 0, on copy 1 of the second from the reset."""
+    envs = []
+    for n in (1, 2):
+        env = InHandEnv(
+            InHandEnvConfig(num_copies=n, seed=0, max_goals=1, goal_timeout=goal_timeout)
+        )
+        env.set_trials([(0, np.eye(3)), (3, np.eye(3))])
+        env.reset(5)
+        envs.append(env)
+    return envs[0], envs[1]
+
+
 def test_a_scripted_trial_draws_the_same_physics_whichever_copy_takes_it():
     """Trial 1 starts on copy 1 at the reset of a two-copy env and on copy 0, after trial 0
     ends, in a one-copy env: its mass, friction, stiffness, gains and vision error match."""
-    config = dict(seed=0, max_goals=1, goal_timeout=0.1)
-    one, two = (InHandEnv(InHandEnvConfig(num_copies=n, **config)) for n in (1, 2))
-    trials = [(0, np.eye(3)), (3, np.eye(3))]
-    for env in (one, two):
-        env.set_trials(trials)
-        env.reset(5)
+    one, two = two_layouts(goal_timeout=0.1)
     for _ in range(2):  # trial 0's 0.1 s; the copy then starts trial 1
         one.step(np.zeros((1, 12)))
     assert one._trial_of_copy[0] == 1 and two._trial_of_copy[1] == 1
@@ -380,11 +389,7 @@ def test_a_scripted_trial_measures_the_same_joint_noise_whichever_copy_takes_it(
     """As above, trial 1 on copy 0 of a one-copy env after trial 0 and on copy 1 of a
     two-copy env from the reset: its steps' joint measurements carry the same noise (the
     measured angles less the true ones at the step's last sample)."""
-    config = dict(seed=0, max_goals=1, goal_timeout=0.2)
-    one, two = (InHandEnv(InHandEnvConfig(num_copies=n, **config)) for n in (1, 2))
-    for env in (one, two):
-        env.set_trials([(0, np.eye(3)), (3, np.eye(3))])
-        env.reset(5)
+    one, two = two_layouts(goal_timeout=0.2)
     while one._trial_of_copy[0] != 1:  # trial 0 on the one copy
         one.step(np.zeros((1, 12)))
     noise = {"one": [], "two": []}

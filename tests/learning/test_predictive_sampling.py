@@ -10,6 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+from test_inhand_env import two_layouts
 from test_reach_following import make_env, succeeds_within_a_second
 
 from drake_dex.geometry import rotation_distance
@@ -571,14 +572,8 @@ def test_a_scripted_trials_plans_sample_the_same_whichever_copy_runs_it(monkeypa
 
     monkeypatch.setattr(PredictiveSampling, "_candidates", recording)
     config = PredictiveSamplingConfig(samples=4, horizon=2)
-    planners, envs = [], []
-    for n in (1, 2):
-        env = InHandEnv(InHandEnvConfig(num_copies=n, seed=0, max_goals=1, goal_timeout=0.1))
-        env.set_trials([(0, np.eye(3)), (3, np.eye(3))])
-        env.reset(5)
-        envs.append(env)
-        planners.append(PredictiveSampling(env, config))
-    one, two = envs
+    one, two = two_layouts(goal_timeout=0.1)
+    planners = [PredictiveSampling(env, config) for env in (one, two)]
     while one._trial_of_copy[0] != 1:  # the planner drives trial 0 on the one copy
         one.step(planners[0](None))
     planners[0](None)
