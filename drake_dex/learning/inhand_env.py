@@ -654,6 +654,13 @@ class InHandEnv:
             raise ValueError("tracked_frictions needs an env with InHandEnvConfig.model_tracking")
         return self._tracker.frictions(k)
 
+    def tracked_misfits(self) -> np.ndarray:
+        """(N,) each copy's best-fitting model-tracker particle's RMS joint-angle misfit over
+        the last step [rad] (`ModelTracker.misfits`); an error without `model_tracking`."""
+        if self._tracker is None:
+            raise ValueError("tracked_misfits needs an env with InHandEnvConfig.model_tracking")
+        return self._tracker.misfits()
+
     def friction_estimate(self) -> np.ndarray:
         """(N,) the friction the tactile side has for each copy: the model tracker's
         particles' mean (their own with `ModelTrackingConfig.friction_particles`), or without

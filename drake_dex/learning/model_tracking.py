@@ -24,11 +24,14 @@ fingers stop where they were measured. Their mean is the tracker's friction esti
 (`friction_estimates`); a planner that rolls out from the particles can take each one's own.
 
 It reads what a tactile policy knows: the joints' state, the targets, the measured joint
-angles and the vision estimate of the start. The simulator is its model.
+angles and the vision estimate of the start. The simulator is its model. With
+`trial_physics` (privileged, a diagnostic) the model takes the named parameters of the
+episode (of `PHYSICS`: mass, gains, friction, contact stiffness) instead of the middle of
+their ranges, which tells what of the tracker's error each parameter's mismatch makes.
 """
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -42,6 +45,10 @@ if TYPE_CHECKING:  # inhand_env builds the tracker
     from drake_dex.learning.model_copies import ModelCopies
 
 __all__ = ["ModelTracker", "ModelTrackingConfig", "model_env_config"]
+
+PHYSICS = ("mass", "gains", "friction", "contact_stiffness")
+"""The episode's physical parameters a tracker's model may take (`CopyState`'s names):
+`trial_physics` names those it takes from the episode instead of the middle of the ranges."""
 
 ESTIMATES = ("mean", "heaviest")
 """What the tracker gives as its estimate: the particles' weighted mean pose, or the pose of
@@ -59,6 +66,7 @@ class ModelTrackingConfig:
     estimate: str = "mean"  # one of ESTIMATES: the particles' weighted mean, or the heaviest
     friction_particles: bool = False  # each particle carries a friction over the env's range
     friction_noise: float = 0.01  # a particle's friction jitter a step (friction_particles)
+    trial_physics: list[str] = field(default_factory=list)  # of PHYSICS, the episode's: privileged
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -70,6 +78,17 @@ class ModelTrackingConfig:
                 raise ValueError(f"ModelTrackingConfig.{name}={value} must be >= 0")
         if self.joint_sigma == 0:
             raise ValueError("ModelTrackingConfig.joint_sigma must be positive")
+        unknown = [name for name in self.trial_physics if name not in PHYSICS]
+        if unknown:
+            raise ValueError(
+                f"ModelTrackingConfig.trial_physics={self.trial_physics}: {unknown} not of "
+                f"{PHYSICS}"
+            )
+        if self.friction_particles and "friction" in self.trial_physics:
+            raise ValueError(
+                "ModelTrackingConfig.friction_particles=True and trial_physics with 'friction': "
+                "the particles' frictions are tracked or the episode's, one of them"
+            )
         if self.estimate not in ESTIMATES:
             raise ValueError(
                 f"ModelTrackingConfig.estimate={self.estimate!r} must be one of {ESTIMATES}"
@@ -150,6 +169,7 @@ class ModelTracker:
         self._p_HO_start = np.zeros((num_envs, 3))  # where each copy's trial started
         self._friction_range = None if friction_range is None else tuple(friction_range)
         self._friction = np.full((num_envs, n), self._physics["friction"])  # each particle's
+        self._misfit = np.zeros(num_envs)  # each copy's best particle's joint misfit, last step
 
     def particles(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """Copy k's particles: poses X_HO (P, 4, 4) and velocities V_HO (P, 6)."""
@@ -164,6 +184,12 @@ class ModelTracker:
         """(num_envs,) each copy's friction as its particles have it (their mean, after
         resampling)."""
         return self._friction.mean(axis=1)
+
+    def misfits(self) -> np.ndarray:
+        """(num_envs,) each copy's best-fitting particle's RMS joint-angle misfit over the last
+        step's samples [rad]: near the measurement noise while the model moves the object as
+        the env does, larger when the object went where no particle went (a slip)."""
+        return self._misfit.copy()
 
     def reset(
         self,
@@ -193,6 +219,7 @@ class ModelTracker:
         self._X_HO[k, 0] = X_HO
         self._V_HO[k] = 0.0
         self._estimate[k] = X_HO
+        self._misfit[k] = 0.0
 
     def update(
         self, k: int, start: "CopyState", q_desired: np.ndarray, q_measured: np.ndarray
@@ -216,8 +243,9 @@ class ModelTracker:
                 f"got {q_measured.shape}"
             )
         model, n = self._model, self.config.particles
+        trial = {name: getattr(start, name) for name in self.config.trial_physics}
         for j in range(n):
-            physics = self._physics | {"friction": float(self._friction[k, j])}
+            physics = self._physics | {"friction": float(self._friction[k, j])} | trial
             model.set_copy_state(
                 j, replace(start, X_HO=self._X_HO[k, j], V_HO=self._V_HO[k, j], **physics)
             )
@@ -239,6 +267,7 @@ class ModelTracker:
         )
         if not valid.any():
             return self._restart(k)
+        self._misfit[k] = np.sqrt(squared_error[valid].min() / (self._steps * NUM_JOINTS))
         log_weight = np.where(valid, -squared_error / (2.0 * self.config.joint_sigma**2), -np.inf)
         weights = np.exp(log_weight - log_weight[valid].max())
         weights /= weights.sum()

@@ -9,6 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from drake_dex.geometry import rotation_distance
 from drake_dex.learning.agent import InHandAgent
@@ -117,6 +118,35 @@ def test_the_measured_joints_pick_the_particle_that_started_at_the_true_pose(est
         assert np.array_equal(X_hat, heaviest)
 
 
+@pytest.mark.parametrize("noise", [0.0, 0.004])
+def test_the_joint_misfit_is_the_noise_at_the_true_pose_and_grows_off_it(noise):
+    # The env's own physics and no jitter: particles all at the true pose fit the measured
+    # joints to their noise; all 0.15 rad off it, the fingers stop elsewhere than measured
+    # (by a few milliradians: the joints tell an orientation error only weakly).
+    config = replace(env_config(1), randomization=replace(NO_RANDOMIZATION, q_noise_std=noise))
+    env = InHandEnv(config)
+    env.set_coupling(0.0)
+    env.reset(seed=0)
+    _, X_HO, _ = env.plant_state()
+    X_off = X_HO[0].copy()
+    X_off[:3, :3] = X_off[:3, :3] @ Rotation.from_rotvec([0.15, 0.0, 0.0]).as_matrix()
+    trackers = []
+    for X_start in (X_HO[0], X_off):
+        tracker = ModelTracker(InHandEnv(replace(config, num_copies=3)), 1, STILL_PARTICLES)
+        tracker.reset(0, X_start, position_std=0.0, rotation_std=0.0)
+        assert tracker.misfits()[0] == 0.0  # nothing measured yet
+        trackers.append(tracker)
+    start = env.copy_state(0)
+    env.step(np.full((1, 12), 0.5))
+    for tracker in trackers:
+        tracker.update(0, start, env.joint_targets()[0], env.measured_joint_angles()[0])
+    at_true, off = (tracker.misfits()[0] for tracker in trackers)
+    if noise == 0.0:
+        assert at_true < 1e-4 and off > 1e-3
+    else:
+        assert 0.5 * noise < at_true < 1.5 * noise  # the RMS of the noise alone
+
+
 def test_bad_tracking_settings_are_named():
     with pytest.raises(ValueError, match="particles=1"):
         ModelTrackingConfig(particles=1)
@@ -129,6 +159,8 @@ def test_bad_tracking_settings_are_named():
     model = InHandEnv(env_config(2))
     with pytest.raises(ValueError, match="2 copies"):
         ModelTracker(model, 1, ModelTrackingConfig(particles=4))
+    with pytest.raises(ValueError, match="tracked_misfits needs an env with"):
+        model.tracked_misfits()
 
 
 def test_trials_run_with_model_tracking_report_the_trackers_estimate(tiny_agent):
@@ -302,3 +334,36 @@ def test_a_copy_reset_with_a_generator_draws_its_particles_from_it_alone():
     np.testing.assert_array_equal(estimates[0], estimates[1])
     np.testing.assert_array_equal(tracker.particles(0)[0], tracker.particles(1)[0])
     assert np.abs(tracker.particles(0)[0][1:, :3, 3] - X_HO[0, :3, 3]).max() > 1e-4  # scattered
+
+
+def test_a_model_with_the_trials_friction_follows_the_object_the_middle_one_loses():
+    # The env's friction is 0.7; a model of friction 0.9 (the middle of a range) tracks the
+    # random moves less well than the same model taking the trial's friction (privileged).
+    config = replace(env_config(1), randomization=replace(NO_RANDOMIZATION, friction=[0.7, 0.7]))
+    env = InHandEnv(config)
+    env.set_coupling(0.0)
+    env.reset(seed=0)
+    middle = replace(config, num_copies=3, randomization=NO_RANDOMIZATION)  # friction 0.9
+    trackers = [
+        ModelTracker(InHandEnv(middle), 1, replace(STILL_PARTICLES, trial_physics=physics))
+        for physics in ([], ["friction"])
+    ]
+    _, X_HO, _ = env.plant_state()
+    for tracker in trackers:
+        tracker.reset(0, X_HO[0], position_std=0.0, rotation_std=0.0)
+    rng = np.random.default_rng(0)
+    for _ in range(15):
+        start = env.copy_state(0)
+        env.step(rng.uniform(-0.6, 0.6, (1, 12)))
+        estimates = [
+            tracker.update(0, start, env.joint_targets()[0], env.measured_joint_angles()[0])
+            for tracker in trackers
+        ]
+    _, X_HO, _ = env.plant_state()
+    (rotation_middle, rotation_trial), _ = pose_errors(np.stack(estimates), X_HO)
+    assert rotation_trial < 1e-3  # the env's physics: the object followed (3e-6 rad)
+    assert rotation_middle > 0.005  # friction 0.9 for 0.7 (0.017 rad)
+    with pytest.raises(ValueError, match=r"\['mass_scale'\] not of"):
+        ModelTrackingConfig(trial_physics=["mass_scale"])
+    with pytest.raises(ValueError, match="friction_particles=True and trial_physics"):
+        ModelTrackingConfig(friction_particles=True, trial_physics=["friction"])

@@ -32,7 +32,7 @@ from drake_dex.io import atomic_write, write_json, write_png, write_rows_csv  # 
 from drake_dex.learning.agent import InHandAgent  # noqa: E402
 from drake_dex.learning.evaluation import evaluation_env_config, evaluation_trials  # noqa: E402
 from drake_dex.learning.inhand_env import InHandEnv  # noqa: E402
-from drake_dex.learning.model_tracking import ModelTrackingConfig  # noqa: E402
+from drake_dex.learning.model_tracking import PHYSICS, ModelTrackingConfig  # noqa: E402
 from drake_dex.learning.predictive_sampling import (  # noqa: E402
     PredictiveSampling,
     PredictiveSamplingConfig,
@@ -52,6 +52,15 @@ SETTINGS = {
     # Session 29: a position jitter nearer the tracker's real position error (12 mm at 3 s).
     "particles_32_position_2mm": ModelTrackingConfig(particles=32, position_noise=0.002),
     "particles_32_position_4mm": ModelTrackingConfig(particles=32, position_noise=0.004),
+    # Session 44: the model taking the trial's own physics (privileged), a part at a time.
+    "particles_32_trial_friction": ModelTrackingConfig(particles=32, trial_physics=["friction"]),
+    "particles_32_trial_stiffness": ModelTrackingConfig(
+        particles=32, trial_physics=["contact_stiffness"]
+    ),
+    "particles_32_trial_mass_gains": ModelTrackingConfig(
+        particles=32, trial_physics=["mass", "gains"]
+    ),
+    "particles_32_trial_all": ModelTrackingConfig(particles=32, trial_physics=list(PHYSICS)),
 }
 LEARNED = "learned"  # the agent's estimator, in the planner's own run
 REPORT_TIMES = (1.0, 3.0, 10.0)  # [s]
