@@ -382,6 +382,7 @@ _TRACKING_FIELDS = (
     "position_noise",
     "friction_particles",
     "friction_noise",
+    "start_spread",
 )
 
 
@@ -479,6 +480,16 @@ def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="with --tracking-friction-particles: a particle's friction jitter a step "
         "(ModelTrackingConfig.friction_noise, default 0.01)",
+    )
+    parser.add_argument(
+        "--tracking-start-spread",
+        type=float,
+        nargs=2,
+        default=None,
+        metavar=("M", "RAD"),
+        help="with --model-tracking: the particles' spread about a trial's start estimate "
+        "(ModelTrackingConfig.start_spread; default the vision noise, so with --vision-noise "
+        "0 0 they all start at the true pose)",
     )
 
 

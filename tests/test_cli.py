@@ -73,6 +73,9 @@ def test_tracking_settings_without_model_tracking_are_reported(capsys):
     jitter = ["--model-tracking", "--tracking-rotation-noise", "-0.1"]
     assert main([*command, *jitter]) == 2
     assert "ModelTrackingConfig.rotation_noise=-0.1 must be >= 0" in capsys.readouterr().err
+    spread = ["--model-tracking", "--tracking-start-spread", "-0.001", "0.03"]
+    assert main([*command, *spread]) == 2
+    assert "ModelTrackingConfig.start_spread=[-0.001, 0.03] must be" in capsys.readouterr().err
     assert main([*command, "--tracking-friction-particles"]) == 2
     assert "--tracking-friction-particles set without --model-tracking" in capsys.readouterr().err
     assert main(["inhand", "train", "--vision-noise", "0", "0"]) == 2

@@ -777,11 +777,12 @@ class InHandEnv:
             )[0]
             self._pose_hat[i] = pose_features(noisy[None])[0]
             if self._tracker is not None:
+                spread = c.tracking.start_spread or r.initial_pose_noise
                 self._tracker.reset(
                     i,
                     noisy,
-                    r.initial_pose_noise[0],
-                    r.initial_pose_noise[1] / np.sqrt(3.0),
+                    spread[0],
+                    spread[1] / np.sqrt(3.0),
                     rng=np.random.default_rng([*words, _TRACKER_DRAWS]),
                 )
             self._p_HO_hat_start[i] = noisy[:3, 3]

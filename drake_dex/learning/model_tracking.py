@@ -23,6 +23,10 @@ over pose and friction together, and the particles left are those whose friction
 fingers stop where they were measured. Their mean is the tracker's friction estimate
 (`friction_estimates`); a planner that rolls out from the particles can take each one's own.
 
+A trial's particles start about the vision estimate of its start, spread as the vision
+error is (`RandomizationConfig.initial_pose_noise`), or by `start_spread`: with no vision
+error they would otherwise all start at one pose, diversified by the jitter alone.
+
 It reads what a tactile policy knows: the joints' state, the targets, the measured joint
 angles and the vision estimate of the start. The simulator is its model. With
 `trial_physics` (privileged, a diagnostic) the model takes the named parameters of the
@@ -67,6 +71,7 @@ class ModelTrackingConfig:
     friction_particles: bool = False  # each particle carries a friction over the env's range
     friction_noise: float = 0.01  # a particle's friction jitter a step (friction_particles)
     trial_physics: list[str] = field(default_factory=list)  # of PHYSICS, the episode's: privileged
+    start_spread: list[float] = field(default_factory=list)  # [m, rad] at a start ([]: vision's)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -78,6 +83,12 @@ class ModelTrackingConfig:
                 raise ValueError(f"ModelTrackingConfig.{name}={value} must be >= 0")
         if self.joint_sigma == 0:
             raise ValueError("ModelTrackingConfig.joint_sigma must be positive")
+        spread = self.start_spread
+        if spread and not (len(spread) == 2 and all(np.isfinite(v) and v >= 0 for v in spread)):
+            raise ValueError(
+                f"ModelTrackingConfig.start_spread={self.start_spread} must be [] (the vision "
+                "noise) or [position m, rotation rad], both >= 0"
+            )
         unknown = [name for name in self.trial_physics if name not in PHYSICS]
         if unknown:
             raise ValueError(

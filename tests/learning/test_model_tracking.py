@@ -367,3 +367,22 @@ def test_a_model_with_the_trials_friction_follows_the_object_the_middle_one_lose
         ModelTrackingConfig(trial_physics=["mass_scale"])
     with pytest.raises(ValueError, match="friction_particles=True and trial_physics"):
         ModelTrackingConfig(friction_particles=True, trial_physics=["friction"])
+
+
+def test_the_particles_start_spread_about_the_start_by_the_vision_noise_or_their_own():
+    # Without a vision error the particles all start at the true pose, unless given a
+    # spread of their own.
+    def start_particles(start_spread: list[float]) -> np.ndarray:
+        tracking = ModelTrackingConfig(particles=4, start_spread=start_spread)
+        env = InHandEnv(env_config(1, model_tracking=True, tracking=tracking))
+        env.reset(seed=0)
+        _, X_HO, _ = env.plant_state()
+        return pose_errors(env.tracked_particles(0)[0], X_HO[0])
+
+    rotation, position = start_particles([])
+    assert rotation.max() < 1e-9 and position.max() < 1e-12
+    rotation, position = start_particles([0.003, 0.03])
+    assert np.all(position[1:] > 1e-4) and np.all(rotation[1:] > 1e-3)
+    assert position[0] < 1e-12  # the first particle is the estimate itself
+    with pytest.raises(ValueError, match=r"start_spread=\[0.003\] must be"):
+        ModelTrackingConfig(start_spread=[0.003])

@@ -18,7 +18,7 @@ planner's actions and the learned estimator's errors, which `--reuse-planner` re
 import argparse
 import warnings
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import matplotlib
@@ -62,13 +62,33 @@ SETTINGS = {
     ),
     "particles_32_trial_all": ModelTrackingConfig(particles=32, trial_physics=list(PHYSICS)),
 }
+ENV_CHANGES = {  # settings whose env differs in what is measured, not in how it moves
+    "particles_32_no_joint_noise": {"q_noise_std": 0.0},
+    "particles_32_no_vision_error": {"initial_pose_noise": [0.0, 0.0]},
+    "particles_32_trial_all_no_noise": {"q_noise_std": 0.0, "initial_pose_noise": [0.0, 0.0]},
+    "particles_32_no_vision_error_spread": {"initial_pose_noise": [0.0, 0.0]},
+}
+SETTINGS |= {
+    "particles_32_no_joint_noise": SETTINGS["particles_32"],
+    "particles_32_no_vision_error": SETTINGS["particles_32"],
+    "particles_32_trial_all_no_noise": SETTINGS["particles_32_trial_all"],
+    # the particles spread at the start as they are with the vision error, without it
+    "particles_32_no_vision_error_spread": ModelTrackingConfig(
+        particles=32, start_spread=[0.003, 0.03]
+    ),
+}
 LEARNED = "learned"  # the agent's estimator, in the planner's own run
 REPORT_TIMES = (1.0, 3.0, 10.0)  # [s]
 
 
-def make_env(trials: int, tracking: ModelTrackingConfig | None) -> tuple[InHandEnv, list]:
+def make_env(
+    trials: int, tracking: ModelTrackingConfig | None, env_changes: dict | None = None
+) -> tuple[InHandEnv, list]:
+    """The replay's env; `env_changes`: `RandomizationConfig` fields set (the joints'
+    measurement noise, the vision error of the start: what is measured, not the motion)."""
     agent = InHandAgent.load(AGENT)
     config = evaluation_env_config(agent, trials, 0, success_at_timeout=True)
+    config.randomization = replace(config.randomization, **(env_changes or {}))
     config.grasps = str(agent.grasp_file(agent.object_name))
     if tracking is not None:
         config.model_tracking, config.tracking = True, tracking
@@ -89,11 +109,16 @@ def errors(env: InHandEnv) -> tuple[np.ndarray, np.ndarray]:
 
 
 def run(
-    trials: int, seconds: float, tracking: ModelTrackingConfig | None, actions: np.ndarray | None
+    trials: int,
+    seconds: float,
+    tracking: ModelTrackingConfig | None,
+    actions: np.ndarray | None,
+    env_changes: dict | None = None,
 ) -> dict:
     """The planner's run (actions None: it acts, its actions are returned) or a replay of
-    `actions` with `tracking`; per step, each copy's estimate errors until its trial ends."""
-    env, _ = make_env(trials, tracking)
+    `actions` with `tracking` (and `env_changes`); per step, each copy's estimate errors
+    until its trial ends."""
+    env, _ = make_env(trials, tracking, env_changes)
     batch = env.reset(0)
     steps = int(round(seconds / env.config.policy_period))
     planner = PredictiveSampling(env, PLANNER) if actions is None else None
@@ -157,6 +182,7 @@ def main() -> None:
                 [args.seconds] * len(settings),
                 list(settings.values()),
                 [planned["actions"]] * len(settings),
+                [ENV_CHANGES.get(name) for name in settings],
             )
         )
     results = dict(zip(names, [planned, *replays], strict=True))
@@ -184,6 +210,7 @@ def main() -> None:
             }
         summary["settings"][name] = {
             "tracking": asdict(settings[name]) if name in settings else None,
+            "env_changes": ENV_CHANGES.get(name),
             "at": at,
             "rotation_error_median_rad_all_steps": float(np.nanmedian(result["rotation"])),
             "position_error_median_m_all_steps": float(np.nanmedian(result["position"])),
