@@ -1,9 +1,11 @@
 """The model tracker (a particle filter with the simulator as its model): with the env's own
 physics and no noise it follows the object the env moves; the joint angles measured pick the
 particle that started at the true pose out of perturbed ones and a blown-up particle weighs
-nothing; a model whose state blew up goes on once set again; an env with `model_tracking`
-reports the tracker's estimate, and so do trials run with it; bad settings are clear
-errors."""
+nothing; the best particle's joint misfit is the noise at the true pose and grows off it;
+a model with the trial's friction follows what the middle one loses; the particles start
+spread by the vision noise or their own spread; a model whose state blew up goes on once
+set again; an env with `model_tracking` reports the tracker's estimate, and so do trials
+run with it; bad settings are clear errors."""
 
 from dataclasses import replace
 
