@@ -374,7 +374,7 @@ def test_a_model_with_the_trials_friction_follows_the_object_the_middle_one_lose
 def test_the_particles_start_spread_about_the_start_by_the_vision_noise_or_their_own():
     # Without a vision error the particles all start at the true pose, unless given a
     # spread of their own.
-    def start_particles(start_spread: list[float]) -> np.ndarray:
+    def start_particles(start_spread: list[float]) -> tuple[np.ndarray, np.ndarray]:
         tracking = ModelTrackingConfig(particles=4, start_spread=start_spread)
         env = InHandEnv(env_config(1, model_tracking=True, tracking=tracking))
         env.reset(seed=0)

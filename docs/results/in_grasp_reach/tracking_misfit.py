@@ -123,10 +123,10 @@ def main() -> None:
     q_noise = RandomizationConfig().q_noise_std
     rows = observability()
     seen = {}
-    for kind, sizes in (("rotation_rad", ANGLES), ("position_m", SHIFTS)):
-        column, other = ("rotation_error_rad", "position_error_m")[
-            :: 1 if kind == "rotation_rad" else -1
-        ]
+    for kind, column, other, sizes in (
+        ("rotation_rad", "rotation_error_rad", "position_error_m", ANGLES),
+        ("position_m", "position_error_m", "rotation_error_rad", SHIFTS),
+    ):
         seen[kind] = {
             f"{size:g}": float(
                 np.median([r["misfit_rad"] for r in rows if r[column] == size and r[other] == 0])
