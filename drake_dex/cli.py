@@ -383,7 +383,6 @@ _TRACKING_FIELDS = (
     "friction_particles",
     "friction_noise",
     "start_spread",
-    "history_discount",
 )
 
 
@@ -491,14 +490,6 @@ def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --model-tracking: the particles' spread about a trial's start estimate "
         "(ModelTrackingConfig.start_spread; default the vision noise, so with --vision-noise "
         "0 0 they all start at the true pose)",
-    )
-    parser.add_argument(
-        "--tracking-history-discount",
-        type=float,
-        default=None,
-        metavar="D",
-        help="with --model-tracking: the estimate weighs each particle by its line's fit, "
-        "discounted by D a step (ModelTrackingConfig.history_discount, in [0, 1), default 0)",
     )
 
 

@@ -76,9 +76,6 @@ def test_tracking_settings_without_model_tracking_are_reported(capsys):
     spread = ["--model-tracking", "--tracking-start-spread", "-0.001", "0.03"]
     assert main([*command, *spread]) == 2
     assert "ModelTrackingConfig.start_spread=[-0.001, 0.03] must be" in capsys.readouterr().err
-    history = ["--model-tracking", "--tracking-history-discount", "1.5"]
-    assert main([*command, *history]) == 2
-    assert "ModelTrackingConfig.history_discount=1.5 must be in [0, 1)" in capsys.readouterr().err
     assert main([*command, "--tracking-friction-particles"]) == 2
     assert "--tracking-friction-particles set without --model-tracking" in capsys.readouterr().err
     assert main(["inhand", "train", "--vision-noise", "0", "0"]) == 2

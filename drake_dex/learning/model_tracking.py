@@ -16,12 +16,6 @@ of the particles after the step (or, with `estimate: heaviest`, the heaviest); t
 resampled by weight (systematic resampling) and jittered by `rotation_noise` and
 `position_noise`, except the heaviest, which is kept as it is.
 
-With `history_discount` d > 0 the estimate weighs each particle by its line's fit, not the
-step's alone: a particle carries the log-likelihood of the particles it was resampled from,
-discounted by d a step (a memory of about 1 / (1 - d) steps), and the estimate's weights are
-that sum's, so among the particles that fit this step's joints it leans to those whose past
-fitted too. Resampling is by the step's weights as before; d = 0 is the plain filter.
-
 With `friction_particles` each particle also carries a friction coefficient, spread evenly
 over the env's range at a trial's start (in random order) and simulated with it; resampling
 carries it with the pose, jittered by `friction_noise` within the range, so the filter is
@@ -78,7 +72,6 @@ class ModelTrackingConfig:
     friction_noise: float = 0.01  # a particle's friction jitter a step (friction_particles)
     trial_physics: list[str] = field(default_factory=list)  # of PHYSICS, the episode's: privileged
     start_spread: list[float] = field(default_factory=list)  # [m, rad] at a start ([]: vision's)
-    history_discount: float = 0.0  # in [0, 1): the estimate weighs the particles' lines' fit
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -90,10 +83,6 @@ class ModelTrackingConfig:
                 raise ValueError(f"ModelTrackingConfig.{name}={value} must be >= 0")
         if self.joint_sigma == 0:
             raise ValueError("ModelTrackingConfig.joint_sigma must be positive")
-        if not 0 <= self.history_discount < 1:
-            raise ValueError(
-                f"ModelTrackingConfig.history_discount={self.history_discount} must be in [0, 1)"
-            )
         spread = self.start_spread
         if spread and not (len(spread) == 2 and all(np.isfinite(v) and v >= 0 for v in spread)):
             raise ValueError(
@@ -192,7 +181,6 @@ class ModelTracker:
         self._friction_range = None if friction_range is None else tuple(friction_range)
         self._friction = np.full((num_envs, n), self._physics["friction"])  # each particle's
         self._misfit = np.zeros(num_envs)  # each copy's best particle's joint misfit, last step
-        self._history = np.zeros((num_envs, n))  # each particle's line's discounted log-likelihood
 
     def particles(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """Copy k's particles: poses X_HO (P, 4, 4) and velocities V_HO (P, 6)."""
@@ -243,7 +231,6 @@ class ModelTracker:
         self._V_HO[k] = 0.0
         self._estimate[k] = X_HO
         self._misfit[k] = 0.0
-        self._history[k] = 0.0
 
     def update(
         self, k: int, start: "CopyState", q_desired: np.ndarray, q_measured: np.ndarray
@@ -293,19 +280,17 @@ class ModelTracker:
             return self._restart(k)
         self._misfit[k] = np.sqrt(squared_error[valid].min() / (self._steps * NUM_JOINTS))
         log_weight = np.where(valid, -squared_error / (2.0 * self.config.joint_sigma**2), -np.inf)
-        weights = _normalized(log_weight, valid)
-        history = self.config.history_discount * self._history[k] + log_weight  # -inf: invalid
-        estimate_weights = _normalized(history, valid)
+        weights = np.exp(log_weight - log_weight[valid].max())
+        weights /= weights.sum()
         if self.config.estimate == "heaviest":
-            estimate = X_HO[np.argmax(estimate_weights)].copy()
+            estimate = X_HO[np.argmax(weights)].copy()
         else:
             estimate = np.eye(4)
             rotations = Rotation.from_matrix(X_HO[valid, :3, :3])
-            estimate[:3, :3] = rotations.mean(estimate_weights[valid]).as_matrix()
-            estimate[:3, 3] = estimate_weights[valid] @ X_HO[valid, :3, 3]
+            estimate[:3, :3] = rotations.mean(weights[valid]).as_matrix()
+            estimate[:3, 3] = weights[valid] @ X_HO[valid, :3, 3]
         self._estimate[k] = estimate
-        chosen = self._resample(k, X_HO, V_HO, weights)
-        self._history[k] = history[chosen]  # finite: a chosen particle has weight > 0
+        self._resample(k, X_HO, V_HO, weights)
         return estimate.copy()
 
     def _restart(self, k: int) -> np.ndarray:
@@ -314,12 +299,9 @@ class ModelTracker:
         self._scatter(k, self._estimate[k], c.position_noise, c.rotation_noise)
         return self._estimate[k].copy()
 
-    def _resample(
-        self, k: int, X_HO: np.ndarray, V_HO: np.ndarray, weights: np.ndarray
-    ) -> np.ndarray:
+    def _resample(self, k: int, X_HO: np.ndarray, V_HO: np.ndarray, weights: np.ndarray) -> None:
         """Systematic resampling by `weights` (a particle of weight 0 is never drawn), then
-        jitter; the heaviest particle is kept unjittered as the first. Returns the indices
-        drawn (P,), each new particle's parent."""
+        jitter; the heaviest particle is kept unjittered as the first."""
         c, n = self.config, self.config.particles
         rng = self._rngs[k]
         positions = (rng.uniform() + np.arange(n)) / n  # in [0, 1)
@@ -336,13 +318,6 @@ class ModelTracker:
             friction = self._friction[k, chosen]
             friction[1:] += rng.normal(0.0, c.friction_noise, n - 1)
             self._friction[k] = np.clip(friction, *self._friction_range)
-        return chosen
-
-
-def _normalized(log_weight: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """Weights summing to 1 from log-weights (-inf where not `valid`, which has a True)."""
-    weights = np.exp(log_weight - log_weight[valid].max())
-    return weights / weights.sum()
 
 
 def _jittered(

@@ -3,8 +3,7 @@ physics and no noise it follows the object the env moves; the joint angles measu
 particle that started at the true pose out of perturbed ones and a blown-up particle weighs
 nothing; the best particle's joint misfit is the noise at the true pose and grows off it;
 a model with the trial's friction follows what the middle one loses; the particles start
-spread by the vision noise or their own spread; with a history discount the estimate leans
-to the particles whose lines fitted before; a model whose state blew up goes on once
+spread by the vision noise or their own spread; a model whose state blew up goes on once
 set again; an env with `model_tracking` reports the tracker's estimate, and so do trials
 run with it; bad settings are clear errors."""
 
@@ -389,45 +388,3 @@ def test_the_particles_start_spread_about_the_start_by_the_vision_noise_or_their
     assert position[0] < 1e-12  # the first particle is the estimate itself
     with pytest.raises(ValueError, match=r"start_spread=\[0.003\] must be"):
         ModelTrackingConfig(start_spread=[0.003])
-
-
-def test_with_a_history_discount_the_estimate_leans_to_the_lines_that_fitted_before():
-    # Two trackers with the same particles (no jitter, the same draws) and a likelihood
-    # wide enough that the perturbed particles live on: they resample alike, so their
-    # particles stay the same, and only the estimate's weights differ. The first step has
-    # no history (equal estimates); after it, the line that started at the true pose has
-    # fitted every step, and the estimate that remembers the lines is the nearer.
-    config = env_config(1)
-    env = InHandEnv(config)
-    env.set_coupling(0.0)
-    env.reset(seed=0)
-    _, X_HO, _ = env.plant_state()
-    trackers = []
-    for discount in (0.0, 0.9):
-        tracking = ModelTrackingConfig(
-            particles=8,
-            joint_sigma=0.05,
-            rotation_noise=0.0,
-            position_noise=0.0,
-            history_discount=discount,
-        )
-        tracker = ModelTracker(InHandEnv(replace(config, num_copies=8)), 1, tracking)
-        tracker.reset(0, X_HO[0], position_std=0.002, rotation_std=0.05)
-        trackers.append(tracker)
-    errors = []  # (steps, 2): each tracker's rotation error
-    for _ in range(6):
-        start = env.copy_state(0)
-        env.step(np.full((1, 12), 0.3))
-        _, X_now, _ = env.plant_state()
-        estimates = [
-            tracker.update(0, start, env.joint_targets()[0], env.measured_joint_angles()[0])
-            for tracker in trackers
-        ]
-        np.testing.assert_array_equal(*(tracker.particles(0)[0] for tracker in trackers))
-        errors.append([pose_errors(X_hat, X_now[0])[0] for X_hat in estimates])
-    plain, remembered = np.array(errors).T
-    assert remembered[0] == pytest.approx(plain[0], abs=1e-12)
-    assert np.all(remembered[1:] < plain[1:])
-    assert np.mean(remembered[1:] / plain[1:]) < 0.75
-    with pytest.raises(ValueError, match="history_discount=1.0 must be in"):
-        ModelTrackingConfig(history_discount=1.0)

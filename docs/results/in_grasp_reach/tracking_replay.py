@@ -61,13 +61,6 @@ SETTINGS = {
         particles=32, trial_physics=["mass", "gains"]
     ),
     "particles_32_trial_all": ModelTrackingConfig(particles=32, trial_physics=list(PHYSICS)),
-    # Session 45: the estimate weighing the particles' lines' fit (history_discount).
-    "particles_32_history_0.5": ModelTrackingConfig(particles=32, history_discount=0.5),
-    "particles_32_history_0.8": ModelTrackingConfig(particles=32, history_discount=0.8),
-    "particles_32_history_0.95": ModelTrackingConfig(particles=32, history_discount=0.95),
-    "heaviest_32_history_0.8": ModelTrackingConfig(
-        estimate="heaviest", particles=32, history_discount=0.8
-    ),
 }
 ENV_CHANGES = {  # settings whose env differs in what is measured, not in how it moves
     "particles_32_no_joint_noise": {"q_noise_std": 0.0},
