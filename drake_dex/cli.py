@@ -312,8 +312,7 @@ def _sampling_config(args: argparse.Namespace):
     `--sample-noise`, `--sample-position-cost`, `--sample-offset-limit`,
     `--sample-offset-limit-cost`, `--sample-offset-at-end`, `--sample-tracked-particles`
     (which needs `--model-tracking`), `--sample-friction-starts`, `--sample-stiffness-starts`,
-    `--sample-particle-cost`, `--sample-model-time-step`, `--sample-replan-every` and
-    `--sample-library`."""
+    `--sample-particle-cost` and `--sample-model-time-step`."""
     from drake_dex.learning.predictive_sampling import PredictiveSamplingConfig
 
     if args.sample_tracked_particles is not None and not args.model_tracking:
@@ -333,7 +332,6 @@ def _sampling_config(args: argparse.Namespace):
         "friction_starts": args.sample_friction_starts,
         "stiffness_starts": args.sample_stiffness_starts,
         "model_time_step": args.sample_model_time_step,
-        "replan_every": args.sample_replan_every,
     }
     return PredictiveSamplingConfig(
         **{name: value for name, value in given.items() if value is not None},
@@ -345,7 +343,6 @@ def _sampling_config(args: argparse.Namespace):
         tactile_estimate=args.sample_tactile_estimate,
         middle_physics=args.sample_middle_physics,
         warm_start=not args.sample_no_warm_start,
-        library=args.sample_library,
     )
 
 
@@ -782,22 +779,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="reach --sample, trace --policy predictive-sampling: the planner's noise is drawn at "
         "K knots over the horizon and interpolated linearly, 1 holding it (PredictiveSampling"
         "Config.knots, default 0: every step its own)",
-    )
-    inhand.add_argument(
-        "--sample-replan-every",
-        type=int,
-        default=None,
-        metavar="R",
-        help="reach --sample, trace --policy predictive-sampling: the planner plans every R "
-        "policy steps and acts on the plan open loop between (PredictiveSamplingConfig."
-        "replan_every, default 1)",
-    )
-    inhand.add_argument(
-        "--sample-library",
-        action="store_true",
-        help="reach --sample, trace --policy predictive-sampling: with --sample-no-warm-start, "
-        "the planner's noisy sequences are drawn once and the same at every plan: it picks "
-        "from a fixed set (PredictiveSamplingConfig.library)",
     )
     inhand.add_argument(
         "--sample-gaits",

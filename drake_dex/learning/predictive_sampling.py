@@ -16,14 +16,6 @@ the cheapest `elites` sequences are averaged instead (as the cross-entropy metho
 action varies less from one draw of the noise to the next, which makes it a less noisy label
 for a student.
 
-With `replan_every` R > 1 it plans every R policy steps only and, between plans, acts with
-the chosen sequence's next actions as planned (open loop; with warm start the next nominal
-is the rest of the sequence after those R): a policy that commits to a sequence for R
-steps, and a choice to learn R times less often. With `library` (and no warm start) its
-noisy sequences, gaits included, are drawn once from its seed and are the same at every
-plan: it picks from a fixed set of sequences, so what it chooses in a state is an index
-into that set, a function of the state (and the model), not of fresh noise.
-
 Cost of a rollout: the mean distance to the goal over its steps (or, with `terminal_cost`,
 the distance at its end), plus `position_cost` times the object's largest offset from where
 it started the episode, plus `offset_limit_cost` times that offset's excess over
@@ -144,8 +136,6 @@ class PredictiveSamplingConfig:
     follow_student: bool = False  # the nominal is the student's action, held (not the plan)
     gaits: int = 0  # noisy sequences that lift one finger and place it again
     model_time_step: float = 0.0  # [s] the model's SAP step (0: the env's); divides a policy step
-    replan_every: int = 1  # policy steps between plans, the plan acted on open loop between
-    library: bool = False  # the noisy sequences drawn once, the same at every plan
     seed: int = 0
 
     @property
@@ -193,21 +183,6 @@ class PredictiveSamplingConfig:
             raise ValueError(
                 "PredictiveSamplingConfig.follow_student=True needs warm_start=True "
                 "(without warm start the nominal is holding still)"
-            )
-        if not 1 <= self.replan_every <= self.horizon:
-            raise ValueError(
-                f"PredictiveSamplingConfig.replan_every={self.replan_every} must be in "
-                f"1..horizon={self.horizon} (a plan is acted on for at most its horizon)"
-            )
-        if self.follow_student and self.replan_every > 1:
-            raise ValueError(
-                f"PredictiveSamplingConfig.follow_student=True needs replan_every=1 (it labels "
-                f"the student's every step); got {self.replan_every}"
-            )
-        if self.library and self.warm_start:
-            raise ValueError(
-                "PredictiveSamplingConfig.library=True needs warm_start=False (a warm start's "
-                "nominal would move the fixed sequences)"
             )
         contact = [
             name
@@ -279,8 +254,6 @@ class PredictiveSamplingConfig:
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"PredictiveSamplingConfig.{name}={value} must be >= 0")
 
-
-LIBRARY_DRAWS = 7  # a library's generator's seed word beside the planner's seed
 
 POSE_ERROR_LENGTH = 0.02  # [m] a replay's position error over this counts as 1 rad
 
@@ -376,9 +349,6 @@ class PredictiveSampling:
         self._noise_weights = _knot_weights(config.horizon, config.knots)  # (horizon, knots)
         self._gait_profile = _gait_profile(config.horizon)  # (horizon,) a lifted finger's flexion
         self._nominal = np.zeros((env.num_envs, config.horizon, NUM_JOINTS))
-        self._plan = np.zeros((env.num_envs, config.horizon, NUM_JOINTS))  # each copy's, acted on
-        self._plan_step = np.zeros(env.num_envs, int)  # the plan's next action (R: plan again)
-        self._plan_gait = np.zeros(env.num_envs)  # the plan lifts a finger (one of the gaits)
         self.rollouts = 0  # rollouts simulated (a sequence from one start state each)
         self._chose_gait = np.zeros(env.num_envs)  # the last step's cheapest sequence a gait
 
@@ -479,44 +449,25 @@ class PredictiveSampling:
             state = self._observed_state(k, X_HO[k])
             if self._config.friction_estimate:
                 self._fit_friction(k, state, new_trial)
-            if new_trial or self._plan_step[k] == self._config.replan_every:
-                self._plan_from(k, state, R_HG[k], p_HO_start[k], first_gait, follow)
-            actions[k] = self._plan[k, self._plan_step[k]]
-            self._plan_step[k] += 1
-            self._chose_gait[k] = self._plan_gait[k]
+            sequences = self._candidates(self._nominal[k], self._rngs[k])
+            costs = self._rollout_costs(
+                self._start_states(k, state), sequences, R_HG[k], p_HO_start[k]
+            )
+            order = np.argsort(costs, kind="stable")
+            best = sequences[order[: self._config.elites]].mean(axis=0)
+            actions[k] = best[0]
+            self._chose_gait[k] = float(order[0] >= first_gait)
             if self._config.friction_estimate:
                 self._last_step[k] = (state, actions[k].copy())
+            if self._config.warm_start and not follow:
+                self._nominal[k] = np.concatenate([best[1:], np.zeros((1, NUM_JOINTS))])
         return actions
-
-    def _plan_from(
-        self,
-        k: int,
-        state: CopyState,
-        R_HG: np.ndarray,
-        p_HO_start: np.ndarray,
-        first_gait: int,
-        follow: bool,
-    ) -> None:
-        """Plans copy k's next `replan_every` actions from `state`: the mean of the cheapest
-        `elites` candidate sequences; with warm start the rest of it is the next nominal."""
-        c = self._config
-        sequences = self._candidates(self._nominal[k], self._rngs[k])
-        costs = self._rollout_costs(self._start_states(k, state), sequences, R_HG, p_HO_start)
-        order = np.argsort(costs, kind="stable")
-        self._plan[k] = sequences[order[: c.elites]].mean(axis=0)
-        self._plan_step[k] = 0
-        self._plan_gait[k] = float(order[0] >= first_gait)
-        if c.warm_start and not follow:
-            rest = self._plan[k, c.replan_every :]
-            self._nominal[k] = np.concatenate([rest, np.zeros((c.replan_every, NUM_JOINTS))])
 
     def _candidates(self, nominal: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """(samples, horizon, 12): the nominal, holding still, then noisy nominals, the last
         `gaits` of them with one finger lifted and placed again; without warm start the
         nominal is holding still, which is not sampled twice."""
         c = self._config
-        if c.library:
-            rng = np.random.default_rng([c.seed, LIBRARY_DRAWS])  # the same draws every plan
         still = np.zeros_like(nominal)[None]
         fixed = np.concatenate([nominal[None], still]) if c.warm_start else still
         knot_noise = rng.standard_normal(

@@ -3,8 +3,7 @@ does, a rollout's terminal cost is the distance where the same actions leave the
 the planner turns the object to a goal that holding still misses, a plan over the tracker's
 particles (or over the friction or stiffness range's ends) costs a sequence its mean (or
 worst) over them, the steps whose cheapest sequence was a gait are counted and summed per
-trial, a planner replanning every R steps acts on its plan open loop between, a library
-planner picks from the same sequences at every plan, and bad settings are clear errors."""
+trial, and bad settings are clear errors."""
 
 from dataclasses import replace
 
@@ -438,56 +437,6 @@ def test_knotted_noise_is_interpolated_linearly_over_the_horizon():
     assert np.abs(free[:, 1] - 0.5 * (free[:, 0] + free[:, 2])).max() > 0.1
     with pytest.raises(ValueError, match=r"PredictiveSamplingConfig.knots=4 must be in 0..hor"):
         PredictiveSamplingConfig(horizon=3, knots=4)
-
-
-def test_replanning_every_r_steps_acts_on_the_plan_open_loop_between():
-    # One knot: each sequence holds one action over the horizon, so a plan acted on for R
-    # steps repeats its action; the model rolls out only at the plans (every R calls). The
-    # goal is far (2.5 rad): no goal reached, no new trial, in the 8 steps.
-    env = make_env([0.0, 0.0, -2.5])
-    config = PredictiveSamplingConfig(samples=4, horizon=4, knots=1, noise=0.5, replan_every=4)
-    planner = PredictiveSampling(env, config)
-    actions, rollouts = [], []
-    for _ in range(8):
-        actions.append(planner(None)[0])
-        rollouts.append(planner.rollouts)
-        env.step(actions[-1][None].astype(np.float32))
-    assert rollouts == [4] * 4 + [8] * 4
-    for plan in (actions[:4], actions[4:]):
-        np.testing.assert_array_equal(plan, [plan[0]] * 4)
-    assert not np.array_equal(actions[0], actions[4])  # planned again, from a new state
-    every_step = PredictiveSampling(env, replace(config, replan_every=1))
-    every_step(None), every_step(None)
-    assert every_step.rollouts == 8
-    with pytest.raises(ValueError, match=r"replan_every=5 must be in 1..horizon=4"):
-        PredictiveSamplingConfig(horizon=4, replan_every=5)
-    with pytest.raises(ValueError, match=r"follow_student=True needs replan_every=1"):
-        PredictiveSamplingConfig(follow_student=True, replan_every=2)
-
-
-def test_a_library_planner_picks_from_the_same_sequences_at_every_plan():
-    # Planning afresh with one knot, a plan's action is one of its sequences' held actions:
-    # with a library those are the same few at every plan, in every trial; fresh noise
-    # gives new ones each time.
-    env = reset_env(2, middle_contact=True)
-    nominal = np.zeros((3, 12))
-    config = PredictiveSamplingConfig(
-        samples=5, horizon=3, knots=1, gaits=1, warm_start=False, library=True
-    )
-    planner = PredictiveSampling(env, config)
-    rng = np.random.default_rng(0)
-    first = planner._candidates(nominal, rng)
-    np.testing.assert_array_equal(planner._candidates(nominal, rng), first)
-    fresh = PredictiveSampling(env, replace(config, library=False))
-    assert not np.array_equal(fresh._candidates(nominal, rng), fresh._candidates(nominal, rng))
-    taken = set()
-    for _ in range(4):
-        actions = planner(None)
-        taken |= {tuple(a) for a in actions}
-        env.step(rng.uniform(-0.3, 0.3, (2, 12)).astype(np.float32))
-    assert taken <= {tuple(sequence[0]) for sequence in first}
-    with pytest.raises(ValueError, match=r"library=True needs warm_start=False"):
-        PredictiveSamplingConfig(library=True)
 
 
 def test_a_gait_lifts_one_finger_and_places_it_again():
