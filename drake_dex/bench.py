@@ -66,7 +66,11 @@ def quality_throughput_on_cores(workers: int = 2, repeats: int = 1) -> list[floa
 
 
 def bench_env(
-    steps: int = 100, workers: int = 2, config_path: str | None = None, repeats: int = 5
+    steps: int = 100,
+    workers: int = 2,
+    config_path: str | None = None,
+    repeats: int = 5,
+    contact_approximation: str | None = None,
 ) -> dict:
     """Policy steps per second of the in-hand env over `workers` processes (the median, and
     the range, of `repeats` rollouts of `steps` policy steps: this machine drifts by up to
@@ -74,7 +78,8 @@ def bench_env(
     sampling actions from its copy of the actor (policy inference included). The actor is
     the committed cuboid agent's when present (an untrained actor's biased means drive the
     joints to their limits, a contact state no trained policy stays in), else an untrained
-    actor of the shipped training config's size."""
+    actor of the shipped training config's size. `contact_approximation` replaces the
+    config's (`InHandEnvConfig.contact_approximation`)."""
     import time
 
     import numpy as np
@@ -87,6 +92,9 @@ def bench_env(
     from drake_dex.observation import POLICY_OBS_DIM
 
     config = load_train_config(config_path or sims_dir() / "train_cuboid.yaml")
+    if contact_approximation is not None:
+        config.env.contact_approximation = contact_approximation
+        config.env.validate()
     policy = "untrained"
     actor = Actor(POLICY_OBS_DIM, 12, config.ppo.actor_hidden_sizes)
     if config_path is None and (models_dir() / "agents" / "cuboid" / "agent.pt").is_file():
@@ -110,6 +118,7 @@ def bench_env(
         "workers": workers,
         "copies_per_worker": config.env.num_copies,
         "time_step": config.env.time_step,
+        "contact_approximation": config.env.contact_approximation,
         "steps": steps,
         "policy": policy,
     }

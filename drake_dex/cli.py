@@ -54,7 +54,10 @@ def _bench(args: argparse.Namespace) -> None:
     elif args.what == "scoring":
         _emit(bench.bench_scoring(), args.json)
     elif args.what == "env":
-        _emit(bench.bench_env(steps=args.steps), args.json)
+        _emit(
+            bench.bench_env(steps=args.steps, contact_approximation=args.contact_approximation),
+            args.json,
+        )
     elif args.what == "model":
         _emit(bench.bench_model(), args.json)
     elif args.what == "grasps":
@@ -258,6 +261,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         predictive_sampling=sampling,
         model_tracking=tracking,
         vision_noise=_vision_noise(args),
+        contact_approximation=args.contact_approximation,
     )
     goals = "uniform goals" if goal_angles is None else f"goals {goal_angles} rad away"
     judged = "judged at tau" if args.success_at_tau else "judged at the first entry"
@@ -272,6 +276,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "sampling_config": asdict(sampling),
         "model_tracking": None if tracking is None else asdict(tracking),
         "vision_noise": args.vision_noise,
+        "contact_approximation": args.contact_approximation,
         "seed": args.seed,
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "protocol": protocol_name(args.success_at_tau),
@@ -365,6 +370,7 @@ def _trial_options(args: argparse.Namespace):
         chunk_cache=args.chunk_cache,
         model_tracking=_model_tracking(args),
         vision_noise=_vision_noise(args),
+        contact_approximation=args.contact_approximation,
         **({"chunk_size": args.chunk_size} if args.chunk_size is not None else {}),
     )
 
@@ -431,6 +437,14 @@ def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
         metavar=("M", "RAD"),
         help="the vision error of each trial's start (position std per coordinate, rotation "
         "std; TrialRunOptions.vision_noise, default the env's 0.003 0.03; 0 0: the true pose)",
+    )
+    parser.add_argument(
+        "--contact-approximation",
+        choices=("sap", "lagged", "similar"),
+        default=None,
+        help="the plant's discrete contact approximation in every trial, the env's and its "
+        "planner's and tracker's models (TrialRunOptions.contact_approximation; default the "
+        "agent's env's, sap for every committed agent)",
     )
     parser.add_argument(
         "--model-tracking",
@@ -582,6 +596,13 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--object", default="cuboid", help="object (grasps)")
     bench.add_argument("--num", type=int, default=200, help="stable grasps wanted (grasps)")
     bench.add_argument("--seed", type=int, default=0)
+    bench.add_argument(
+        "--contact-approximation",
+        choices=("sap", "lagged", "similar"),
+        default=None,
+        help="the env's plant's discrete contact approximation (env; default the training "
+        "config's)",
+    )
     bench.add_argument("--json", default=None, help="write the figures here")
     bench.set_defaults(func=_bench)
 

@@ -52,6 +52,7 @@ from drake_dex.perception.symmetry import (
     rotation_distances_modulo_symmetry,
 )
 from drake_dex.planning.grasp import Grasp, load_grasps
+from drake_dex.systems.hand_station import check_contact_approximation
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
@@ -94,12 +95,15 @@ def evaluation_env_config(
     success_at_timeout: bool = False,
     model_tracking: ModelTrackingConfig | None = None,
     vision_noise: tuple[float, float] | None = None,
+    contact_approximation: str | None = None,
 ) -> InHandEnvConfig:
     """The agent's env with one goal a trial and the curriculum frozen; `success_at_timeout`:
     the goal is judged after its 10 s (the paper's protocol), not at the first entry;
     `model_tracking`: the estimate is the model tracker's with these settings, not the
     learned estimator's; `vision_noise` [m], [rad]: the vision error of each trial's start
-    (`RandomizationConfig.initial_pose_noise`; None: the agent's env's)."""
+    (`RandomizationConfig.initial_pose_noise`; None: the agent's env's);
+    `contact_approximation`: the plant's (`InHandEnvConfig.contact_approximation`; None: the
+    agent's env's)."""
     check_vision_noise(vision_noise)
     config = yaml_load_typed(
         schema=InHandEnvConfig, data=yaml_dump_typed(agent.config.env), defaults=InHandEnvConfig()
@@ -113,6 +117,8 @@ def evaluation_env_config(
         config.model_tracking, config.tracking = True, model_tracking
     if vision_noise is not None:
         config.randomization.initial_pose_noise = list(vision_noise)
+    if contact_approximation is not None:
+        config.contact_approximation = contact_approximation
     return config
 
 
@@ -244,6 +250,7 @@ class TrialChunk:
     estimator_state: dict | None = None  # weights the env's estimator runs (None: the agent's)
     model_tracking: ModelTrackingConfig | None = None  # the estimate's tracker (None: learned)
     vision_noise: tuple[float, float] | None = None  # [m], [rad] the start's (None: the env's)
+    contact_approximation: str | None = None  # the plant's (None: the agent's env's)
 
     def digest(self, files_digest: str) -> str:
         """A hex digest of everything that fixes this chunk's outcomes: its fields, its
@@ -336,6 +343,7 @@ def chunk_environment(chunk: TrialChunk) -> tuple[InHandAgent, InHandEnv]:
         chunk.success_at_timeout,
         repr(chunk.model_tracking),
         chunk.vision_noise,
+        chunk.contact_approximation,
     )
     if key not in _CHUNK_ENVIRONMENTS:
         agent = InHandAgent.load(chunk.agent)
@@ -346,6 +354,7 @@ def chunk_environment(chunk: TrialChunk) -> tuple[InHandAgent, InHandEnv]:
             chunk.success_at_timeout,
             chunk.model_tracking,
             chunk.vision_noise,
+            chunk.contact_approximation,
         )
         env_config.object = chunk.object_name
         env_config.grasps = str(agent.grasp_file(chunk.object_name))
@@ -402,6 +411,10 @@ class TrialRunOptions:
     starts from (`RandomizationConfig.initial_pose_noise`: position std per coordinate,
     rotation angle std); None: the env's (0.003 m, 0.03 rad); (0, 0) starts from the true
     pose. The trials draw the same grasps, goals and physics whatever it is."""
+    contact_approximation: str | None = None
+    """The plant's discrete contact approximation for every trial, the env's and its model
+    copies' (`InHandEnvConfig.contact_approximation`: sap | lagged | similar); None: the
+    agent's env's (every committed agent's is "sap")."""
     chunk_cache: str | None = None
     """Folder that keeps each finished chunk's outcomes (one .npz, written atomically, named
     by `TrialChunk.digest`) and gives them back instead of running the chunk again: a killed
@@ -413,6 +426,8 @@ class TrialRunOptions:
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1; got {getattr(self, name)}")
         check_vision_noise(self.vision_noise)
+        if self.contact_approximation is not None:
+            check_contact_approximation(self.contact_approximation)
 
     def map(
         self, function: Callable, chunks: list, description: str, keys: list[str] | None = None
@@ -492,6 +507,7 @@ def trial_chunks(
             trials=tuple(scripted[start : start + size]),
             model_tracking=options.model_tracking,
             vision_noise=options.vision_noise,
+            contact_approximation=options.contact_approximation,
             **fields,
         )
         for index, start in enumerate(range(0, len(scripted), size))
@@ -774,6 +790,7 @@ def evaluate_agent(
     tracking = options.model_tracking
     summary["model_tracking"] = None if tracking is None else asdict(tracking)
     summary["vision_noise"] = options.vision_noise
+    summary["contact_approximation"] = options.contact_approximation
     summary["stop_angle"] = stop_angle
     summary["object"] = name
     summary["seed"] = seed

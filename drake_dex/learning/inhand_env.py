@@ -60,6 +60,7 @@ from drake_dex.observation import (
 from drake_dex.planning.grasp import load_grasp_object, load_grasps
 from drake_dex.systems.hand_station import (
     add_hand_impedance,
+    check_contact_approximation,
     palm_down_X_WH,
     set_contact_properties,
 )
@@ -155,6 +156,11 @@ class InHandEnvConfig:
     num_copies: int = 4
     seed: int = 0
     time_step: float = 0.01
+    contact_approximation: str = "sap"
+    """The plant's discrete contact approximation: sap | lagged | similar (Drake's implicit,
+    convex ones). Every committed agent was trained and evaluated with "sap"; trials run
+    under another with `--contact-approximation` (how much a policy leans on the contact
+    model: "lagged" bounds friction by the previous step's normal impulse)."""
     policy_period: float = 0.05  # 20 Hz
     sensor_period: float = 1.0 / 60.0
     action_scale: float = 0.05  # [rad] target change per policy step at |action| = 1
@@ -187,6 +193,7 @@ class InHandEnvConfig:
     def validate(self) -> None:
         if self.object != SHAPES:
             get_object(self.object)
+        check_contact_approximation(self.contact_approximation)
         if self.copy_offset < 0:
             raise ValueError(f"copy_offset={self.copy_offset} must be >= 0")
         if self.num_copies < 1:
@@ -290,14 +297,16 @@ def copy_X_WH(k: int) -> RigidTransform:
 def add_hand_object_copies(
     builder: DiagramBuilder, config: InHandEnvConfig, objects: list[ObjectSpec]
 ) -> tuple:
-    """Adds a finalized MultibodyPlant (SAP at `config.time_step`) with one hand, welded at
-    `copy_X_WH(k)`, and one free object a copy; returns (plant, scene_graph, hand model
-    instances, object model instances). The env and its Meshcat replay build the same plant,
-    so their position vectors match."""
+    """Adds a finalized MultibodyPlant (`config.contact_approximation` at `config.time_step`)
+    with one hand, welded at `copy_X_WH(k)`, and one free object a copy; returns (plant,
+    scene_graph, hand model instances, object model instances). The env and its Meshcat
+    replay build the same plant, so their position vectors match."""
     plant, scene_graph = AddMultibodyPlant(
         MultibodyPlantConfig(
             time_step=config.time_step,
-            discrete_contact_approximation="sap",
+            discrete_contact_approximation=check_contact_approximation(
+                config.contact_approximation
+            ),
             sap_near_rigid_threshold=0.01,
         ),
         builder,

@@ -164,4 +164,5 @@ def reach_trials(
         tracking = options.model_tracking
         summary[f"{prefix}_model_tracking"] = None if tracking is None else asdict(tracking)
         summary[f"{prefix}_vision_noise"] = options.vision_noise
+        summary[f"{prefix}_contact_approximation"] = options.contact_approximation
     return summary, rows

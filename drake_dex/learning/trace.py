@@ -161,6 +161,7 @@ def trace_trials(
     predictive_sampling: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING,
     model_tracking: ModelTrackingConfig | None = None,
     vision_noise: tuple[float, float] | None = None,
+    contact_approximation: str | None = None,
 ) -> GripTrace:
     """Traces `trials` one-goal trials of the agent's object (see the module docstring).
 
@@ -172,7 +173,8 @@ def trace_trials(
     (after the reset and every step) for a Meshcat replay; `model_tracking`: the estimate is
     the model tracker's with these settings (`InHandEnvConfig.model_tracking`), not the
     learned estimator's; `vision_noise` [m], [rad]: the vision error of each trial's start
-    (`TrialRunOptions.vision_noise`; None: the env's).
+    (`TrialRunOptions.vision_noise`; None: the env's); `contact_approximation`: the plant's
+    (`TrialRunOptions.contact_approximation`; None: the agent's env's).
     """
     if not 1 <= trials <= MAX_TRACE_TRIALS:
         raise ValueError(f"trials={trials} must be in 1..{MAX_TRACE_TRIALS} (one env copy each)")
@@ -183,7 +185,13 @@ def trace_trials(
         raise ValueError(f"trace follows one object; {agent.name} is the shape agent")
     _, scripted = evaluation_trials(agent, agent.object_name, trials, seed, goal_angles)
     env_config = evaluation_env_config(
-        agent, trials, seed, success_at_timeout, model_tracking, vision_noise
+        agent,
+        trials,
+        seed,
+        success_at_timeout,
+        model_tracking,
+        vision_noise,
+        contact_approximation,
     )
     env = InHandEnv(env_config)
     env.set_estimator_state(agent.estimator.state_dict())

@@ -201,7 +201,9 @@ class StationHandles:
     arm: ModelInstanceIndex | None = None
 
 
-def _contact_approximation(name: str) -> str:
+def check_contact_approximation(name: str) -> str:
+    """`name` if it is one of Drake's implicit discrete contact approximations, else a clear
+    error naming it."""
     known = ("sap", "lagged", "similar")
     if name not in known:
         raise ValueError(f"discrete_contact_approximation {name!r} unknown; use {', '.join(known)}")
@@ -278,7 +280,7 @@ def add_hand_station_to_builder(
         MultibodyPlantConfig(
             time_step=config.time_step,
             contact_model=config.contact_model,
-            discrete_contact_approximation=_contact_approximation(
+            discrete_contact_approximation=check_contact_approximation(
                 config.discrete_contact_approximation
             ),
             sap_near_rigid_threshold=config.sap_near_rigid_threshold,

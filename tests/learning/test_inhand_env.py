@@ -231,6 +231,38 @@ def test_bad_config_and_actions_are_named():
         InHandEnv(InHandEnvConfig(grasps=str(models_dir() / "grasps" / "nope.npz")))
 
 
+def test_the_lagged_approximation_holds_the_grasp_where_sap_holds_it(env):
+    from pydrake.multibody.plant import DiscreteContactApproximation
+
+    lagged = InHandEnv(InHandEnvConfig(num_copies=2, seed=0, contact_approximation="lagged"))
+    assert lagged.plant.get_discrete_contact_approximation() == DiscreteContactApproximation.kLagged
+    positions = []
+    for each in (env, lagged):
+        each.reset(0)
+        for _ in range(40):  # 2 s of held targets
+            batch = each.step(np.zeros((2, 12)))
+        assert batch.info["drop"].sum() == 0
+        positions.append(each._read()[1][:, :3, 3])
+    # Friction bounded by the last step's normal impulse settles the object within ~1.5 mm
+    # of where SAP settles it (measured 1.0 and 1.5 mm).
+    assert np.linalg.norm(positions[1] - positions[0], axis=1).max() < 3e-3
+    with pytest.raises(ValueError, match="'tamsi' unknown; use sap, lagged, similar"):
+        InHandEnv(InHandEnvConfig(contact_approximation="tamsi"))
+
+
+def test_trials_run_under_the_contact_approximation_they_name():
+    from drake_dex.learning.agent import InHandAgent
+    from drake_dex.learning.evaluation import TrialRunOptions, evaluation_env_config
+
+    agent = InHandAgent.load("cuboid_dagger_tau_uniform")
+    assert agent.config.env.contact_approximation == "sap"
+    assert evaluation_env_config(agent, 2, 0).contact_approximation == "sap"
+    named = evaluation_env_config(agent, 2, 0, contact_approximation="lagged")
+    assert named.contact_approximation == "lagged"
+    with pytest.raises(ValueError, match="'tamsi' unknown"):
+        TrialRunOptions(contact_approximation="tamsi")
+
+
 def test_bad_actions_are_named(env):
     env.reset(0)
     with pytest.raises(ValueError, match="actions must be finite"):
