@@ -440,11 +440,10 @@ def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--contact-approximation",
-        choices=("sap", "lagged", "similar"),
         default=None,
-        help="the plant's discrete contact approximation in every trial, the env's and its "
-        "planner's and tracker's models (TrialRunOptions.contact_approximation; default the "
-        "agent's env's, sap for every committed agent)",
+        help="sap, lagged or similar: the plant's discrete contact approximation in every "
+        "trial, the env's and its planner's and tracker's models (TrialRunOptions."
+        "contact_approximation; default the agent's env's, sap for every committed agent)",
     )
     parser.add_argument(
         "--model-tracking",
@@ -598,10 +597,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=int, default=0)
     bench.add_argument(
         "--contact-approximation",
-        choices=("sap", "lagged", "similar"),
         default=None,
-        help="the env's plant's discrete contact approximation (env; default the training "
-        "config's)",
+        help="env: sap, lagged or similar, the env's plant's discrete contact approximation "
+        "(default the training config's)",
     )
     bench.add_argument("--json", default=None, help="write the figures here")
     bench.set_defaults(func=_bench)

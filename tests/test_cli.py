@@ -80,6 +80,8 @@ def test_tracking_settings_without_model_tracking_are_reported(capsys):
     assert "--tracking-friction-particles set without --model-tracking" in capsys.readouterr().err
     assert main(["inhand", "train", "--vision-noise", "0", "0"]) == 2
     assert "train does not read --vision-noise:" in capsys.readouterr().err
+    assert main([*command, "--contact-approximation", "tamsi"]) == 2
+    assert "discrete_contact_approximation 'tamsi' unknown" in capsys.readouterr().err
     assert main(["inhand", "train", "--contact-approximation", "lagged"]) == 2
     assert "train does not read --contact-approximation:" in capsys.readouterr().err
     assert main(["inhand", "train", "--model-tracking", "--trials", "8", "--seed", "1"]) == 2
