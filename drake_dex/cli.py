@@ -246,7 +246,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
 
     goal_angles = tuple(args.goal_angles) if args.goal_angles else None
     replay = TrialReplay() if args.replay else None
-    sampling, tracking = _sampling_config(args), _model_tracking(args)
+    sampling, env_overrides = _sampling_config(args), _env_overrides(args)
     trace = trace_trials(
         args.agent,
         args.trials,
@@ -259,9 +259,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         replay=replay,
         reach_following=ReachFollowingConfig(squeeze_gain=args.follow_squeeze_gain),
         predictive_sampling=sampling,
-        model_tracking=tracking,
-        vision_noise=_vision_noise(args),
-        contact_approximation=args.contact_approximation,
+        env_overrides=env_overrides,
     )
     goals = "uniform goals" if goal_angles is None else f"goals {goal_angles} rad away"
     judged = "judged at tau" if args.success_at_tau else "judged at the first entry"
@@ -274,9 +272,7 @@ def _inhand_trace(args: argparse.Namespace) -> None:
         "stop_angle": args.stop_angle,
         "follow_squeeze_gain": args.follow_squeeze_gain,
         "sampling_config": asdict(sampling),
-        "model_tracking": None if tracking is None else asdict(tracking),
-        "vision_noise": args.vision_noise,
-        "contact_approximation": args.contact_approximation,
+        **env_overrides.summary(),
         "seed": args.seed,
         "goals": "uniform" if goal_angles is None else list(goal_angles),
         "protocol": protocol_name(args.success_at_tau),
@@ -368,16 +364,21 @@ def _trial_options(args: argparse.Namespace):
         backend="ray" if args.ray else "processes",
         ray_address=args.ray_address,
         chunk_cache=args.chunk_cache,
-        model_tracking=_model_tracking(args),
-        vision_noise=_vision_noise(args),
-        contact_approximation=args.contact_approximation,
+        env_overrides=_env_overrides(args),
         **({"chunk_size": args.chunk_size} if args.chunk_size is not None else {}),
     )
 
 
-def _vision_noise(args: argparse.Namespace) -> tuple[float, float] | None:
-    """`--vision-noise M RAD` as TrialRunOptions.vision_noise, or None (the env's)."""
-    return tuple(args.vision_noise) if args.vision_noise else None
+def _env_overrides(args: argparse.Namespace):
+    """The trials' TrialEnvOverrides from `--model-tracking` (and its `--tracking-*` flags),
+    `--vision-noise M RAD` and `--contact-approximation` (each absent: the agent's env's)."""
+    from drake_dex.learning.evaluation import TrialEnvOverrides
+
+    return TrialEnvOverrides(
+        model_tracking=_model_tracking(args),
+        vision_noise=tuple(args.vision_noise) if args.vision_noise else None,
+        contact_approximation=args.contact_approximation,
+    )
 
 
 # The ModelTrackingConfig fields with a `--tracking-<field>` flag (argparse dest tracking_<field>).
@@ -436,13 +437,13 @@ def _add_parallel_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar=("M", "RAD"),
         help="the vision error of each trial's start (position std per coordinate, rotation "
-        "std; TrialRunOptions.vision_noise, default the env's 0.003 0.03; 0 0: the true pose)",
+        "std; TrialEnvOverrides.vision_noise, default the env's 0.003 0.03; 0 0: the true pose)",
     )
     parser.add_argument(
         "--contact-approximation",
         default=None,
         help="sap, lagged or similar: the plant's discrete contact approximation in every "
-        "trial, the env's and its planner's and tracker's models (TrialRunOptions."
+        "trial, the env's and its planner's and tracker's models (TrialEnvOverrides."
         "contact_approximation; default the agent's env's, sap for every committed agent)",
     )
     parser.add_argument(

@@ -169,7 +169,7 @@ def refit_estimator(
 
     Row `rounds` measures the last fit on fresh trials, without fitting again.
     """
-    if run_options.model_tracking is not None:
+    if run_options.env_overrides.model_tracking is not None:
         raise ValueError(
             "fit-estimator refits the learned estimator to its own estimates; with "
             "model_tracking the trials' estimates are the tracker's"

@@ -88,23 +88,65 @@ def mean_interval(values: np.ndarray, resamples: int = 9999) -> tuple[float, flo
     return (float(interval.low), float(interval.high))
 
 
+@dataclass(frozen=True)
+class TrialEnvOverrides:
+    """How the trials' env differs from the agent's training env; each None: the agent's."""
+
+    model_tracking: ModelTrackingConfig | None = None
+    """With settings, the trials' tactile estimate is the model tracker's, a particle filter
+    with the simulator as its model (`InHandEnvConfig.model_tracking`); None: the agent's
+    learned estimator's."""
+    vision_noise: tuple[float, float] | None = None
+    """[m], [rad] the vision error of each trial's start, the estimate the tactile side
+    starts from (`RandomizationConfig.initial_pose_noise`: position std per coordinate,
+    rotation angle std); None: the env's (0.003 m, 0.03 rad); (0, 0) starts from the true
+    pose. The trials draw the same grasps, goals and physics whatever it is."""
+    contact_approximation: str | None = None
+    """The plant's discrete contact approximation for every trial, the env's and its model
+    copies' (`InHandEnvConfig.contact_approximation`: sap | lagged | similar); None: the
+    agent's env's (every committed agent's is "sap")."""
+
+    def __post_init__(self) -> None:
+        noise = self.vision_noise
+        if noise is not None and not (
+            len(noise) == 2 and all(np.isfinite(value) and value >= 0 for value in noise)
+        ):
+            raise ValueError(
+                "vision_noise must be (position [m], rotation [rad]), each finite and >= 0; "
+                f"got {noise}"
+            )
+        if self.contact_approximation is not None:
+            check_contact_approximation(self.contact_approximation)
+
+    def apply(self, config: InHandEnvConfig) -> None:
+        """Sets the overridden fields of `config` (the agent's env config, copied)."""
+        if self.model_tracking is not None:
+            config.model_tracking, config.tracking = True, self.model_tracking
+        if self.vision_noise is not None:
+            config.randomization.initial_pose_noise = list(self.vision_noise)
+        if self.contact_approximation is not None:
+            config.contact_approximation = self.contact_approximation
+
+    def summary(self, prefix: str = "") -> dict:
+        """The overrides as JSON values under `prefix` + their field names."""
+        tracking = self.model_tracking
+        return {
+            prefix + "model_tracking": None if tracking is None else asdict(tracking),
+            prefix + "vision_noise": None if self.vision_noise is None else list(self.vision_noise),
+            prefix + "contact_approximation": self.contact_approximation,
+        }
+
+
 def evaluation_env_config(
     agent: InHandAgent,
     num_copies: int,
     seed: int,
     success_at_timeout: bool = False,
-    model_tracking: ModelTrackingConfig | None = None,
-    vision_noise: tuple[float, float] | None = None,
-    contact_approximation: str | None = None,
+    env_overrides: TrialEnvOverrides | None = None,
 ) -> InHandEnvConfig:
     """The agent's env with one goal a trial and the curriculum frozen; `success_at_timeout`:
     the goal is judged after its 10 s (the paper's protocol), not at the first entry;
-    `model_tracking`: the estimate is the model tracker's with these settings, not the
-    learned estimator's; `vision_noise` [m], [rad]: the vision error of each trial's start
-    (`RandomizationConfig.initial_pose_noise`; None: the agent's env's);
-    `contact_approximation`: the plant's (`InHandEnvConfig.contact_approximation`; None: the
-    agent's env's)."""
-    check_vision_noise(vision_noise)
+    `env_overrides`: how the trials' env differs from the agent's (None: it does not)."""
     config = yaml_load_typed(
         schema=InHandEnvConfig, data=yaml_dump_typed(agent.config.env), defaults=InHandEnvConfig()
     )
@@ -113,12 +155,8 @@ def evaluation_env_config(
     config.max_goals = 1
     config.curriculum.step = 0.0
     config.success_at_timeout = success_at_timeout
-    if model_tracking is not None:
-        config.model_tracking, config.tracking = True, model_tracking
-    if vision_noise is not None:
-        config.randomization.initial_pose_noise = list(vision_noise)
-    if contact_approximation is not None:
-        config.contact_approximation = contact_approximation
+    if env_overrides is not None:
+        env_overrides.apply(config)
     return config
 
 
@@ -248,9 +286,7 @@ class TrialChunk:
     )
     stop_angle: float = 0.0  # [rad] the agent stops while the estimate is this near (0: off)
     estimator_state: dict | None = None  # weights the env's estimator runs (None: the agent's)
-    model_tracking: ModelTrackingConfig | None = None  # the estimate's tracker (None: learned)
-    vision_noise: tuple[float, float] | None = None  # [m], [rad] the start's (None: the env's)
-    contact_approximation: str | None = None  # the plant's (None: the agent's env's)
+    env_overrides: TrialEnvOverrides = field(default_factory=TrialEnvOverrides)
 
     def digest(self, files_digest: str) -> str:
         """A hex digest of everything that fixes this chunk's outcomes: its fields, its
@@ -318,18 +354,6 @@ def make_trial_policy(
     return None
 
 
-def check_vision_noise(vision_noise: tuple[float, float] | None) -> None:
-    """A clear error unless `vision_noise` is None or (position [m], rotation [rad]), each
-    finite and >= 0."""
-    if vision_noise is not None and not (
-        len(vision_noise) == 2 and all(np.isfinite(value) and value >= 0 for value in vision_noise)
-    ):
-        raise ValueError(
-            "vision_noise must be (position [m], rotation [rad]), each finite and >= 0; "
-            f"got {vision_noise}"
-        )
-
-
 _CHUNK_ENVIRONMENTS: dict[tuple, tuple[InHandAgent, InHandEnv]] = {}  # by `chunk_environment`'s key
 
 
@@ -341,9 +365,7 @@ def chunk_environment(chunk: TrialChunk) -> tuple[InHandAgent, InHandEnv]:
         chunk.object_name,
         chunk.num_copies,
         chunk.success_at_timeout,
-        repr(chunk.model_tracking),
-        chunk.vision_noise,
-        chunk.contact_approximation,
+        repr(chunk.env_overrides),
     )
     if key not in _CHUNK_ENVIRONMENTS:
         agent = InHandAgent.load(chunk.agent)
@@ -352,9 +374,7 @@ def chunk_environment(chunk: TrialChunk) -> tuple[InHandAgent, InHandEnv]:
             chunk.num_copies,
             0,
             chunk.success_at_timeout,
-            chunk.model_tracking,
-            chunk.vision_noise,
-            chunk.contact_approximation,
+            chunk.env_overrides,
         )
         env_config.object = chunk.object_name
         env_config.grasps = str(agent.grasp_file(chunk.object_name))
@@ -402,19 +422,9 @@ class TrialRunOptions:
     backend: str = "processes"  # processes | ray
     ray_address: str | None = None  # Ray cluster (None: RAY_ADDRESS or local)
     progress: bool = True
-    model_tracking: ModelTrackingConfig | None = None
-    """With settings, the trials' tactile estimate is the model tracker's, a particle filter
-    with the simulator as its model (`InHandEnvConfig.model_tracking`); None: the agent's
-    learned estimator's."""
-    vision_noise: tuple[float, float] | None = None
-    """[m], [rad] the vision error of each trial's start, the estimate the tactile side
-    starts from (`RandomizationConfig.initial_pose_noise`: position std per coordinate,
-    rotation angle std); None: the env's (0.003 m, 0.03 rad); (0, 0) starts from the true
-    pose. The trials draw the same grasps, goals and physics whatever it is."""
-    contact_approximation: str | None = None
-    """The plant's discrete contact approximation for every trial, the env's and its model
-    copies' (`InHandEnvConfig.contact_approximation`: sap | lagged | similar); None: the
-    agent's env's (every committed agent's is "sap")."""
+    env_overrides: TrialEnvOverrides = field(default_factory=TrialEnvOverrides)
+    """How every trial's env differs from the agent's (model tracking, vision noise, contact
+    approximation)."""
     chunk_cache: str | None = None
     """Folder that keeps each finished chunk's outcomes (one .npz, written atomically, named
     by `TrialChunk.digest`) and gives them back instead of running the chunk again: a killed
@@ -425,9 +435,6 @@ class TrialRunOptions:
         for name in ("num_copies", "chunk_size", "workers"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1; got {getattr(self, name)}")
-        check_vision_noise(self.vision_noise)
-        if self.contact_approximation is not None:
-            check_contact_approximation(self.contact_approximation)
 
     def map(
         self, function: Callable, chunks: list, description: str, keys: list[str] | None = None
@@ -505,9 +512,7 @@ def trial_chunks(
             num_copies=options.num_copies,
             seed=int(np.random.SeedSequence([seed, index]).generate_state(1)[0]),
             trials=tuple(scripted[start : start + size]),
-            model_tracking=options.model_tracking,
-            vision_noise=options.vision_noise,
-            contact_approximation=options.contact_approximation,
+            env_overrides=options.env_overrides,
             **fields,
         )
         for index, start in enumerate(range(0, len(scripted), size))
@@ -787,10 +792,7 @@ def evaluate_agent(
             key: value for key, value in asdict(in_grasp).items() if key != "pose_source"
         }
     summary["agent"] = agent.name
-    tracking = options.model_tracking
-    summary["model_tracking"] = None if tracking is None else asdict(tracking)
-    summary["vision_noise"] = options.vision_noise
-    summary["contact_approximation"] = options.contact_approximation
+    summary.update(options.env_overrides.summary())
     summary["stop_angle"] = stop_angle
     summary["object"] = name
     summary["seed"] = seed

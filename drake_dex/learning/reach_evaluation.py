@@ -161,8 +161,5 @@ def reach_trials(
             fraction = outcomes["gait_steps"].sum() / outcomes["steps"].sum()
             summary[f"{prefix}_gait_step_fraction"] = float(fraction)
         summary[f"{name}_config"] = asdict(settings)
-        tracking = options.model_tracking
-        summary[f"{prefix}_model_tracking"] = None if tracking is None else asdict(tracking)
-        summary[f"{prefix}_vision_noise"] = options.vision_noise
-        summary[f"{prefix}_contact_approximation"] = options.contact_approximation
+        summary.update(options.env_overrides.summary(f"{prefix}_"))
     return summary, rows

@@ -34,13 +34,13 @@ from drake_dex.io import write_json, write_png, write_text  # noqa: E402
 from drake_dex.learning.agent import InHandAgent  # noqa: E402
 from drake_dex.learning.evaluation import (  # noqa: E402
     TRIAL_POLICIES,
+    TrialEnvOverrides,
     evaluation_env_config,
     evaluation_trials,
     make_trial_policy,
 )
 from drake_dex.learning.in_grasp import DEFAULT_IN_GRASP, InGraspConfig  # noqa: E402
 from drake_dex.learning.inhand_env import SHAPES, InHandEnv  # noqa: E402
-from drake_dex.learning.model_tracking import ModelTrackingConfig
 from drake_dex.learning.predictive_sampling import (  # noqa: E402
     DEFAULT_PREDICTIVE_SAMPLING,
     PredictiveSamplingConfig,
@@ -159,9 +159,7 @@ def trace_trials(
     replay: TrialReplay | None = None,
     reach_following: ReachFollowingConfig = DEFAULT_REACH_FOLLOWING,
     predictive_sampling: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING,
-    model_tracking: ModelTrackingConfig | None = None,
-    vision_noise: tuple[float, float] | None = None,
-    contact_approximation: str | None = None,
+    env_overrides: TrialEnvOverrides | None = None,
 ) -> GripTrace:
     """Traces `trials` one-goal trials of the agent's object (see the module docstring).
 
@@ -170,11 +168,9 @@ def trace_trials(
     `predictive_sampling`); `success_at_timeout`:
     judged after the 10 s (the paper's protocol); `stop_angle` [rad]: the agent stops while
     its estimate is this near the goal (0: never); `replay`: also records the trials there
-    (after the reset and every step) for a Meshcat replay; `model_tracking`: the estimate is
-    the model tracker's with these settings (`InHandEnvConfig.model_tracking`), not the
-    learned estimator's; `vision_noise` [m], [rad]: the vision error of each trial's start
-    (`TrialRunOptions.vision_noise`; None: the env's); `contact_approximation`: the plant's
-    (`TrialRunOptions.contact_approximation`; None: the agent's env's).
+    (after the reset and every step) for a Meshcat replay; `env_overrides`: how the trials'
+    env differs from the agent's (model tracking, vision noise, contact approximation; None:
+    it does not).
     """
     if not 1 <= trials <= MAX_TRACE_TRIALS:
         raise ValueError(f"trials={trials} must be in 1..{MAX_TRACE_TRIALS} (one env copy each)")
@@ -189,9 +185,7 @@ def trace_trials(
         trials,
         seed,
         success_at_timeout,
-        model_tracking,
-        vision_noise,
-        contact_approximation,
+        env_overrides,
     )
     env = InHandEnv(env_config)
     env.set_estimator_state(agent.estimator.state_dict())

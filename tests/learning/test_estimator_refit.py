@@ -15,6 +15,7 @@ from drake_dex.learning.estimator_refit import (
     window_sequences,
 )
 from drake_dex.learning.evaluation import (
+    TrialEnvOverrides,
     TrialRunOptions,
     draw_trials,
     run_trial_chunk,
@@ -131,7 +132,7 @@ def test_bad_refit_inputs_are_named(tiny_agent, capsys):
         EstimatorRefitOptions(policy="planner")
     with pytest.raises(ValueError, match="the 'predictive-sampling' policy has none"):
         EstimatorRefitOptions(policy="predictive-sampling", stop_angle=0.3)
-    tracked = TrialRunOptions(model_tracking=ModelTrackingConfig())
+    tracked = TrialRunOptions(env_overrides=TrialEnvOverrides(model_tracking=ModelTrackingConfig()))
     with pytest.raises(ValueError, match="the trials' estimates are the tracker's"):
         refit_estimator(str(tiny_agent), tiny_agent, 0, EstimatorRefitOptions(), tracked)
     assert main(["inhand", "fit-estimator", "--agent", str(tiny_agent)]) == 2

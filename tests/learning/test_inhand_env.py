@@ -252,15 +252,17 @@ def test_the_lagged_approximation_holds_the_grasp_where_sap_holds_it(env):
 
 def test_trials_run_under_the_contact_approximation_they_name():
     from drake_dex.learning.agent import InHandAgent
-    from drake_dex.learning.evaluation import TrialRunOptions, evaluation_env_config
+    from drake_dex.learning.evaluation import TrialEnvOverrides, evaluation_env_config
 
     agent = InHandAgent.load("cuboid_dagger_tau_uniform")
     assert agent.config.env.contact_approximation == "sap"
     assert evaluation_env_config(agent, 2, 0).contact_approximation == "sap"
-    named = evaluation_env_config(agent, 2, 0, contact_approximation="lagged")
+    named = evaluation_env_config(
+        agent, 2, 0, env_overrides=TrialEnvOverrides(contact_approximation="lagged")
+    )
     assert named.contact_approximation == "lagged"
     with pytest.raises(ValueError, match="'tamsi' unknown"):
-        TrialRunOptions(contact_approximation="tamsi")
+        TrialEnvOverrides(contact_approximation="tamsi")
 
 
 def test_bad_actions_are_named(env):

@@ -17,6 +17,7 @@ from drake_dex.geometry import rotation_distance
 from drake_dex.learning.agent import InHandAgent
 from drake_dex.learning.evaluation import (
     TrialChunk,
+    TrialEnvOverrides,
     TrialRunOptions,
     chunk_environment,
     draw_trials,
@@ -178,7 +179,7 @@ def test_trials_run_with_model_tracking_report_the_trackers_estimate(tiny_agent)
             num_copies=2,
             workers=1,
             progress=False,
-            model_tracking=ModelTrackingConfig() if tracking else None,
+            env_overrides=TrialEnvOverrides(ModelTrackingConfig() if tracking else None),
         )
         outcomes = run_trials_parallel(agent, "cuboid", scripted, 0, options, policy="hold-still")
         errors[tracking] = outcomes["estimator_rotation_error"]
@@ -194,7 +195,8 @@ def test_trials_without_vision_noise_start_from_the_true_pose_on_the_same_trials
     scripted = tuple(draw_trials(grasps, 2, np.random.default_rng(0), None))
     starts = {}
     for noise in (None, (0.0, 0.0)):
-        chunk = TrialChunk(str(tiny_agent), "cuboid", 2, 0, scripted, vision_noise=noise)
+        overrides = TrialEnvOverrides(vision_noise=noise)
+        chunk = TrialChunk(str(tiny_agent), "cuboid", 2, 0, scripted, env_overrides=overrides)
         _, env = chunk_environment(chunk)
         env.set_trials(list(scripted))
         env.reset(seed=0)
@@ -209,7 +211,7 @@ def test_trials_without_vision_noise_start_from_the_true_pose_on_the_same_trials
     np.testing.assert_array_equal(X_HO, X_HO_noisy)
     assert physics == physics_noisy
     with pytest.raises(ValueError, match=r"vision_noise must be .* got \(0.003, -0.1\)"):
-        TrialRunOptions(vision_noise=(0.003, -0.1))
+        TrialEnvOverrides(vision_noise=(0.003, -0.1))
 
 
 def test_a_particle_whose_simulation_blew_up_weighs_nothing():
