@@ -206,7 +206,7 @@ def plot_learning_curve(progress_csv: Path, path: Path) -> Path:
     ):
         values = log.get(name, np.full(len(steps), np.nan))
         ax.plot(steps, values, ".", ms=2, alpha=0.4)
-        if len(values) >= 10:
+        if len(values) >= 10 and np.isfinite(values).any():  # (a run without a teacher: none)
             ax.plot(steps[9:], _smoothed(values), lw=1.5)
         ax.set_title(label, fontsize=10)
         ax.grid(alpha=0.3)
