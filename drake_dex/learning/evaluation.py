@@ -137,16 +137,19 @@ class TrialEnvOverrides:
         }
 
 
+NO_ENV_OVERRIDES = TrialEnvOverrides()  # the trials run in the agent's own env
+
+
 def evaluation_env_config(
     agent: InHandAgent,
     num_copies: int,
     seed: int,
     success_at_timeout: bool = False,
-    env_overrides: TrialEnvOverrides | None = None,
+    env_overrides: TrialEnvOverrides = NO_ENV_OVERRIDES,
 ) -> InHandEnvConfig:
     """The agent's env with one goal a trial and the curriculum frozen; `success_at_timeout`:
     the goal is judged after its 10 s (the paper's protocol), not at the first entry;
-    `env_overrides`: how the trials' env differs from the agent's (None: it does not)."""
+    `env_overrides`: how the trials' env differs from the agent's."""
     config = yaml_load_typed(
         schema=InHandEnvConfig, data=yaml_dump_typed(agent.config.env), defaults=InHandEnvConfig()
     )
@@ -155,8 +158,7 @@ def evaluation_env_config(
     config.max_goals = 1
     config.curriculum.step = 0.0
     config.success_at_timeout = success_at_timeout
-    if env_overrides is not None:
-        env_overrides.apply(config)
+    env_overrides.apply(config)
     return config
 
 
@@ -286,7 +288,7 @@ class TrialChunk:
     )
     stop_angle: float = 0.0  # [rad] the agent stops while the estimate is this near (0: off)
     estimator_state: dict | None = None  # weights the env's estimator runs (None: the agent's)
-    env_overrides: TrialEnvOverrides = field(default_factory=TrialEnvOverrides)
+    env_overrides: TrialEnvOverrides = NO_ENV_OVERRIDES
 
     def digest(self, files_digest: str) -> str:
         """A hex digest of everything that fixes this chunk's outcomes: its fields, its
@@ -422,7 +424,7 @@ class TrialRunOptions:
     backend: str = "processes"  # processes | ray
     ray_address: str | None = None  # Ray cluster (None: RAY_ADDRESS or local)
     progress: bool = True
-    env_overrides: TrialEnvOverrides = field(default_factory=TrialEnvOverrides)
+    env_overrides: TrialEnvOverrides = NO_ENV_OVERRIDES
     """How every trial's env differs from the agent's (model tracking, vision noise, contact
     approximation)."""
     chunk_cache: str | None = None

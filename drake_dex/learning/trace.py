@@ -33,6 +33,7 @@ from drake_dex.geometry import rotation_distance  # noqa: E402
 from drake_dex.io import write_json, write_png, write_text  # noqa: E402
 from drake_dex.learning.agent import InHandAgent  # noqa: E402
 from drake_dex.learning.evaluation import (  # noqa: E402
+    NO_ENV_OVERRIDES,
     TRIAL_POLICIES,
     TrialEnvOverrides,
     evaluation_env_config,
@@ -159,7 +160,7 @@ def trace_trials(
     replay: TrialReplay | None = None,
     reach_following: ReachFollowingConfig = DEFAULT_REACH_FOLLOWING,
     predictive_sampling: PredictiveSamplingConfig = DEFAULT_PREDICTIVE_SAMPLING,
-    env_overrides: TrialEnvOverrides | None = None,
+    env_overrides: TrialEnvOverrides = NO_ENV_OVERRIDES,
 ) -> GripTrace:
     """Traces `trials` one-goal trials of the agent's object (see the module docstring).
 
@@ -169,8 +170,7 @@ def trace_trials(
     judged after the 10 s (the paper's protocol); `stop_angle` [rad]: the agent stops while
     its estimate is this near the goal (0: never); `replay`: also records the trials there
     (after the reset and every step) for a Meshcat replay; `env_overrides`: how the trials'
-    env differs from the agent's (model tracking, vision noise, contact approximation; None:
-    it does not).
+    env differs from the agent's (model tracking, vision noise, contact approximation).
     """
     if not 1 <= trials <= MAX_TRACE_TRIALS:
         raise ValueError(f"trials={trials} must be in 1..{MAX_TRACE_TRIALS} (one env copy each)")
